@@ -1,0 +1,85 @@
+"""Plastic flat-foot impact of the swing foot (paper eq. 12-13) and the leg swap.
+
+At the end of a step the swing foot lands flat with zero restitution.  With J the (vx, vz, ωy)
+rows of the landing sole's Jacobian::
+
+    M (v+ - v-) = Jᵀ I1,    J v+ = 0
+
+solved as one KKT system.  I1 = (I_F1x [N·s], I_F1z [N·s], I_Cy [N·m·s]) is the impulsive wrench
+of the ground on the landing foot at its sole point.  Pinocchio 4.1 refuses ``impulseDynamics``
+on mimic models, so this is built from :meth:`Biped.mass_matrix` (CRBA) and the frame Jacobian.
+The old stance foot receives no impulse; it lifts off if its heel and toe move upward after the
+impact (``lift_off_velocity_mps`` >= 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from .model import Biped, other_side
+
+__all__ = ["ImpactResult", "plastic_impact", "swap_legs"]
+
+
+@dataclass(frozen=True)
+class ImpactResult:
+    """Outcome of :func:`plastic_impact`."""
+
+    q: np.ndarray  #: configuration at impact (9,)
+    v_minus: np.ndarray  #: velocity before impact (9,)
+    v_plus: np.ndarray  #: velocity after impact (9,)
+    impulse: np.ndarray  #: I1 = (I_F1x, I_F1z, I_Cy) at the landing sole point [N·s, N·s, N·m·s]
+    landing_side: str  #: side of the foot that lands (the next stance foot)
+    lift_off_velocity_mps: float  #: min vertical velocity of the old stance heel/toe after impact
+
+    @property
+    def impulse_center_x(self) -> float:
+        """Abscissa where the impulsive moment vanishes (impulse's centre of pressure) [m]."""
+        return float(self.sole_x - self.impulse[2] / self.impulse[1])
+
+    sole_x: float = 0.0  #: landing sole point abscissa [m]
+
+    @property
+    def lifts_off(self) -> bool:
+        """True if the old stance foot leaves the ground after the impact."""
+        return self.lift_off_velocity_mps >= 0.0
+
+
+def plastic_impact(biped: Biped, q: np.ndarray, v_minus: np.ndarray,
+                   landing_side: str) -> ImpactResult:
+    """Solve eq. 12-13 for the foot ``landing_side`` landing flat at configuration ``q``."""
+    q = np.asarray(q, dtype=float)
+    v_minus = np.asarray(v_minus, dtype=float)
+    M = biped.mass_matrix(q)
+    data = biped.data()
+    pin.forwardKinematics(biped.model, data, q)
+    pin.updateFramePlacements(biped.model, data)
+    J = biped.frame_jacobian_xz(data, q, f"{landing_side}_sole")
+    kkt = np.zeros((12, 12))
+    kkt[:9, :9] = M
+    kkt[:9, 9:] = -J.T
+    kkt[9:, :9] = J
+    rhs = np.concatenate([M @ v_minus, np.zeros(3)])
+    sol = np.linalg.solve(kkt, rhs)
+    v_plus, impulse = sol[:9], sol[9:]
+    old = other_side(landing_side)
+    vz = []
+    for corner in ("heel", "toe"):
+        Jc = biped.frame_jacobian_xz(data, q, f"{old}_{corner}")
+        vz.append(float(Jc[1] @ v_plus))
+    sole_x = float(data.oMf[biped.frame_id(f"{landing_side}_sole")].translation[0])
+    return ImpactResult(q=q, v_minus=v_minus, v_plus=v_plus, impulse=impulse,
+                        landing_side=landing_side, lift_off_velocity_mps=min(vz), sole_x=sole_x)
+
+
+def swap_legs(q: np.ndarray, v: np.ndarray, shift_x_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Relabel the legs (left <-> right) and shift x by ``-shift_x_m``: the next step's start."""
+    q = np.array(q, dtype=float)
+    v = np.array(v, dtype=float)
+    for x in (q, v):
+        x[3:6], x[6:9] = x[6:9].copy(), x[3:6].copy()
+    q[0] -= shift_x_m
+    return q, v

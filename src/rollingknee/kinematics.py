@@ -1,0 +1,341 @@
+"""Geometric model of the paper (eq. 1-6): absolute angles, forward and inverse kinematics.
+
+Sign convention.  The paper's absolute angles q0..q6 (support foot, support tibia, support femur,
+swing femur, swing tibia, swing foot, trunk) are counter-clockwise in the sagittal view with x to
+the right and z up, i.e. about -y; a segment at angle q points from its upper end along
+u(q) = (sin q, -cos q) (paper eq. 3-6).  Pinocchio's angles are about +y, so a body's Pinocchio
+pitch is -q.  The paper's state is X = (q0, ..., q6, x_H, z_H) [rad, m].
+
+Joint angles theta (paper eq. 8, and the Pinocchio joint coordinates of this package)::
+
+    theta = (q1 - q0, r1/(r1+r2) (q2 - q1), q6 - q2, q6 - q3, r1/(r1+r2) (q3 - q4), q4 - q5)
+
+in the paper's order: support ankle, knee, hip, swing hip, knee, ankle.  The rod angles are
+gamma1 = (r1 q1 + r2 q2)/(r1+r2) and gamma2 = (r1 q4 + r2 q3)/(r1+r2) (eq. 1-2).
+
+The vectorized functions here take arrays of shape (N, 6) of theta in single support (stance foot
+flat at O0, so q0 = 0) and return positions, velocities and accelerations in closed form; they are
+tested against Pinocchio's frame placements and Jacobians.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from .errors import UnreachableError
+from .model import Biped
+
+__all__ = [
+    "MAX_KNEE_FLEXION_RAD",
+    "Chain",
+    "actuation_matrix",
+    "angles_from_theta",
+    "from_paper",
+    "leg_ik",
+    "paper_matrix",
+    "pinocchio_state",
+    "stance_hip",
+    "swing_points",
+    "task_from_theta",
+    "task_jacobian",
+    "theta_from_task",
+    "to_paper",
+]
+
+#: Upper bound of the total knee flexion q_femur - q_tibia searched by the IGM [rad] (143°).
+MAX_KNEE_FLEXION_RAD = 2.5
+
+
+# -- linear maps between coordinates -------------------------------------------------------------
+def _theta_to_angles_matrix(rho: float) -> np.ndarray:
+    """A (7x6) with (q0..q6) = A theta when the stance foot is flat (q0 = 0)."""
+    A = np.zeros((7, 6))
+    A[1] = [1, 0, 0, 0, 0, 0]  # q1 = th1
+    A[2] = A[1] + [0, 1 / rho, 0, 0, 0, 0]  # q2 = q1 + th2/rho
+    A[6] = A[2] + [0, 0, 1, 0, 0, 0]  # q6 = q2 + th3
+    A[3] = A[6] - [0, 0, 0, 1, 0, 0]  # q3 = q6 - th4
+    A[4] = A[3] - [0, 0, 0, 0, 1 / rho, 0]  # q4 = q3 - th5/rho
+    A[5] = A[4] - [0, 0, 0, 0, 0, 1]  # q5 = q4 - th6
+    return A
+
+
+def paper_matrix(biped: Biped, stance: str) -> np.ndarray:
+    """T (9x9) with X = T q: paper state from the Pinocchio configuration (or velocity)."""
+    rho = biped.knee_ratio
+    ia, ik, ih, jh, jk, ja = biped.actuated_index(stance)
+    T = np.zeros((9, 9))
+    T[6, 2] = -1.0  # q6 = -pitch
+    T[2] = T[6]
+    T[2, ih] -= 1.0  # q2 = q6 - th_hip
+    T[1] = T[2]
+    T[1, ik] -= 1.0 / rho  # q1 = q2 - th_knee / rho
+    T[0] = T[1]
+    T[0, ia] -= 1.0  # q0 = q1 - th_ankle
+    T[3] = T[6]
+    T[3, jh] -= 1.0
+    T[4] = T[3]
+    T[4, jk] -= 1.0 / rho
+    T[5] = T[4]
+    T[5, ja] -= 1.0
+    T[7, 0] = 1.0  # x_H
+    T[8, 1] = 1.0  # z_H
+    return T
+
+
+def to_paper(biped: Biped, q: np.ndarray, stance: str) -> np.ndarray:
+    """Paper state X = (q0..q6, x_H, z_H) from Pinocchio ``q`` (last axis of size 9)."""
+    return np.asarray(q) @ paper_matrix(biped, stance).T
+
+
+def from_paper(biped: Biped, X: np.ndarray, stance: str) -> np.ndarray:
+    """Pinocchio ``q`` from the paper state X (inverse of :func:`to_paper`)."""
+    return np.linalg.solve(paper_matrix(biped, stance), np.asarray(X).T).T
+
+
+def actuation_matrix(biped: Biped) -> np.ndarray:
+    """B_Γ (9x6) of eq. 10-11 in the paper's coordinates X: generalized forces = B_Γ Γ.
+
+    Derived as (dθ/dX)ᵀ from the paper's own θ (eq. 8).  The support-leg block is the paper's B1;
+    for the swing leg the paper prints B1 again, but its θ4..θ6 = (q6 - q3, ρ(q3 - q4), q4 - q5)
+    give [[-1, ρ, 0], [0, -ρ, 1], [0, 0, -1]] (rows q3, q4, q5), which is what we use.
+    """
+    rho = biped.knee_ratio
+    B = np.zeros((9, 6))
+    B[0, 0], B[1, 0] = -1.0, 1.0  # θ1 = q1 - q0
+    B[1, 1], B[2, 1] = -rho, rho  # θ2 = ρ (q2 - q1)
+    B[2, 2], B[6, 2] = -1.0, 1.0  # θ3 = q6 - q2
+    B[3, 3], B[6, 3] = -1.0, 1.0  # θ4 = q6 - q3
+    B[3, 4], B[4, 4] = rho, -rho  # θ5 = ρ (q3 - q4)
+    B[4, 5], B[5, 5] = 1.0, -1.0  # θ6 = q4 - q5
+    return B
+
+
+def angles_from_theta(biped: Biped, theta: np.ndarray) -> np.ndarray:
+    """Absolute angles (q0..q6) [rad] from θ (paper order), stance foot flat (q0 = 0)."""
+    return np.asarray(theta) @ _theta_to_angles_matrix(biped.knee_ratio).T
+
+
+# -- closed-form chains --------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Chain:
+    """A planar point as ``origin + sum_k L_k u(c_k · θ + phase_k)``, u(a) = (sin a, -cos a).
+
+    Gives position, velocity and acceleration [m, m/s, m/s²] for arrays of θ of shape (N, 6).
+    """
+
+    lengths: np.ndarray  # (K,)
+    coeffs: np.ndarray  # (K, 6)
+    phases: np.ndarray  # (K,)
+    origin: np.ndarray  # (2,)
+
+    def then(self, other: Chain) -> Chain:
+        return Chain(
+            np.concatenate([self.lengths, other.lengths]),
+            np.vstack([self.coeffs, other.coeffs]),
+            np.concatenate([self.phases, other.phases]),
+            self.origin + other.origin,
+        )
+
+    def position(self, theta: np.ndarray) -> np.ndarray:
+        a = np.asarray(theta) @ self.coeffs.T + self.phases
+        return self.origin + np.stack(
+            [np.sin(a) @ self.lengths, -np.cos(a) @ self.lengths], axis=-1
+        )
+
+    def motion(
+        self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(position, velocity, acceleration), each (N, 2)."""
+        a = theta @ self.coeffs.T + self.phases
+        da = dtheta @ self.coeffs.T
+        dda = ddtheta @ self.coeffs.T
+        s, c = np.sin(a), np.cos(a)
+        L = self.lengths
+        pos = self.origin + np.stack([s @ L, -c @ L], axis=-1)
+        vel = np.stack([(c * da) @ L, (s * da) @ L], axis=-1)
+        acc = np.stack(
+            [(c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L], axis=-1
+        )
+        return pos, vel, acc
+
+    def jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """d(position)/dθ, shape (..., 2, 6)."""
+        a = np.asarray(theta) @ self.coeffs.T + self.phases
+        s, c = np.sin(a), np.cos(a)
+        jx = (c * self.lengths) @ self.coeffs
+        jz = (s * self.lengths) @ self.coeffs
+        return np.stack([jx, jz], axis=-2)
+
+
+def _term(biped: Biped, length: float, angle_row: np.ndarray, phase: float = 0.0) -> Chain:
+    return Chain(np.array([length]), angle_row[None, :], np.array([phase]), np.zeros(2))
+
+
+def _angle_rows(biped: Biped) -> dict[str, np.ndarray]:
+    rho = biped.knee_ratio
+    A = _theta_to_angles_matrix(rho)
+    return {
+        "q1": A[1], "q2": A[2], "q3": A[3], "q4": A[4], "q5": A[5], "q6": A[6],
+        "g1": rho * A[1] + (1 - rho) * A[2],
+        "g2": rho * A[4] + (1 - rho) * A[3],
+    }
+
+
+def _stance_hip_chain(biped: Biped) -> Chain:
+    """H = A0 - l1' u(q1) - (r1+r2) u(γ1) - l2' u(q2), A0 = (0, hp) the stance ankle."""
+    r = _angle_rows(biped)
+    hp = biped.params.foot.ankle_height_m
+    parts = [(-biped.tibia_m, r["q1"]), (-biped.r_sum_m, r["g1"]), (-biped.femur_m, r["q2"])]
+    chain = Chain(np.zeros(0), np.zeros((0, 6)), np.zeros(0), np.array([0.0, hp]))
+    for length, row in parts:
+        chain = chain.then(_term(biped, length, row))
+    return chain
+
+
+def _swing_chains(biped: Biped) -> dict[str, Chain]:
+    """Swing-leg points (relative to nothing: full chains from the stance ankle)."""
+    r = _angle_rows(biped)
+    f = biped.params.foot
+    hip = _stance_hip_chain(biped)
+    c2 = hip.then(_term(biped, biped.femur_m, r["q3"]))
+    knee = c2.then(_term(biped, biped.r_sum_m * _r2_share(biped), r["g2"]))
+    c1 = c2.then(_term(biped, biped.r_sum_m, r["g2"]))
+    ankle = c1.then(_term(biped, biped.tibia_m, r["q4"]))
+    # heel/toe offsets from the ankle: hp u(q5) + x_sole (cos q5, sin q5), (cos, sin) = u(. + pi/2)
+    sole = ankle.then(_term(biped, f.ankle_height_m, r["q5"]))
+    heel = sole.then(_term(biped, -f.heel_m, r["q5"], np.pi / 2))
+    toe = sole.then(_term(biped, f.toe_m, r["q5"], np.pi / 2))
+    return {"hip": hip, "C2": c2, "K": knee, "C1": c1, "ankle": ankle, "sole": sole,
+            "heel": heel, "toe": toe}
+
+
+def _r2_share(biped: Biped) -> float:
+    """C2K / C2C1 = r2 / (r1 + r2) (0.5 for the revolute knee, where C1 = C2 = K)."""
+    if not biped.rolling:
+        return 0.5
+    return biped.params.r2_m / (biped.params.r1_m + biped.params.r2_m)
+
+
+def stance_hip(
+    biped: Biped, theta: np.ndarray, dtheta: np.ndarray | None = None,
+    ddtheta: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hip H position, velocity, acceleration (N, 2) [m, m/s, m/s²] in single support."""
+    theta = np.atleast_2d(theta)
+    z = np.zeros_like(theta)
+    return _stance_hip_chain(biped).motion(
+        theta, z if dtheta is None else np.atleast_2d(dtheta),
+        z if ddtheta is None else np.atleast_2d(ddtheta),
+    )
+
+
+def swing_points(biped: Biped, theta: np.ndarray) -> dict[str, np.ndarray]:
+    """Swing-leg points (hip, C2, K, C1, ankle, sole, heel, toe), each (N, 2) [m] (eq. 3-6)."""
+    theta = np.atleast_2d(theta)
+    return {k: c.position(theta) for k, c in _swing_chains(biped).items()}
+
+
+def swing_chain(biped: Biped, point: str) -> Chain:
+    """The closed-form chain of one swing-leg point (see :func:`swing_points`)."""
+    return _swing_chains(biped)[point]
+
+
+# -- task coordinates: the gait's knots -----------------------------------------------------------
+#: Task coordinates of a single-support configuration: hip (x, z) [m], trunk angle q6 [rad],
+#: swing ankle (x, z) [m], swing foot angle q5 [rad], in the world frame of the step.
+TASK_NAMES = ("hip_x_m", "hip_z_m", "trunk_rad", "swing_ankle_x_m", "swing_ankle_z_m",
+              "swing_foot_rad")
+
+
+def task_from_theta(biped: Biped, theta: np.ndarray) -> np.ndarray:
+    """Task coordinates (N, 6) from θ (N, 6)."""
+    theta = np.atleast_2d(theta)
+    ang = angles_from_theta(biped, theta)
+    ch = _swing_chains(biped)
+    hip = ch["hip"].position(theta)
+    ankle = ch["ankle"].position(theta)
+    return np.column_stack([hip, ang[:, 6], ankle, ang[:, 5]])
+
+
+def task_jacobian(biped: Biped, theta: np.ndarray) -> np.ndarray:
+    """d(task)/dθ (6x6) at one θ."""
+    theta = np.asarray(theta, dtype=float).reshape(6)
+    A = _theta_to_angles_matrix(biped.knee_ratio)
+    ch = _swing_chains(biped)
+    J = np.zeros((6, 6))
+    J[0:2] = ch["hip"].jacobian(theta)
+    J[2] = A[6]
+    J[3:5] = ch["ankle"].jacobian(theta)
+    J[5] = A[5]
+    return J
+
+
+def leg_ik(
+    biped: Biped, hip_xz: np.ndarray, ankle_xz: np.ndarray, what: str = "leg"
+) -> tuple[float, float]:
+    """Inverse geometric model of one rolling-knee leg: (q_femur, q_tibia) absolute [rad].
+
+    Solves ankle - hip = l2' u(q_f) + (r1+r2) u(q_f - ρ φ) + l1' u(q_f - φ) with the knee flexion
+    φ = q_f - q_t in [0, MAX_KNEE_FLEXION_RAD] (never hyper-extended).  The hip-to-ankle distance
+    is strictly decreasing in φ there, so the solution is unique; out of reach raises
+    :class:`~rollingknee.errors.UnreachableError`.
+    """
+    l2p, rs, l1p, rho = biped.femur_m, biped.r_sum_m, biped.tibia_m, biped.knee_ratio
+    d = np.asarray(ankle_xz, dtype=float) - np.asarray(hip_xz, dtype=float)
+    dist = float(np.hypot(d[0], d[1]))
+    if not np.isfinite(dist):
+        raise UnreachableError(what, dist, 0.0, biped.params.leg_length_m)
+
+    def w(phi: float) -> np.ndarray:
+        # the hip-to-ankle vector with the femur vertical (q_f = 0)
+        return (l2p * np.array([0.0, -1.0])
+                + rs * np.array([np.sin(-rho * phi), -np.cos(-rho * phi)])
+                + l1p * np.array([np.sin(-phi), -np.cos(-phi)]))
+
+    reach_max = l2p + rs + l1p
+    reach_min = float(np.linalg.norm(w(MAX_KNEE_FLEXION_RAD)))
+    if dist > reach_max * (1 + 1e-12) or dist < reach_min:
+        raise UnreachableError(what, dist, reach_min, reach_max)
+    if dist >= reach_max:
+        phi = 0.0
+    else:
+        phi = brentq(lambda f: float(np.linalg.norm(w(f))) - dist, 0.0, MAX_KNEE_FLEXION_RAD,
+                     xtol=1e-14, rtol=1e-14)
+    wv = w(phi)
+    # angle of a vector v measured counter-clockwise from the downward vertical: atan2(vx, -vz)
+    q_f = float(np.arctan2(d[0], -d[1]) - np.arctan2(wv[0], -wv[1]))
+    q_f = float(np.arctan2(np.sin(q_f), np.cos(q_f)))
+    return q_f, q_f - phi
+
+
+def theta_from_task(biped: Biped, task: np.ndarray) -> np.ndarray:
+    """θ (6,) from task coordinates (6,) through the IGM of both legs (stance foot flat at O0)."""
+    x_h, z_h, q6, x_a, z_a, q5 = np.asarray(task, dtype=float).reshape(6)
+    hp = biped.params.foot.ankle_height_m
+    rho = biped.knee_ratio
+    hip = np.array([x_h, z_h])
+    q2, q1 = leg_ik(biped, hip, np.array([0.0, hp]), what="stance leg")
+    q3, q4 = leg_ik(biped, hip, np.array([x_a, z_a]), what="swing leg")
+    return np.array([q1, rho * (q2 - q1), q6 - q2, q6 - q3, rho * (q3 - q4), q4 - q5])
+
+
+def pinocchio_state(
+    biped: Biped, stance: str, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pinocchio (q, v, a), each (N, 9), of single-support motions given by θ(t) (N, 6)."""
+    theta, dtheta, ddtheta = (np.atleast_2d(x) for x in (theta, dtheta, ddtheta))
+    n = theta.shape[0]
+    hip, dhip, ddhip = _stance_hip_chain(biped).motion(theta, dtheta, ddtheta)
+    row6 = _theta_to_angles_matrix(biped.knee_ratio)[6]
+    idx = biped.actuated_index(stance)
+    out = []
+    for pos, th in ((hip, theta), (dhip, dtheta), (ddhip, ddtheta)):
+        x = np.empty((n, 9))
+        x[:, 0:2] = pos
+        x[:, 2] = -(th @ row6)  # pitch = -q6
+        x[:, idx] = th
+        out.append(x)
+    return out[0], out[1], out[2]

@@ -1,0 +1,189 @@
+"""The Pinocchio model of the biped: URDF with mimic joints, reduced to nq = nv = 9.
+
+Configuration layout (Pinocchio ``q``, the same for the rolling and the revolute knee)::
+
+    q = [x_H, z_H, pitch, left_hip, left_knee, left_ankle, right_hip, right_knee, right_ankle]
+
+``x_H, z_H`` [m] is the hip point H (trunk frame origin) in the world frame of the step (origin
+at the stance ankle's projection on the ground O0, x forward, z up); ``pitch`` [rad] is the trunk
+rotation about +y (positive leans forward).  Joint angles [rad] are about +y and equal the paper's
+theta (eq. 8): proximal minus distal absolute angle.  For the rolling knee, ``*_knee`` is the
+actuated angle at C2, theta = r1/(r1+r2) * (total knee flexion); the passive joint at C1 is a
+Pinocchio mimic joint and has no coordinate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ParameterError, UrdfError
+from .params import RobotParams
+from .urdf import SIDES, urdf_xml
+
+__all__ = ["BASE_NAMES", "GRAVITY", "Biped", "other_side"]
+
+GRAVITY = 9.81  #: [m/s²], Pinocchio's default gravity norm
+BASE_NAMES = ("base_x", "base_z", "base_pitch")
+_LEG_JOINTS = ("hip", "knee", "ankle")
+
+
+def other_side(side: str) -> str:
+    """'left' <-> 'right'."""
+    _check_side(side)
+    return "right" if side == "left" else "left"
+
+
+def _check_side(side: str) -> None:
+    if side not in SIDES:
+        raise ParameterError("stance_side", side, "'left' or 'right'")
+
+
+@dataclass(frozen=True, eq=False)
+class Biped:
+    """A biped: its parameters, its URDF text and the reduced Pinocchio model built from it.
+
+    Build with :meth:`from_params` (generates the URDF) or :meth:`from_urdf_xml` (a file's text).
+    """
+
+    params: RobotParams
+    rolling: bool
+    urdf: str
+    model: pin.Model = field(repr=False)
+
+    # -- construction -----------------------------------------------------------------------------
+    @classmethod
+    def from_params(cls, params: RobotParams, rolling: bool = True) -> Biped:
+        """Generate the URDF from ``params`` and load it with mimic joints."""
+        return cls.from_urdf_xml(urdf_xml(params, rolling=rolling), params, rolling=rolling)
+
+    @classmethod
+    def from_urdf_xml(cls, xml: str, params: RobotParams, rolling: bool = True) -> Biped:
+        """Load URDF text (e.g. a gait file's ``urdf_xml``); check it has the expected structure."""
+        try:
+            model = pin.buildModelFromXML(xml, mimic=True)
+        except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
+            raise UrdfError(f"URDF cannot be parsed by Pinocchio: {exc}") from None
+        names = list(model.names)
+        expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in _LEG_JOINTS]
+        missing = [n for n in expected if n not in names]
+        if missing:
+            raise UrdfError(f"URDF lacks joint(s) {', '.join(missing)} of the planar biped")
+        if model.nq != 9 or model.nv != 9:
+            raise UrdfError(f"URDF gives nq = {model.nq}, nv = {model.nv}; the planar biped needs 9")
+        for s in SIDES:
+            for frame in ("sole", "heel", "toe"):
+                if not model.existFrame(f"{s}_{frame}"):
+                    raise UrdfError(f"URDF lacks frame {s}_{frame}")
+        has_rod = all(f"{s}_knee_rolling" in names for s in SIDES)
+        if has_rod != rolling:
+            raise UrdfError(
+                "URDF has " + ("a rolling" if has_rod else "a revolute")
+                + " knee but a " + ("rolling" if rolling else "revolute") + " one was asked for"
+            )
+        return cls(params=params, rolling=rolling, urdf=xml, model=model)
+
+    # -- indices ----------------------------------------------------------------------------------
+    @cached_property
+    def v_index(self) -> dict[str, int]:
+        """Velocity index of every non-mimic joint, by name."""
+        m = self.model
+        return {
+            m.names[i]: m.joints[i].idx_v
+            for i in range(1, m.njoints)
+            if m.joints[i].nv > 0 and m.joints[i].shortname() != "JointModelMimic"
+        }
+
+    def actuated_names(self, stance: str) -> tuple[str, ...]:
+        """The six actuated joints in the paper's θ order: stance ankle, knee, hip, swing hip,
+        knee, ankle."""
+        _check_side(stance)
+        sw = other_side(stance)
+        return (f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
+                f"{sw}_hip", f"{sw}_knee", f"{sw}_ankle")
+
+    def actuated_index(self, stance: str) -> np.ndarray:
+        """Indices into ``v`` (and ``q``) of :meth:`actuated_names`."""
+        return np.array([self.v_index[n] for n in self.actuated_names(stance)])
+
+    def frame_id(self, name: str) -> int:
+        """Pinocchio frame id by name."""
+        if not self.model.existFrame(name):
+            raise ParameterError("frame", name, "a frame of the biped model")
+        return self.model.getFrameId(name)
+
+    # -- geometry shortcuts -------------------------------------------------------------------------
+    @property
+    def knee_ratio(self) -> float:
+        """d(theta_knee)/d(total knee flexion): r1/(r1+r2) for the rolling knee, 1 for a hinge."""
+        return self.params.knee_ratio if self.rolling else 1.0
+
+    @property
+    def r_sum_m(self) -> float:
+        """Distance C1C2 = r1 + r2 (0 for the revolute knee) [m]."""
+        return self.params.r1_m + self.params.r2_m if self.rolling else 0.0
+
+    @property
+    def femur_m(self) -> float:
+        """Hip to femur-cylinder centre, l2' = l2 - r2 (l2 for the revolute knee) [m]."""
+        return self.params.thigh_length_m - (self.params.r2_m if self.rolling else 0.0)
+
+    @property
+    def tibia_m(self) -> float:
+        """Ankle to tibia-cylinder centre, l1' = l1 - r1 (l1 for the revolute knee) [m]."""
+        return self.params.tibia_length_m - (self.params.r1_m if self.rolling else 0.0)
+
+    @property
+    def total_mass_kg(self) -> float:
+        """Mass summed over the Pinocchio model's bodies [kg]."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    # -- dynamics primitives ----------------------------------------------------------------------
+    def data(self) -> pin.Data:
+        """A new Pinocchio ``Data`` for this model."""
+        return self.model.createData()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q) (9x9, symmetric) [kg, kg·m, kg·m²].
+
+        Pinocchio 4.1's ``crba`` on a mimic model is wrong from the second call on the same
+        ``Data`` (tests/test_model.py::test_crba_mimic_repeat_bug shows it).  A fresh ``Data`` per
+        call is the one workaround, kept here and nowhere else.
+        """
+        data = self.model.createData()
+        M = pin.crba(self.model, data, np.asarray(q, dtype=float))
+        return np.triu(M) + np.triu(M, 1).T
+
+    def frame_jacobian_xz(self, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
+        """3x9 Jacobian of a frame's (vx, vz, wy) in the world-aligned frame at its origin."""
+        fid = self.frame_id(frame)
+        J = pin.computeFrameJacobian(self.model, data, np.asarray(q, dtype=float), fid,
+                                     pin.LOCAL_WORLD_ALIGNED)
+        return J[[0, 2, 4], :]
+
+    def frame_xz_pitch(self, data: pin.Data, frame: str) -> np.ndarray:
+        """(x, z, pitch) of a frame after ``forwardKinematics`` + ``updateFramePlacements``."""
+        M = data.oMf[self.frame_id(frame)]
+        R = M.rotation
+        return np.array([M.translation[0], M.translation[2], np.arctan2(R[0, 2], R[0, 0])])
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """(kinetic, potential) energy [J]; potential = m g z_com, zero at z_com = 0.
+
+        Pinocchio 4.1 refuses ``computeKineticEnergy`` on mimic models: ½ vᵀ M v instead.
+        """
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        kinetic = 0.5 * float(v @ self.mass_matrix(q) @ v)
+        com = pin.centerOfMass(self.model, self.model.createData(), q)
+        return kinetic, self.total_mass_kg * GRAVITY * float(com[2])
+
+    def neutral_stance(self, stance: str = "right", height_margin_m: float = 0.0) -> np.ndarray:
+        """Standing straight, both feet flat, stance ankle over O0 (q with x_H = 0)."""
+        _check_side(stance)
+        q = np.zeros(9)
+        q[1] = self.params.leg_length_m + self.params.foot.ankle_height_m + height_margin_m
+        return q

@@ -32,7 +32,9 @@ __all__ = ["SupportDynamics", "friction_torque", "motor_torque", "single_support
 class SupportDynamics:
     """Results of :func:`single_support`, arrays over N samples."""
 
-    torque: np.ndarray  #: Γ (N, 6) [N·m], paper order (stance ankle, knee, hip, swing hip, knee, ankle)
+    torque: (
+        np.ndarray
+    )  #: Γ (N, 6) [N·m], paper order (stance ankle, knee, hip, swing hip, knee, ankle)
     grf: np.ndarray  #: F1 = (F1x [N], F1z [N], Cy [N·m]) (N, 3) at the stance sole point
     sole_xz: np.ndarray  #: stance sole point O (N, 2) [m]
     tau: np.ndarray  #: RNEA generalized forces (N, 9)
@@ -77,7 +79,11 @@ def _moment_about(grf: np.ndarray, sole: np.ndarray, point: np.ndarray) -> np.nd
 
 
 def single_support(
-    biped: Biped, stance: str, q: np.ndarray, v: np.ndarray, a: np.ndarray,
+    biped: Biped,
+    stance: str,
+    q: np.ndarray,
+    v: np.ndarray,
+    a: np.ndarray,
     method: str = "closed-form",
 ) -> SupportDynamics:
     """Joint torques Γ and ground reaction F1 of a single-support motion (arrays (N, 9)).
@@ -105,7 +111,8 @@ def single_support(
     if biped.rolling:
         p = biped.params
         torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"]) + (
-            p.r2_m / p.r1_m) * _moment_about(grf, pts["sole"], pts["C1"])
+            p.r2_m / p.r1_m
+        ) * _moment_about(grf, pts["sole"], pts["C1"])
     else:
         torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"])
     torque[:, 2] -= _moment_about(grf, pts["sole"], pts["hip"])
@@ -141,7 +148,8 @@ def friction_torque(biped: Biped, theta_dot: np.ndarray, dry: bool = True) -> np
     return fv * theta_dot + cs * np.sign(theta_dot)
 
 
-def motor_torque(biped: Biped, torque: np.ndarray, theta_dot: np.ndarray,
-                 dry: bool = True) -> np.ndarray:
+def motor_torque(
+    biped: Biped, torque: np.ndarray, theta_dot: np.ndarray, dry: bool = True
+) -> np.ndarray:
     """Γm = Γ + Fv θ̇ + Cs sign(θ̇) (N, 6) [N·m]: what the actuators deliver (eq. 8 solved for Γm)."""
     return torque + friction_torque(biped, theta_dot, dry=dry)

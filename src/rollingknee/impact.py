@@ -48,8 +48,9 @@ class ImpactResult:
         return self.lift_off_velocity_mps >= 0.0
 
 
-def plastic_impact(biped: Biped, q: np.ndarray, v_minus: np.ndarray,
-                   landing_side: str) -> ImpactResult:
+def plastic_impact(
+    biped: Biped, q: np.ndarray, v_minus: np.ndarray, landing_side: str
+) -> ImpactResult:
     """Solve eq. 12-13 for the foot ``landing_side`` landing flat at configuration ``q``."""
     q = np.asarray(q, dtype=float)
     v_minus = np.asarray(v_minus, dtype=float)
@@ -71,8 +72,15 @@ def plastic_impact(biped: Biped, q: np.ndarray, v_minus: np.ndarray,
         Jc = biped.frame_jacobian_xz(data, q, f"{old}_{corner}")
         vz.append(float(Jc[1] @ v_plus))
     sole_x = float(data.oMf[biped.frame_id(f"{landing_side}_sole")].translation[0])
-    return ImpactResult(q=q, v_minus=v_minus, v_plus=v_plus, impulse=impulse,
-                        landing_side=landing_side, lift_off_velocity_mps=min(vz), sole_x=sole_x)
+    return ImpactResult(
+        q=q,
+        v_minus=v_minus,
+        v_plus=v_plus,
+        impulse=impulse,
+        landing_side=landing_side,
+        lift_off_velocity_mps=min(vz),
+        sole_x=sole_x,
+    )
 
 
 def swap_legs(q: np.ndarray, v: np.ndarray, shift_x_m: float) -> tuple[np.ndarray, np.ndarray]:

@@ -20,16 +20,18 @@ tested against Pinocchio's frame placements and Jacobians.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-from scipy.optimize import brentq
 
 from .errors import UnreachableError
 from .model import Biped
 
 __all__ = [
     "MAX_KNEE_FLEXION_RAD",
+    "TASK_NAMES",
     "Chain",
     "actuation_matrix",
     "angles_from_theta",
@@ -38,6 +40,7 @@ __all__ = [
     "paper_matrix",
     "pinocchio_state",
     "stance_hip",
+    "swing_chain",
     "swing_points",
     "task_from_theta",
     "task_jacobian",
@@ -50,6 +53,9 @@ MAX_KNEE_FLEXION_RAD = 2.5
 
 
 # -- linear maps between coordinates -------------------------------------------------------------
+# Chains and matrices depend only on the (immutable) biped: cached, since the optimizer asks for
+# them ~10^5 times.  Callers must not modify the returned arrays.
+@lru_cache(maxsize=256)
 def _theta_to_angles_matrix(rho: float) -> np.ndarray:
     """A (7x6) with (q0..q6) = A theta when the stance foot is flat (q0 = 0)."""
     A = np.zeros((7, 6))
@@ -59,9 +65,11 @@ def _theta_to_angles_matrix(rho: float) -> np.ndarray:
     A[3] = A[6] - [0, 0, 0, 1, 0, 0]  # q3 = q6 - th4
     A[4] = A[3] - [0, 0, 0, 0, 1 / rho, 0]  # q4 = q3 - th5/rho
     A[5] = A[4] - [0, 0, 0, 0, 0, 1]  # q5 = q4 - th6
+    A.flags.writeable = False
     return A
 
 
+@lru_cache(maxsize=128)
 def paper_matrix(biped: Biped, stance: str) -> np.ndarray:
     """T (9x9) with X = T q: paper state from the Pinocchio configuration (or velocity)."""
     rho = biped.knee_ratio
@@ -82,6 +90,7 @@ def paper_matrix(biped: Biped, stance: str) -> np.ndarray:
     T[5, ja] -= 1.0
     T[7, 0] = 1.0  # x_H
     T[8, 1] = 1.0  # z_H
+    T.flags.writeable = False
     return T
 
 
@@ -156,9 +165,7 @@ class Chain:
         L = self.lengths
         pos = self.origin + np.stack([s @ L, -c @ L], axis=-1)
         vel = np.stack([(c * da) @ L, (s * da) @ L], axis=-1)
-        acc = np.stack(
-            [(c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L], axis=-1
-        )
+        acc = np.stack([(c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L], axis=-1)
         return pos, vel, acc
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
@@ -174,16 +181,23 @@ def _term(biped: Biped, length: float, angle_row: np.ndarray, phase: float = 0.0
     return Chain(np.array([length]), angle_row[None, :], np.array([phase]), np.zeros(2))
 
 
+@lru_cache(maxsize=64)
 def _angle_rows(biped: Biped) -> dict[str, np.ndarray]:
     rho = biped.knee_ratio
     A = _theta_to_angles_matrix(rho)
     return {
-        "q1": A[1], "q2": A[2], "q3": A[3], "q4": A[4], "q5": A[5], "q6": A[6],
+        "q1": A[1],
+        "q2": A[2],
+        "q3": A[3],
+        "q4": A[4],
+        "q5": A[5],
+        "q6": A[6],
         "g1": rho * A[1] + (1 - rho) * A[2],
         "g2": rho * A[4] + (1 - rho) * A[3],
     }
 
 
+@lru_cache(maxsize=64)
 def _stance_hip_chain(biped: Biped) -> Chain:
     """H = A0 - l1' u(q1) - (r1+r2) u(γ1) - l2' u(q2), A0 = (0, hp) the stance ankle."""
     r = _angle_rows(biped)
@@ -195,6 +209,7 @@ def _stance_hip_chain(biped: Biped) -> Chain:
     return chain
 
 
+@lru_cache(maxsize=64)
 def _swing_chains(biped: Biped) -> dict[str, Chain]:
     """Swing-leg points (relative to nothing: full chains from the stance ankle)."""
     r = _angle_rows(biped)
@@ -208,8 +223,16 @@ def _swing_chains(biped: Biped) -> dict[str, Chain]:
     sole = ankle.then(_term(biped, f.ankle_height_m, r["q5"]))
     heel = sole.then(_term(biped, -f.heel_m, r["q5"], np.pi / 2))
     toe = sole.then(_term(biped, f.toe_m, r["q5"], np.pi / 2))
-    return {"hip": hip, "C2": c2, "K": knee, "C1": c1, "ankle": ankle, "sole": sole,
-            "heel": heel, "toe": toe}
+    return {
+        "hip": hip,
+        "C2": c2,
+        "K": knee,
+        "C1": c1,
+        "ankle": ankle,
+        "sole": sole,
+        "heel": heel,
+        "toe": toe,
+    }
 
 
 def _r2_share(biped: Biped) -> float:
@@ -220,14 +243,17 @@ def _r2_share(biped: Biped) -> float:
 
 
 def stance_hip(
-    biped: Biped, theta: np.ndarray, dtheta: np.ndarray | None = None,
+    biped: Biped,
+    theta: np.ndarray,
+    dtheta: np.ndarray | None = None,
     ddtheta: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hip H position, velocity, acceleration (N, 2) [m, m/s, m/s²] in single support."""
     theta = np.atleast_2d(theta)
     z = np.zeros_like(theta)
     return _stance_hip_chain(biped).motion(
-        theta, z if dtheta is None else np.atleast_2d(dtheta),
+        theta,
+        z if dtheta is None else np.atleast_2d(dtheta),
         z if ddtheta is None else np.atleast_2d(ddtheta),
     )
 
@@ -246,8 +272,14 @@ def swing_chain(biped: Biped, point: str) -> Chain:
 # -- task coordinates: the gait's knots -----------------------------------------------------------
 #: Task coordinates of a single-support configuration: hip (x, z) [m], trunk angle q6 [rad],
 #: swing ankle (x, z) [m], swing foot angle q5 [rad], in the world frame of the step.
-TASK_NAMES = ("hip_x_m", "hip_z_m", "trunk_rad", "swing_ankle_x_m", "swing_ankle_z_m",
-              "swing_foot_rad")
+TASK_NAMES = (
+    "hip_x_m",
+    "hip_z_m",
+    "trunk_rad",
+    "swing_ankle_x_m",
+    "swing_ankle_z_m",
+    "swing_foot_rad",
+)
 
 
 def task_from_theta(biped: Biped, theta: np.ndarray) -> np.ndarray:
@@ -280,34 +312,53 @@ def leg_ik(
 
     Solves ankle - hip = l2' u(q_f) + (r1+r2) u(q_f - ρ φ) + l1' u(q_f - φ) with the knee flexion
     φ = q_f - q_t in [0, MAX_KNEE_FLEXION_RAD] (never hyper-extended).  The hip-to-ankle distance
-    is strictly decreasing in φ there, so the solution is unique; out of reach raises
-    :class:`~rollingknee.errors.UnreachableError`.
+    D(φ) is strictly decreasing there (dD²/dφ is a sum of negative terms), so the solution is
+    unique; it is found by Newton steps kept inside a shrinking bracket.  Out of reach raises
+    :class:`~rollingknee.errors.UnreachableError`, never a wrong answer.
     """
     l2p, rs, l1p, rho = biped.femur_m, biped.r_sum_m, biped.tibia_m, biped.knee_ratio
-    d = np.asarray(ankle_xz, dtype=float) - np.asarray(hip_xz, dtype=float)
-    dist = float(np.hypot(d[0], d[1]))
-    if not np.isfinite(dist):
-        raise UnreachableError(what, dist, 0.0, biped.params.leg_length_m)
-
-    def w(phi: float) -> np.ndarray:
-        # the hip-to-ankle vector with the femur vertical (q_f = 0)
-        return (l2p * np.array([0.0, -1.0])
-                + rs * np.array([np.sin(-rho * phi), -np.cos(-rho * phi)])
-                + l1p * np.array([np.sin(-phi), -np.cos(-phi)]))
-
+    dx = float(ankle_xz[0]) - float(hip_xz[0])
+    dz = float(ankle_xz[1]) - float(hip_xz[1])
+    dist2 = dx * dx + dz * dz
     reach_max = l2p + rs + l1p
-    reach_min = float(np.linalg.norm(w(MAX_KNEE_FLEXION_RAD)))
-    if dist > reach_max * (1 + 1e-12) or dist < reach_min:
-        raise UnreachableError(what, dist, reach_min, reach_max)
-    if dist >= reach_max:
-        phi = 0.0
-    else:
-        phi = brentq(lambda f: float(np.linalg.norm(w(f))) - dist, 0.0, MAX_KNEE_FLEXION_RAD,
-                     xtol=1e-14, rtol=1e-14)
-    wv = w(phi)
-    # angle of a vector v measured counter-clockwise from the downward vertical: atan2(vx, -vz)
-    q_f = float(np.arctan2(d[0], -d[1]) - np.arctan2(wv[0], -wv[1]))
-    q_f = float(np.arctan2(np.sin(q_f), np.cos(q_f)))
+    if not math.isfinite(dist2):
+        raise UnreachableError(what, float("nan"), 0.0, reach_max)
+
+    def w(phi: float) -> tuple[float, float]:
+        # hip-to-ankle vector with the femur vertical (q_f = 0)
+        return (
+            -rs * math.sin(rho * phi) - l1p * math.sin(phi),
+            -l2p - rs * math.cos(rho * phi) - l1p * math.cos(phi),
+        )
+
+    wx_m, wz_m = w(MAX_KNEE_FLEXION_RAD)
+    reach_min2 = wx_m * wx_m + wz_m * wz_m
+    if dist2 > reach_max * reach_max * (1 + 1e-12) or dist2 < reach_min2:
+        raise UnreachableError(what, math.sqrt(dist2), math.sqrt(reach_min2), reach_max)
+    lo, hi = 0.0, MAX_KNEE_FLEXION_RAD
+    # start from the hinge knee's law of cosines
+    c = (l1p * l1p + (l2p + rs) ** 2 - dist2) / (2.0 * l1p * (l2p + rs))
+    phi = math.acos(min(1.0, max(-1.0, c)))
+    for _ in range(60):
+        wx, wz = w(phi)
+        f = wx * wx + wz * wz - dist2
+        if f > 0.0:
+            lo = phi
+        else:
+            hi = phi
+        dwx = -rs * rho * math.cos(rho * phi) - l1p * math.cos(phi)
+        dwz = rs * rho * math.sin(rho * phi) + l1p * math.sin(phi)
+        df = 2.0 * (wx * dwx + wz * dwz)
+        step = phi - f / df if df < 0.0 else 0.5 * (lo + hi)
+        new = step if lo < step < hi else 0.5 * (lo + hi)
+        if abs(new - phi) < 1e-15 or hi - lo < 1e-15:
+            phi = new
+            break
+        phi = new
+    wx, wz = w(phi)
+    # angles measured counter-clockwise from the downward vertical: atan2(vx, -vz)
+    q_f = math.atan2(dx, -dz) - math.atan2(wx, -wz)
+    q_f = math.atan2(math.sin(q_f), math.cos(q_f))
     return q_f, q_f - phi
 
 

@@ -73,7 +73,9 @@ class Biped:
         if missing:
             raise UrdfError(f"URDF lacks joint(s) {', '.join(missing)} of the planar biped")
         if model.nq != 9 or model.nv != 9:
-            raise UrdfError(f"URDF gives nq = {model.nq}, nv = {model.nv}; the planar biped needs 9")
+            raise UrdfError(
+                f"URDF gives nq = {model.nq}, nv = {model.nv}; the planar biped needs 9"
+            )
         for s in SIDES:
             for frame in ("sole", "heel", "toe"):
                 if not model.existFrame(f"{s}_{frame}"):
@@ -81,8 +83,11 @@ class Biped:
         has_rod = all(f"{s}_knee_rolling" in names for s in SIDES)
         if has_rod != rolling:
             raise UrdfError(
-                "URDF has " + ("a rolling" if has_rod else "a revolute")
-                + " knee but a " + ("rolling" if rolling else "revolute") + " one was asked for"
+                "URDF has "
+                + ("a rolling" if has_rod else "a revolute")
+                + " knee but a "
+                + ("rolling" if rolling else "revolute")
+                + " one was asked for"
             )
         return cls(params=params, rolling=rolling, urdf=xml, model=model)
 
@@ -102,12 +107,22 @@ class Biped:
         knee, ankle."""
         _check_side(stance)
         sw = other_side(stance)
-        return (f"{stance}_ankle", f"{stance}_knee", f"{stance}_hip",
-                f"{sw}_hip", f"{sw}_knee", f"{sw}_ankle")
+        return (
+            f"{stance}_ankle",
+            f"{stance}_knee",
+            f"{stance}_hip",
+            f"{sw}_hip",
+            f"{sw}_knee",
+            f"{sw}_ankle",
+        )
 
     def actuated_index(self, stance: str) -> np.ndarray:
         """Indices into ``v`` (and ``q``) of :meth:`actuated_names`."""
-        return np.array([self.v_index[n] for n in self.actuated_names(stance)])
+        return self._actuated_index[stance].copy()
+
+    @cached_property
+    def _actuated_index(self) -> dict[str, np.ndarray]:
+        return {s: np.array([self.v_index[n] for n in self.actuated_names(s)]) for s in SIDES}
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame id by name."""
@@ -115,7 +130,7 @@ class Biped:
             raise ParameterError("frame", name, "a frame of the biped model")
         return self.model.getFrameId(name)
 
-    # -- geometry shortcuts -------------------------------------------------------------------------
+    # -- geometry shortcuts ----------------------------------------------------------------------
     @property
     def knee_ratio(self) -> float:
         """d(theta_knee)/d(total knee flexion): r1/(r1+r2) for the rolling knee, 1 for a hinge."""
@@ -160,8 +175,9 @@ class Biped:
     def frame_jacobian_xz(self, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
         """3x9 Jacobian of a frame's (vx, vz, wy) in the world-aligned frame at its origin."""
         fid = self.frame_id(frame)
-        J = pin.computeFrameJacobian(self.model, data, np.asarray(q, dtype=float), fid,
-                                     pin.LOCAL_WORLD_ALIGNED)
+        J = pin.computeFrameJacobian(
+            self.model, data, np.asarray(q, dtype=float), fid, pin.LOCAL_WORLD_ALIGNED
+        )
         return J[[0, 2, 4], :]
 
     def frame_xz_pitch(self, data: pin.Data, frame: str) -> np.ndarray:

@@ -6,6 +6,7 @@ The default robot is HYDROïD (``data/hydroid.toml``); every command takes ``--r
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import sys
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ __all__ = [
     "robot_from_dict",
 ]
 
-#: The three joint kinds of a leg, from the ground up, as in the paper's Fv = diag(fv1, fv2, fv3, ...).
+#: The three joint kinds of a leg, from the ground up, as in the paper's Fv = diag(fv1, fv2, ...).
 JOINT_KINDS = ("ankle", "knee", "hip")
 
 
@@ -133,7 +134,8 @@ class RobotParams:
         return self.r1_m / (self.r1_m + self.r2_m)
 
     def actuators(self) -> tuple[Actuator, ...]:
-        """The six actuators in the paper's θ order (support ankle, knee, hip, swing hip, knee, ankle)."""
+        """The six actuators in the paper's θ order (support ankle, knee, hip, swing hip, knee,
+        ankle)."""
         return (self.ankle, self.knee, self.hip, self.hip, self.knee, self.ankle)
 
     def with_radii(self, r1_m: float, r2_m: float) -> RobotParams:
@@ -204,7 +206,8 @@ def dump_robot_toml(params: RobotParams, header: str = "") -> str:
 
     def value(v: Any) -> str:
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+            # JSON string escapes (\\n, \\", \\uXXXX) are valid TOML basic-string escapes
+            return json.dumps(v, ensure_ascii=False)
         return repr(float(v))
 
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
@@ -278,15 +281,21 @@ def robot_from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotParams
             inertia_kgm2=r.num("foot.inertia_kgm2"),
         ),
         shank=Segment(
-            r.num("shank.mass_kg"), r.num("shank.com_from_ankle_m"), r.num("shank.inertia_kgm2"),
+            r.num("shank.mass_kg"),
+            r.num("shank.com_from_ankle_m"),
+            r.num("shank.inertia_kgm2"),
             r.num("shank.com_forward_m", signed=True, default=0.0),
         ),
         thigh=Segment(
-            r.num("thigh.mass_kg"), r.num("thigh.com_below_hip_m"), r.num("thigh.inertia_kgm2"),
+            r.num("thigh.mass_kg"),
+            r.num("thigh.com_below_hip_m"),
+            r.num("thigh.inertia_kgm2"),
             r.num("thigh.com_forward_m", signed=True, default=0.0),
         ),
         trunk=Segment(
-            r.num("trunk.mass_kg"), r.num("trunk.com_above_hip_m"), r.num("trunk.inertia_kgm2"),
+            r.num("trunk.mass_kg"),
+            r.num("trunk.com_above_hip_m"),
+            r.num("trunk.inertia_kgm2"),
             r.num("trunk.com_forward_m", signed=True, default=0.0),
         ),
         ankle=act["ankle"],
@@ -303,17 +312,17 @@ class _Reader:
         self.data = data
         self.source = source
 
-    def _get(self, dotted: str) -> Any:
+    def _get(self, dotted: str, valid: str = "a value") -> Any:
         node: Any = self.data
         for key in dotted.split("."):
             if not isinstance(node, dict) or key not in node:
-                raise ParameterError(dotted, "<missing>", "a value in the file", self.source)
+                raise ParameterError(dotted, "<missing>", valid, self.source)
             node = node[key]
         return node
 
     def text(self, dotted: str, default: str | None = None) -> str:
         try:
-            value = self._get(dotted)
+            value = self._get(dotted, "a string")
         except ParameterError:
             if default is not None:
                 return default
@@ -322,10 +331,18 @@ class _Reader:
             raise ParameterError(dotted, value, "a string", self.source)
         return value
 
-    def num(self, dotted: str, nonneg: bool = False, signed: bool = False,
-            default: float | None = None) -> float:
+    def num(
+        self, dotted: str, nonneg: bool = False, signed: bool = False, default: float | None = None
+    ) -> float:
+        valid = (
+            "a finite number"
+            if signed
+            else "a finite number >= 0"
+            if nonneg
+            else "a finite number > 0"
+        )
         try:
-            value = self._get(dotted)
+            value = self._get(dotted, valid)
         except ParameterError:
             if default is None:
                 raise

@@ -49,8 +49,14 @@ _SEG_W = 0.04  # drawn thickness of the segments [m]
 def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
     """Homogeneous transform from xyz and roll-pitch-yaw (yourdfpy stores origins as 4x4)."""
     r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                              math.cos(y), math.sin(y))
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     T = np.eye(4)
     T[:3, :3] = [
         [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -64,13 +70,12 @@ def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
 def _inertial(mass: float, com_xyz, iyy: float) -> yourdfpy.Inertial:
     # The planar model only uses the pitch inertia iyy; ixx = izz = iyy keeps the 3-D tensor
     # physical (triangle inequality) for tools that want one.
-    return yourdfpy.Inertial(
-        origin=_origin(com_xyz), mass=mass, inertia=np.diag([iyy, iyy, iyy])
-    )
+    return yourdfpy.Inertial(origin=_origin(com_xyz), mass=mass, inertia=np.diag([iyy, iyy, iyy]))
 
 
-def _box_z(name: str, z_top: float, z_bottom: float, color: str, x_off: float = 0.0,
-           width: float = _SEG_W) -> yourdfpy.Visual:
+def _box_z(
+    name: str, z_top: float, z_bottom: float, color: str, x_off: float = 0.0, width: float = _SEG_W
+) -> yourdfpy.Visual:
     """A box drawn along the link's z axis between two heights [m]."""
     length = max(z_top - z_bottom, 1e-4)
     return yourdfpy.Visual(
@@ -93,7 +98,11 @@ def _cylinder_y(name: str, radius: float, color: str, z: float = 0.0) -> yourdfp
 
 def _revolute(name, parent, child, xyz, mimic: yourdfpy.Mimic | None = None) -> yourdfpy.Joint:
     return yourdfpy.Joint(
-        name=name, type="revolute", parent=parent, child=child, origin=_origin(xyz),
+        name=name,
+        type="revolute",
+        parent=parent,
+        child=child,
+        origin=_origin(xyz),
         axis=np.array([0.0, 1.0, 0.0]),
         limit=yourdfpy.Limit(effort=500.0, velocity=20.0, lower=-math.pi, upper=math.pi),
         mimic=mimic,
@@ -115,7 +124,9 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
         yourdfpy.Link(name="base_z_link"),
         yourdfpy.Link(
             name="trunk",
-            inertial=_inertial(p.trunk.mass_kg, (p.trunk.com_forward_m, 0.0, p.trunk.com_m), p.trunk.inertia_kgm2),
+            inertial=_inertial(
+                p.trunk.mass_kg, (p.trunk.com_forward_m, 0.0, p.trunk.com_m), p.trunk.inertia_kgm2
+            ),
             visuals=[
                 _box_z("trunk_body", p.trunk_length_m, 0.0, "trunk", width=0.10),
                 _box_z("pelvis", 0.02, -0.02, "trunk", width=0.06),
@@ -124,18 +135,30 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
     ]
     joints = [
         yourdfpy.Joint(
-            name="base_x", type="prismatic", parent="world", child="base_x_link",
-            origin=_origin(), axis=np.array([1.0, 0.0, 0.0]),
+            name="base_x",
+            type="prismatic",
+            parent="world",
+            child="base_x_link",
+            origin=_origin(),
+            axis=np.array([1.0, 0.0, 0.0]),
             limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-1000.0, upper=1000.0),
         ),
         yourdfpy.Joint(
-            name="base_z", type="prismatic", parent="base_x_link", child="base_z_link",
-            origin=_origin(), axis=np.array([0.0, 0.0, 1.0]),
+            name="base_z",
+            type="prismatic",
+            parent="base_x_link",
+            child="base_z_link",
+            origin=_origin(),
+            axis=np.array([0.0, 0.0, 1.0]),
             limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-10.0, upper=10.0),
         ),
         yourdfpy.Joint(
-            name="base_pitch", type="revolute", parent="base_z_link", child="trunk",
-            origin=_origin(), axis=np.array([0.0, 1.0, 0.0]),
+            name="base_pitch",
+            type="revolute",
+            parent="base_z_link",
+            child="trunk",
+            origin=_origin(),
+            axis=np.array([0.0, 1.0, 0.0]),
             limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-math.pi, upper=math.pi),
         ),
     ]
@@ -145,72 +168,112 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
         if rolling:
             femur_len = l2 - r2  # H to C2
             tibia_top = l1 - r1  # A to C1
-            links.append(yourdfpy.Link(
-                name=femur,
-                inertial=_inertial(p.thigh.mass_kg, (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
-                                   p.thigh.inertia_kgm2),
-                visuals=[_box_z(f"{femur}_body", 0.0, -femur_len, "femur"),
-                         _cylinder_y(f"{femur}_cylinder", r2, "femur_cylinder", -femur_len)],
-            ))
-            links.append(yourdfpy.Link(
-                name=f"{side}_rod",
-                visuals=[_box_z(f"{side}_rod_body", 0.0, -(r1 + r2), "rod", width=0.012)],
-            ))
-            links.append(yourdfpy.Link(
-                name=tibia,
-                inertial=_inertial(p.shank.mass_kg, (p.shank.com_forward_m, 0.0, -tibia_top + p.shank.com_m),
-                                   p.shank.inertia_kgm2),
-                visuals=[_cylinder_y(f"{tibia}_cylinder", r1, "tibia_cylinder"),
-                         _box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia")],
-            ))
+            links.append(
+                yourdfpy.Link(
+                    name=femur,
+                    inertial=_inertial(
+                        p.thigh.mass_kg,
+                        (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
+                        p.thigh.inertia_kgm2,
+                    ),
+                    visuals=[
+                        _box_z(f"{femur}_body", 0.0, -femur_len, "femur"),
+                        _cylinder_y(f"{femur}_cylinder", r2, "femur_cylinder", -femur_len),
+                    ],
+                )
+            )
+            links.append(
+                yourdfpy.Link(
+                    name=f"{side}_rod",
+                    visuals=[_box_z(f"{side}_rod_body", 0.0, -(r1 + r2), "rod", width=0.012)],
+                )
+            )
+            links.append(
+                yourdfpy.Link(
+                    name=tibia,
+                    inertial=_inertial(
+                        p.shank.mass_kg,
+                        (p.shank.com_forward_m, 0.0, -tibia_top + p.shank.com_m),
+                        p.shank.inertia_kgm2,
+                    ),
+                    visuals=[
+                        _cylinder_y(f"{tibia}_cylinder", r1, "tibia_cylinder"),
+                        _box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia"),
+                    ],
+                )
+            )
             joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
             joints.append(_revolute(f"{side}_knee", femur, f"{side}_rod", (0.0, 0.0, -femur_len)))
-            joints.append(_revolute(
-                f"{side}_knee_rolling", f"{side}_rod", tibia, (0.0, 0.0, -(r1 + r2)),
-                mimic=yourdfpy.Mimic(joint=f"{side}_knee", multiplier=r2 / r1, offset=0.0),
-            ))
+            joints.append(
+                _revolute(
+                    f"{side}_knee_rolling",
+                    f"{side}_rod",
+                    tibia,
+                    (0.0, 0.0, -(r1 + r2)),
+                    mimic=yourdfpy.Mimic(joint=f"{side}_knee", multiplier=r2 / r1, offset=0.0),
+                )
+            )
             joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -tibia_top)))
         else:
-            links.append(yourdfpy.Link(
-                name=femur,
-                inertial=_inertial(p.thigh.mass_kg, (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
-                                   p.thigh.inertia_kgm2),
-                visuals=[_box_z(f"{femur}_body", 0.0, -l2, "femur")],
-            ))
-            links.append(yourdfpy.Link(
-                name=tibia,
-                inertial=_inertial(p.shank.mass_kg, (p.shank.com_forward_m, 0.0, -l1 + p.shank.com_m),
-                                   p.shank.inertia_kgm2),
-                visuals=[_box_z(f"{tibia}_body", 0.0, -l1, "tibia")],
-            ))
+            links.append(
+                yourdfpy.Link(
+                    name=femur,
+                    inertial=_inertial(
+                        p.thigh.mass_kg,
+                        (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
+                        p.thigh.inertia_kgm2,
+                    ),
+                    visuals=[_box_z(f"{femur}_body", 0.0, -l2, "femur")],
+                )
+            )
+            links.append(
+                yourdfpy.Link(
+                    name=tibia,
+                    inertial=_inertial(
+                        p.shank.mass_kg,
+                        (p.shank.com_forward_m, 0.0, -l1 + p.shank.com_m),
+                        p.shank.inertia_kgm2,
+                    ),
+                    visuals=[_box_z(f"{tibia}_body", 0.0, -l1, "tibia")],
+                )
+            )
             joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
             joints.append(_revolute(f"{side}_knee", femur, tibia, (0.0, 0.0, -l2)))
             joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -l1)))
-        links.append(yourdfpy.Link(
-            name=foot,
-            inertial=_inertial(f.mass_kg, (f.com_x_m, 0.0, f.com_z_m), f.inertia_kgm2),
-            visuals=[
-                yourdfpy.Visual(
-                    name=f"{foot}_sole",
-                    origin=_origin((0.5 * (f.toe_m - f.heel_m), 0.0, -0.75 * f.ankle_height_m)),
-                    geometry=yourdfpy.Geometry(box=yourdfpy.Box(size=np.array(
-                        [f.length_m, 0.08, 0.5 * f.ankle_height_m]))),
-                    material=yourdfpy.Material(name="foot"),
-                ),
-                _box_z(f"{foot}_ankle", 0.0, -0.5 * f.ankle_height_m, "foot", width=0.03),
-            ],
-        ))
+        links.append(
+            yourdfpy.Link(
+                name=foot,
+                inertial=_inertial(f.mass_kg, (f.com_x_m, 0.0, f.com_z_m), f.inertia_kgm2),
+                visuals=[
+                    yourdfpy.Visual(
+                        name=f"{foot}_sole",
+                        origin=_origin((0.5 * (f.toe_m - f.heel_m), 0.0, -0.75 * f.ankle_height_m)),
+                        geometry=yourdfpy.Geometry(
+                            box=yourdfpy.Box(
+                                size=np.array([f.length_m, 0.08, 0.5 * f.ankle_height_m])
+                            )
+                        ),
+                        material=yourdfpy.Material(name="foot"),
+                    ),
+                    _box_z(f"{foot}_ankle", 0.0, -0.5 * f.ankle_height_m, "foot", width=0.03),
+                ],
+            )
+        )
         for frame, x in (("sole", 0.0), ("heel", -f.heel_m), ("toe", f.toe_m)):
             links.append(yourdfpy.Link(name=f"{side}_{frame}"))
-            joints.append(_fixed(f"{side}_{frame}_joint", foot, f"{side}_{frame}",
-                                 (x, 0.0, -f.ankle_height_m)))
+            joints.append(
+                _fixed(
+                    f"{side}_{frame}_joint", foot, f"{side}_{frame}", (x, 0.0, -f.ankle_height_m)
+                )
+            )
     materials = [
         yourdfpy.Material(name=n, color=yourdfpy.Color(rgba=np.array(c)))
         for n, c in _COLORS.items()
     ]
     kind = "rolling_knee" if rolling else "revolute_knee"
-    return yourdfpy.Robot(name=f"{p.name.lower()}_{kind}", links=links, joints=joints,
-                          materials=materials)
+    return yourdfpy.Robot(
+        name=f"{p.name.lower()}_{kind}", links=links, joints=joints, materials=materials
+    )
 
 
 def urdf_xml(params: RobotParams, rolling: bool = True) -> str:
@@ -230,21 +293,35 @@ def urdf_xml(params: RobotParams, rolling: bool = True) -> str:
         if joint.mimic is not None:
             (element,) = root.xpath(f"joint[@name='{joint.name}']")
             if element.find("mimic") is None:
-                etree.SubElement(element, "mimic", attrib={
-                    "joint": joint.mimic.joint,
-                    "multiplier": repr(float(joint.mimic.multiplier)),
-                    "offset": repr(float(joint.mimic.offset or 0.0)),
-                })
-    knee = (f"rolling knee r1 = {params.r1_m!r} m, r2 = {params.r2_m!r} m" if rolling
-            else "revolute knee")
-    root.insert(0, etree.Comment(
-        f" Generated by rollingknee from {Path(params.source).name}: {params.name}, {knee}. "
-        "Planar: world -> base_x -> base_z -> base_pitch -> trunk (trunk origin = hip point H). "
-        "Axes: x forward, z up, revolute joints about +y. Only the pitch inertia iyy is physical; "
-        "ixx = izz = iyy. "
-    ))
-    return etree.tostring(root, pretty_print=True, xml_declaration=True,
-                          encoding="UTF-8").decode("utf-8")
+                etree.SubElement(
+                    element,
+                    "mimic",
+                    attrib={
+                        "joint": joint.mimic.joint,
+                        "multiplier": repr(float(joint.mimic.multiplier)),
+                        "offset": repr(float(joint.mimic.offset or 0.0)),
+                    },
+                )
+    knee = (
+        f"rolling knee r1 = {params.r1_m!r} m, r2 = {params.r2_m!r} m"
+        if rolling
+        else "revolute knee"
+    )
+    # "--" may not appear inside an XML comment
+    source = Path(params.source).name.replace("--", "- -")
+    name = params.name.replace("--", "- -")
+    root.insert(
+        0,
+        etree.Comment(
+            f" Generated by rollingknee from {source}: {name}, {knee}. "
+            "Planar: world -> base_x -> base_z -> base_pitch -> trunk (trunk origin = hip point "
+            "H). Axes: x forward, z up, revolute joints about +y. Only the pitch inertia iyy is "
+            "physical; ixx = izz = iyy. "
+        ),
+    )
+    return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode(
+        "utf-8"
+    )
 
 
 def write_urdf(params: RobotParams, path: str | Path, rolling: bool = True) -> Path:

@@ -1,0 +1,259 @@
+"""Command line: ``rollingknee <command> ...`` (also ``python -m rollingknee``).
+
+Errors the user can fix (bad values, broken files) print one line and exit with status 2; Ctrl-C
+exits with 130 after saving what can be saved.  Heavy imports happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+__all__ = ["main"]
+
+
+def _robot(args: argparse.Namespace):
+    import math
+
+    from .errors import ParameterError
+    from .params import load_robot
+
+    params = load_robot(args.robot)
+    shortest = min(params.tibia_length_m, params.thigh_length_m)
+    for flag in ("r1", "r2"):
+        value = getattr(args, flag, None)
+        if value is not None and not (math.isfinite(value) and 0.0 < value < shortest):
+            raise ParameterError(
+                f"--{flag}", value, f"a radius in (0, {shortest:g}) m with r1 + r2 < {shortest:g} m"
+            )
+    if getattr(args, "r1", None) is not None or getattr(args, "r2", None) is not None:
+        params = params.with_radii(
+            params.r1_m if args.r1 is None else args.r1,
+            params.r2_m if args.r2 is None else args.r2,
+        )
+    return params
+
+
+def _biped(args: argparse.Namespace):
+    from .model import Biped
+
+    return Biped.from_params(_robot(args), rolling=not getattr(args, "revolute", False))
+
+
+def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
+    p.add_argument(
+        "--robot",
+        metavar="FILE",
+        default=None,
+        help="robot parameter file (TOML); default: the packaged HYDROïD",
+    )
+    if radii:
+        p.add_argument("--r1", type=float, default=None, help="tibia cylinder radius [m]")
+        p.add_argument("--r2", type=float, default=None, help="femur cylinder radius [m]")
+        p.add_argument(
+            "--revolute", action="store_true", help="plain hinge knee instead of the rolling knee"
+        )
+
+
+# -- commands -------------------------------------------------------------------------------------
+def _cmd_info(args: argparse.Namespace) -> int:
+    biped = _biped(args)
+    p = biped.params
+    lines = [
+        f"robot        {p.name}: {p.description}",
+        f"source       {p.source}",
+        f"mass         {p.total_mass_kg:.4f} kg (Pinocchio model: {biped.total_mass_kg:.4f} kg)",
+        f"height       {p.standing_height_m:.4f} m standing",
+        f"lengths      tibia l1 = {p.tibia_length_m:g} m, thigh l2 = {p.thigh_length_m:g} m, "
+        f"trunk l3 = {p.trunk_length_m:g} m",
+        f"foot         heel lp = {p.foot.heel_m:g} m, length Lp = {p.foot.length_m:g} m, "
+        f"ankle height hp = {p.foot.ankle_height_m:g} m",
+        "knee         "
+        + (
+            f"rolling, r1 = {p.r1_m:g} m (tibia), r2 = {p.r2_m:g} m (femur), "
+            f"ratio r1/(r1+r2) = {biped.knee_ratio:.4f}"
+            if biped.rolling
+            else "revolute"
+        ),
+        f"segments     trunk {p.trunk.mass_kg:g} kg, thigh {p.thigh.mass_kg:g} kg, "
+        f"shank {p.shank.mass_kg:g} kg, foot {p.foot.mass_kg:g} kg",
+        f"model        nq = {biped.model.nq}, nv = {biped.model.nv}",
+        "joints       " + ", ".join(n for n in biped.model.names[1:]),
+        "actuators    fv [N·m·s/rad] / cs [N·m] / kJ [W/(N·m)²]: "
+        + "; ".join(
+            f"{k} {a.fv_Nms_per_rad:g}/{a.cs_Nm:g}/{a.kj_W_per_Nm2:g}"
+            for k, a in (("ankle", p.ankle), ("knee", p.knee), ("hip", p.hip))
+        ),
+    ]
+    print("\n".join(lines))
+    return 0
+
+
+def _cmd_urdf(args: argparse.Namespace) -> int:
+    from .urdf import write_urdf
+
+    params = _robot(args)
+    path = write_urdf(params, args.out, rolling=not args.revolute)
+    print(f"wrote {path}")
+    return 0
+
+
+def _cmd_optimize(args: argparse.Namespace) -> int:
+    from .gait import GaitProblem
+    from .gaitfile import save_gait
+    from .optimize import optimize_gait
+    from .summary import gait_summary
+
+    biped = _biped(args)
+    problem = GaitProblem(
+        biped,
+        speed_mps=args.speed,
+        stance=args.stance,
+        dry_friction=not args.no_dry_friction,
+        n_samples=args.samples,
+    )
+    result = optimize_gait(
+        problem,
+        optimizer=args.optimizer,
+        seed=args.seed,
+        starts=args.starts,
+        progress=not args.quiet,
+    )
+    path = save_gait(result, args.out)
+    from .gaitfile import load_gait
+
+    print(gait_summary(load_gait(path)))
+    print(f"wrote {path}")
+    if result.interrupted:
+        print("interrupted: the file holds the best gait found so far", file=sys.stderr)
+        return 130
+    return 0 if result.feasible else 1
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    """The main job: optimize HYDROïD's default gait, print it, write its figures and animation."""
+    from .gait import GaitProblem
+    from .gaitfile import load_gait, save_gait
+    from .optimize import optimize_gait
+    from .summary import gait_summary
+
+    out = Path(args.out)
+    biped = _biped(args)
+    problem = GaitProblem(biped, speed_mps=args.speed)
+    result = optimize_gait(problem, progress=not args.quiet)
+    gait_path = save_gait(result, out / "gait.json")
+    gait = load_gait(gait_path)
+    print(gait_summary(gait))
+    print(f"gait file    {gait_path}")
+    for line in _demo_outputs(gait, out):
+        print(line)
+    return 0 if result.feasible else 1
+
+
+def _demo_outputs(gait, out: Path) -> list[str]:
+    """Figures and animation of the demo gait (present once the viewer modules exist)."""
+    lines = []
+    try:
+        from .plots import plot_gait
+    except ImportError:  # pragma: no cover - during development only
+        return lines
+    files = plot_gait(gait, out / "figures")
+    lines.append(f"figures      {out / 'figures'} ({len(files)} files)")
+    from .animation import export_html
+
+    html = export_html(gait, out / "animation.html", steps=4)
+    lines.append(f"animation    {html} (open it in a browser; no server needed)")
+    return lines
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    from .gaitfile import load_gait
+    from .summary import gait_summary
+
+    print(gait_summary(load_gait(args.gait)))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="rollingknee",
+        description="Planar biped with rolling-contact knees: model, energy-optimal gaits, "
+        "studies, animation.",
+    )
+    parser.add_argument("--version", action="version", version=f"rollingknee {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("info", help="masses, lengths, radii, model size and joints")
+    _add_robot_options(p)
+    p.set_defaults(func=_cmd_info)
+
+    p = sub.add_parser("urdf", help="write the URDF for given knee radii")
+    _add_robot_options(p)
+    p.add_argument("--out", required=True, metavar="PATH")
+    p.set_defaults(func=_cmd_urdf)
+
+    p = sub.add_parser("optimize", help="find the least-energy cyclic gait at one speed")
+    _add_robot_options(p)
+    p.add_argument("--speed", type=float, required=True, help="walking speed [m/s]")
+    p.add_argument("--no-dry-friction", action="store_true", help="set cs = 0 at every joint")
+    p.add_argument("--optimizer", default="slsqp", help="slsqp (default) or nelder-mead")
+    p.add_argument("--seed", type=int, default=0, help="seed of the multi-start (default 0)")
+    p.add_argument("--starts", type=int, default=3, help="number of starts (default 3)")
+    p.add_argument("--samples", type=int, default=201, help="time samples per step (201)")
+    p.add_argument(
+        "--stance",
+        default="right",
+        choices=("left", "right"),
+        help="stance leg of the step (default right)",
+    )
+    p.add_argument("--out", required=True, metavar="GAIT.json")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_optimize)
+
+    p = sub.add_parser(
+        "demo", help="the main job: optimize, show, plot and animate the default gait"
+    )
+    _add_robot_options(p)
+    p.add_argument("--speed", type=float, default=0.5, help="walking speed [m/s] (0.5)")
+    p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (out/demo)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("show", help="print a gait file's summary")
+    p.add_argument("gait", metavar="GAIT.json")
+    p.set_defaults(func=_cmd_show)
+
+    for extra in _EXTRA_COMMANDS:
+        extra(sub)
+    return parser
+
+
+_EXTRA_COMMANDS: list = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    from .errors import RollingKneeError
+
+    parser = build_parser()
+    args = parser.parse_args(list(argv) if argv is not None else None)
+    try:
+        return int(args.func(args) or 0)
+    except RollingKneeError as exc:
+        print(f"rollingknee: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rollingknee: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        name = getattr(exc, "filename", None) or ""
+        print(f"rollingknee: error: {name}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,70 @@
+"""Shared fixtures: HYDROïD parameters, the rolling / revolute bipeds, random single-support states.
+
+The reference computations they rely on live in ``tests/reference.py``.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from reference import SWING, flat_stance_state, random_theta
+
+from rollingknee.model import Biped
+from rollingknee.params import load_robot
+
+
+# -- robots --------------------------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def params():
+    """HYDROïD, the packaged robot (r1 = r2 = 0.05 m)."""
+    return load_robot()
+
+
+@pytest.fixture(scope="session")
+def rolling(params):
+    """HYDROïD with rolling-contact knees."""
+    return Biped.from_params(params, rolling=True)
+
+
+@pytest.fixture(scope="session")
+def revolute(params):
+    """HYDROïD with revolute (hinge) knees."""
+    return Biped.from_params(params, rolling=False)
+
+
+@pytest.fixture(scope="session")
+def rolling_asym(params):
+    """Rolling knees with r1 != r2 (r2/r1 = 7/3), so that a swap of r1 and r2 shows."""
+    return Biped.from_params(params.with_radii(0.03, 0.07), rolling=True)
+
+
+@pytest.fixture(scope="session", params=["rolling", "rolling_asym", "revolute"])
+def biped(request):
+    """Each of the three model variants in turn."""
+    return request.getfixturevalue(request.param)
+
+
+# -- random states ---------------------------------------------------------------------------
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20240611)
+
+
+@pytest.fixture(scope="session")
+def random_support_state():
+    """draw(biped, rng, stance) -> (stance, theta, dtheta, ddtheta, q, v, a), single support."""
+
+    def draw(biped: Biped, rng, stance: str | None = None):
+        stance = stance or ("left", "right")[int(rng.integers(2))]
+        theta = random_theta(rng, biped)
+        dtheta = rng.uniform(-2.0, 2.0, 6)
+        ddtheta = rng.uniform(-8.0, 8.0, 6)
+        q, v, a = flat_stance_state(biped, stance, theta, dtheta, ddtheta)
+        return SimpleNamespace(stance=stance, swing=SWING[stance], theta=theta, dtheta=dtheta,
+                               ddtheta=ddtheta, q=q, v=v, a=a)
+
+    return draw
+
+

@@ -68,3 +68,21 @@ def random_support_state():
     return draw
 
 
+
+
+# -- one optimized gait, shared by the gait, gait-file and CLI tests ----------------------------
+@pytest.fixture(scope="session")
+def optimized(rolling):
+    """An SLSQP-optimized gait of HYDROïD at 0.5 m/s (one start, ~3 s)."""
+    from rollingknee.gait import GaitProblem
+    from rollingknee.optimize import optimize_gait
+
+    return optimize_gait(GaitProblem(rolling, 0.5), starts=1)
+
+
+@pytest.fixture(scope="session")
+def gait_path(optimized, tmp_path_factory):
+    """The optimized gait written as a gait file."""
+    from rollingknee.gaitfile import save_gait
+
+    return save_gait(optimized, tmp_path_factory.mktemp("gait") / "gait.json")

@@ -397,7 +397,7 @@ def _find_legs(robot: _Robot) -> tuple[_Leg, _Leg]:
         legs.append(_classify(robot, _Leg(label=m.names[root]), chain[chain.index(root):], root))
     votes = [_side_vote(robot, robot.subtree(g.hip)) for g in legs]
     by_y = robot.pos(legs[0].hip)[1] >= robot.pos(legs[1].hip)[1]  # True: legs[0] is at +y
-    if votes[0] != votes[1] and (votes[0] > 0) != (votes[1] > 0) and 0 not in votes:
+    if votes[0] * votes[1] < 0:  # the names tell left from right
         first_left = votes[0] > 0
         if first_left != by_y:
             # Left leg at -y: the robot faces -x (e.g. iCub's root frame has x backwards).
@@ -423,16 +423,20 @@ def _classify(robot: _Robot, leg: _Leg, own: list[int], root: int) -> _Leg:
         return hits[0] if len(hits) == 1 else None
 
     knee = named(_KNEE, pitch)
-    if knee is None and len(pitch) >= 2:
+    if knee is None and len(pitch) >= 2:  # unnamed (e.g. Talos's leg_*_4_joint): second one
         knee = pitch[1]
     if knee is None:
         raise ReductionError(f"{name}: leg {leg.label} has no knee pitch joint ({_NEEDS})")
     before, after = pitch[:pitch.index(knee)], pitch[pitch.index(knee) + 1:]
-    hip = named(_HIP, before) or (before[-1] if before else None)
+    hip = named(_HIP, before)
+    if hip is None and before:
+        hip = before[-1]
     if hip is None:
         raise ReductionError(f"{name}: leg {leg.label} has no hip pitch joint above its knee "
                              f"{m.names[knee]} ({_NEEDS})")
-    ankle = named(_ANKLE, after) or (after[0] if after else None)
+    ankle = named(_ANKLE, after)
+    if ankle is None and after:
+        ankle = after[0]
     leg.hip, leg.knee, leg.ankle = hip, knee, ankle
     below_knee = robot.subtree(knee)
     leg.foot = robot.subtree(ankle) if ankle is not None else set()
@@ -628,7 +632,8 @@ def _reduce(name: str) -> tuple[RobotParams, str]:
         f"Source: {Path(robot.urdf).name or name} via example_robot_data.load({name!r}); 3-D mass "
         f"{params.total_mass_kg:.6g} kg.",
         "Standing pose: the 3-D neutral configuration (pin.neutral), z up; hip point H = midpoint "
-        f"of the hip pitch joints, (x, z) = ({robot.fx * Hx + 0.0:.6g}, {Hz:.6g}) m in the 3-D frame.",
+        f"of the hip pitch joints, (x, z) = ({robot.fx * Hx + 0.0:.6g}, {Hz:.6g}) m in the 3-D "
+        "frame.",
     ]
     if robot.fx < 0:
         lines.append("The robot faces -x (its left leg is at -y): x is mirrored, so that the "
@@ -653,7 +658,9 @@ def _reduce(name: str) -> tuple[RobotParams, str]:
         "H): the planar model standing at H has the 3-D mass, sagittal COM and pitch inertia "
         "about H.",
     ]
-    if max(abs(robot.pos(g.knee)[0] - robot.pos(g.hip)[0]) for g in legs) > 1e-3:
+    bend = max(max(abs(robot.pos(g.knee)[0] - robot.pos(g.hip)[0]),
+                   abs(g.ankle_point(robot)[0] - robot.pos(g.knee)[0])) for g in legs)
+    if bend > 1e-3:
         lines.append("The 3-D leg is not straight at neutral; the planar one is (lengths kept, "
                      "the COM offsets absorb the difference).")
     lines.append("Defaults:")

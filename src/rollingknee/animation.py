@@ -1,0 +1,598 @@
+"""Meshcat animation of a gait: several consecutive steps, legs alternating, robot moving forward.
+
+The scene holds the robot's URDF visual geometry (boxes and the two knee cylinders of each leg,
+parsed by Pinocchio from the gait file's own ``urdf_xml``, in the URDF's colours), a dark spoke on
+every knee cylinder so that one sees them roll on each other, the ground (a thin box with its top
+at z = 0), the zero-moment point (a small sphere) and the ground reaction force (an arrow from the
+ZMP along F, its length proportional to |F|).
+
+Two ways to look at it:
+
+* :func:`export_html` writes one self-contained HTML file (meshcat's static HTML, the animation
+  embedded and set to autoplay in a loop) that any browser opens without a server.  No server is
+  started for it either: the scene is kept in-process by :class:`_OfflineWindow`, which runs
+  meshcat's own server-side scene code.
+* :meth:`GaitViewer.serve` starts meshcat's web server bound to 127.0.0.1 only (meshcat's own
+  launcher listens on every interface), sends the scene and plays it; a browser at the printed URL
+  shows it live.  :meth:`GaitViewer.jupyter_cell` gives the notebook view (static by default, live
+  with ``ROLLINGKNEE_DISPLAY=1``).
+
+>>> from rollingknee import load_gait
+>>> from rollingknee.animation import GaitViewer, export_html
+>>> export_html(load_gait("gait.json"), "walk.html", steps=4)        # doctest: +SKIP
+>>> GaitViewer(load_gait("gait.json")).show()                         # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import select
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._io import atomic_write_text
+from .errors import GaitFileError, ParameterError, RollingKneeError
+from .gaitfile import GaitFile, load_gait
+
+__all__ = [
+    "DEFAULT_FPS",
+    "GRF_SCALE_M_PER_N",
+    "GaitViewer",
+    "ViewerError",
+    "WalkTrajectory",
+    "export_html",
+    "walk_trajectory",
+]
+
+DEFAULT_FPS = 30  #: animation key frames per second of gait time
+GRF_SCALE_M_PER_N = 1.0e-3  #: drawn arrow length per newton of ground reaction [m/N]
+LOCALHOST = "127.0.0.1"
+
+ROOT = "rollingknee"  # meshcat path of everything this module draws
+GROUND_RGBA = (0.78, 0.78, 0.76, 1.0)
+ZMP_RGBA = (0.90, 0.05, 0.05, 1.0)
+GRF_RGBA = (0.90, 0.05, 0.05, 1.0)
+SPOKE_RGBA = (0.08, 0.08, 0.08, 1.0)
+_SERVER_START_TIMEOUT_S = 30.0
+
+
+class ViewerError(RollingKneeError):
+    """The viewer cannot start (meshcat server failed) or the gait cannot be animated."""
+
+
+# -- the walk: several steps of the periodic gait ---------------------------------------------
+@dataclass(frozen=True)
+class WalkTrajectory:
+    """``steps`` consecutive steps resampled at ``fps``: the legs swap every step and the robot
+    moves forward by ``step_length`` per step (world frame of the first step)."""
+
+    t: np.ndarray  # (F,) animation time [s]
+    q: np.ndarray  # (F, 9) Pinocchio configuration
+    step: np.ndarray  # (F,) index of the step each frame belongs to
+    stance: tuple[str, ...]  # (F,) stance side of each frame
+    zmp_x: np.ndarray  # (F,) ZMP in the world frame [m]
+    grf: np.ndarray  # (F, 3) F1x [N], F1z [N], Cy [N·m]
+    fps: float
+    steps: int
+    step_length: float
+    step_duration: float
+
+
+def _check_steps(steps: Any) -> int:
+    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+        raise ParameterError("steps", steps, "an integer >= 1")
+    return int(steps)
+
+
+def _as_gait(gait: GaitFile | str | os.PathLike) -> GaitFile:
+    if isinstance(gait, GaitFile):
+        g = gait
+    elif isinstance(gait, (str, os.PathLike)):
+        g = load_gait(gait)
+    else:
+        raise ParameterError("gait", type(gait).__name__, "a GaitFile or the path of a gait file")
+    if g.samples["t"].shape[0] < 2:
+        raise GaitFileError(f"{g.path}: the gait has no samples (infeasible optimization?); "
+                            "nothing to animate")
+    return g
+
+
+def walk_trajectory(gait: GaitFile, steps: int = 4, fps: float = DEFAULT_FPS) -> WalkTrajectory:
+    """Chain ``steps`` steps of ``gait`` (leg swap + forward shift per step), resampled at ``fps``.
+
+    Step k is the file's step with the legs swapped k times and x_H shifted by k·d; frame times
+    are k·T + τ.  Positions are continuous at the impacts (the file's last sample is the next
+    step's first one, legs relabelled); signals are linearly interpolated between samples.
+    """
+    gait = _as_gait(gait)
+    steps = _check_steps(steps)
+    if not (isinstance(fps, (int, float)) and math.isfinite(fps) and 1 <= fps <= 240):
+        raise ParameterError("fps", fps, "a frame rate in [1, 240] per second")
+    s = gait.samples
+    ts = s["t"] - s["t"][0]
+    T = float(gait.doc["step_duration"])
+    d = float(gait.doc["step_length"])
+    first = gait.doc["stance_side"]
+    other = "left" if first == "right" else "right"
+    n_frames = int(math.floor(steps * T * fps + 1e-9)) + 1
+    t = np.arange(n_frames) / fps
+    if t[-1] < steps * T - 1e-9:
+        t = np.append(t, steps * T)
+    k = np.minimum((t // T).astype(int), steps - 1)
+    tau = np.clip(t - k * T, 0.0, ts[-1])
+    q_step = np.column_stack([np.interp(tau, ts, s["q"][:, j]) for j in range(9)])
+    grf = np.column_stack([np.interp(tau, ts, s["grf"][:, j]) for j in range(3)])
+    zmp = np.interp(tau, ts, s["zmp_x"]) + k * d
+    q = q_step.copy()
+    odd = k % 2 == 1
+    q[odd, 3:6], q[odd, 6:9] = q_step[odd, 6:9], q_step[odd, 3:6]
+    q[:, 0] += k * d
+    stance = tuple(first if kk % 2 == 0 else other for kk in k)
+    return WalkTrajectory(t=t, q=q, step=k, stance=stance, zmp_x=zmp, grf=grf, fps=float(fps),
+                          steps=steps, step_length=d, step_duration=T)
+
+
+# -- transforms --------------------------------------------------------------------------------
+def _rot_x(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _rot_y(a: float) -> np.ndarray:
+    c, s = math.cos(a), math.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _homogeneous(R: np.ndarray | None = None, p=(0.0, 0.0, 0.0)) -> np.ndarray:
+    T = np.eye(4)
+    if R is not None:
+        T[:3, :3] = R
+    T[:3, 3] = p
+    return T
+
+
+# meshcat (three.js) cylinders lie along their local y axis, URDF/hpp-fcl ones along z.
+_Y_TO_Z = _homogeneous(_rot_x(math.pi / 2))
+
+
+def _hex(rgba) -> int:
+    r, g, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+# -- an in-process meshcat "window": the server's scene tree without a server ------------------
+class _OfflineWindow:
+    """Stands in for ``meshcat.visualizer.ViewerWindow``: runs the meshcat server's own command
+    handling (``ZMQWebSocketBridge.handle_zmq``) on an in-process scene tree, so that
+    ``Visualizer.static_html()`` works with no subprocess, socket or port."""
+
+    class _Reply:
+        def __init__(self) -> None:
+            self.last = b""
+
+        def send(self, data: bytes) -> None:
+            self.last = data
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+
+        self.tree = SceneTree()
+        self.websocket_pool: set = set()
+        self.zmq_socket = self._Reply()
+        self.web_url = None
+        self.server_proc = None
+
+    def forward_to_websockets(self, frames) -> None:  # no browser attached
+        pass
+
+    def _handle(self, frames: list[bytes]) -> bytes:
+        from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+        ZMQWebSocketBridge.handle_zmq(self, frames)  # type: ignore[arg-type]
+        return self.zmq_socket.last
+
+    def send(self, command) -> None:
+        import umsgpack
+
+        data = command.lower()
+        reply = self._handle([data["type"].encode("utf-8"), data["path"].encode("utf-8"),
+                              umsgpack.packb(data)])
+        if reply != b"ok":  # pragma: no cover - meshcat refused its own command
+            raise ViewerError(f"meshcat scene refused {data['type']}: {reply!r}")
+
+    def get_scene(self) -> str:
+        return self._handle([b"get_scene"]).decode("utf-8")
+
+    def close(self) -> None:
+        pass
+
+
+# -- a meshcat server bound to 127.0.0.1 --------------------------------------------------------
+def _run_local_meshcat_server() -> None:  # pragma: no cover - runs in the server subprocess
+    """Entry point of the server subprocess: meshcat's ZMQ/websocket bridge with its web server
+    listening on 127.0.0.1 only (meshcat's own ``app.listen(port)`` binds every interface)."""
+    import tornado.web
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    class LocalBridge(ZMQWebSocketBridge):
+        def make_app(self) -> tornado.web.Application:
+            app = super().make_app()
+            listen = app.listen
+
+            def listen_local(port, **kwargs):
+                kwargs["address"] = LOCALHOST
+                return listen(port, **kwargs)
+
+            app.listen = listen_local  # type: ignore[method-assign]
+            return app
+
+    bridge = LocalBridge(host=LOCALHOST)
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        bridge.run()
+
+
+class _LocalServer:
+    """The server subprocess and its URLs; ``stop()`` ends it (also at interpreter exit)."""
+
+    def __init__(self, timeout_s: float = _SERVER_START_TIMEOUT_S) -> None:
+        import atexit
+
+        code = "from rollingknee.animation import _run_local_meshcat_server as m; m()"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-u", "-c", code], stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True,
+        )
+        atexit.register(self.stop)
+        urls: dict[str, str] = {}
+        deadline = time.monotonic() + timeout_s
+        assert self.proc.stdout is not None
+        buf = b""
+        while len(urls) < 2:
+            left = deadline - time.monotonic()
+            if left <= 0 or self.proc.poll() is not None:
+                self.stop()
+                raise ViewerError("the meshcat server did not start "
+                                  f"(exit status {self.proc.returncode}, waited "
+                                  f"{timeout_s:g} s)")
+            ready, _, _ = select.select([self.proc.stdout], [], [], min(left, 0.5))
+            if ready:
+                chunk = os.read(self.proc.stdout.fileno(), 4096)
+                buf += chunk
+                *lines, rest = buf.split(b"\n")
+                buf = rest
+                for line in lines:
+                    key, _, value = line.decode("utf-8", "replace").strip().partition("=")
+                    if key in ("zmq_url", "web_url"):
+                        urls[key] = value
+        self.zmq_url = urls["zmq_url"]
+        self.web_url = urls["web_url"]
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # pragma: no cover
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+
+def _connect(zmq_url: str, timeout_ms: int = 20000):
+    """A ``meshcat.Visualizer`` talking to the server at ``zmq_url`` (REQ socket with time-outs,
+    so that a dead server raises instead of hanging)."""
+    import meshcat
+    import zmq
+    from meshcat.visualizer import ViewerWindow
+
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+        window = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+    for sock in (window.zmq_socket,):
+        sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
+        sock.setsockopt(zmq.SNDTIMEO, timeout_ms)
+        sock.setsockopt(zmq.LINGER, 0)
+    return meshcat.Visualizer(window=window)
+
+
+# -- the viewer ---------------------------------------------------------------------------------
+@dataclass
+class _Visual:
+    path: str  # meshcat path below ROOT/robot
+    geom_index: int
+    correction: np.ndarray  # 4x4 applied after oMg (cylinder axis y -> z)
+
+
+class GaitViewer:
+    """Meshcat scene of ``steps`` consecutive steps of a gait.
+
+    ``GaitViewer(gait).show()`` starts a local server (127.0.0.1), sends the scene and plays it;
+    ``.jupyter_cell()`` shows it in a notebook; ``.static_html()`` / ``.export_html(path)`` give
+    the self-contained page.
+    """
+
+    def __init__(self, gait: GaitFile | str | os.PathLike, steps: int = 4,
+                 fps: float = DEFAULT_FPS, grf_scale: float = GRF_SCALE_M_PER_N) -> None:
+        import pinocchio as pin
+
+        self.gait = _as_gait(gait)
+        self.steps = _check_steps(steps)
+        if not (math.isfinite(grf_scale) and grf_scale > 0):
+            raise ParameterError("grf_scale", grf_scale, "a length per newton > 0 [m/N]")
+        self.grf_scale = float(grf_scale)
+        self.walk = walk_trajectory(self.gait, self.steps, fps)
+        self.biped = self.gait.biped()
+        self.geom_model = pin.buildGeomFromUrdfString(self.biped.model, self.biped.urdf,
+                                                      pin.GeometryType.VISUAL)
+        self._visuals: list[_Visual] = []
+        for i, go in enumerate(self.geom_model.geometryObjects):
+            corr = _Y_TO_Z if type(go.geometry).__name__ == "Cylinder" else np.eye(4)
+            self._visuals.append(_Visual(path=go.name, geom_index=i, correction=corr))
+        self._server: _LocalServer | None = None
+        self._vis = None
+        self._placements: np.ndarray | None = None
+
+    # -- geometry per frame ------------------------------------------------------------------
+    @property
+    def placements(self) -> np.ndarray:
+        """(F, G, 4, 4) meshcat transforms of every URDF visual at every frame."""
+        if self._placements is None:
+            import pinocchio as pin
+
+            model = self.biped.model
+            data = model.createData()
+            gdata = pin.GeometryData(self.geom_model)
+            out = np.empty((len(self.walk.t), len(self._visuals), 4, 4))
+            for f, q in enumerate(self.walk.q):
+                pin.forwardKinematics(model, data, q)
+                pin.updateGeometryPlacements(model, data, self.geom_model, gdata)
+                for g, vis in enumerate(self._visuals):
+                    out[f, g] = gdata.oMg[vis.geom_index].homogeneous @ vis.correction
+            self._placements = out
+        return self._placements
+
+    def knee_cylinders(self) -> list[str]:
+        """Names of the knee-cylinder visuals (they get a spoke)."""
+        return [go.name for go in self.geom_model.geometryObjects
+                if type(go.geometry).__name__ == "Cylinder"]
+
+    def _stance_sole_y(self, side: str) -> float:
+        w = float(self.gait.robot.hip_width_m)
+        return 0.5 * w if side == "left" else -0.5 * w
+
+    def _force_transforms(self, f: int) -> dict[str, tuple[np.ndarray, list[float] | None]]:
+        """ZMP sphere and arrow node transforms (and shaft scale) at frame ``f``."""
+        w = self.walk
+        y = self._stance_sole_y(w.stance[f])
+        p = np.array([w.zmp_x[f], y, 0.0])
+        fx, fz = float(w.grf[f, 0]), float(w.grf[f, 1])
+        mag = math.hypot(fx, fz)
+        length = max(mag * self.grf_scale, 1e-4)
+        phi = math.atan2(fx, fz) if mag > 0 else 0.0
+        R = _rot_y(phi) @ _rot_x(math.pi / 2)  # local y (meshcat cylinder axis) along F
+        head = min(0.05, 0.5 * length)
+        shaft = max(length - head, 1e-4)
+        return {
+            "zmp": (_homogeneous(p=p), None),
+            "grf": (_homogeneous(R, p), None),
+            "grf/shaft": (_homogeneous(p=(0.0, 0.5 * shaft, 0.0)), [1.0, shaft, 1.0]),
+            "grf/head": (_homogeneous(p=(0.0, shaft + 0.5 * head, 0.0)), [1.0, head / 0.05, 1.0]),
+        }
+
+    # -- meshcat scene ---------------------------------------------------------------------------
+    def _camera(self) -> tuple[np.ndarray, list[float]]:
+        """Camera target (translation of /Cameras/default) and offset (three.js y-up frame)."""
+        x0 = float(self.walk.q[0, 0])
+        x1 = float(self.walk.q[-1, 0])
+        target = _homogeneous(p=(0.5 * (x0 + x1), 0.0, 0.62))
+        span = max(x1 - x0, 0.0) + 0.9
+        dist = max(2.0, 0.78 * span + 0.8)
+        # offset (a, b, c) in the rotated camera frame is world (a, -c, b): from the robot's
+        # right side (-y), a little from the front and above
+        return target, [0.25 * dist, 0.22 * dist, dist]
+
+    def load(self, vis) -> None:
+        """Send the scene objects and the first frame's transforms to a ``meshcat.Visualizer``."""
+        import meshcat.geometry as mg
+
+        root = vis[ROOT]
+        root.delete()
+        vis["/Grid"].set_property("visible", False)
+        vis["/Axes"].set_property("visible", False)
+        vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+        vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
+        target, offset = self._camera()
+        vis["/Cameras/default"].set_transform(target)
+        vis["/Cameras/default/rotated/<object>"].set_property("position", offset)
+
+        x0 = float(self.walk.q[0, 0]) - 0.6
+        x1 = float(self.walk.q[-1, 0]) + 0.6
+        thick = 0.01
+        root["ground"].set_object(mg.Box([x1 - x0, 0.8, thick]),
+                                  mg.MeshLambertMaterial(color=_hex(GROUND_RGBA)))
+        root["ground"].set_transform(_homogeneous(p=(0.5 * (x0 + x1), 0.0, -0.5 * thick)))
+
+        cylinders = set(self.knee_cylinders())
+        for vis_item in self._visuals:
+            go = self.geom_model.geometryObjects[vis_item.geom_index]
+            geom = go.geometry
+            kind = type(geom).__name__
+            material = mg.MeshLambertMaterial(color=_hex(go.meshColor),
+                                              opacity=float(go.meshColor[3]))
+            node = root["robot"][vis_item.path]
+            if kind == "Box":
+                node.set_object(mg.Box(list(2.0 * np.asarray(geom.halfSide))), material)
+            elif kind == "Cylinder":
+                node.set_object(mg.Cylinder(2.0 * geom.halfLength, geom.radius), material)
+            else:  # pragma: no cover - the generated URDF has boxes and cylinders only
+                raise ViewerError(f"visual {go.name}: unsupported geometry {kind}")
+            if go.name in cylinders:
+                # a dark spoke (a diameter bar) sticking out of the cylinder's face towards the
+                # camera: the cylinder's rotation, and hence the rolling, becomes visible
+                r, h = float(geom.radius), float(2.0 * geom.halfLength)
+                node["spoke"].set_object(mg.Box([1.9 * r, h + 0.006, 0.012]),
+                                         mg.MeshLambertMaterial(color=_hex(SPOKE_RGBA)))
+        red = mg.MeshLambertMaterial(color=_hex(ZMP_RGBA))
+        root["zmp"].set_object(mg.Sphere(0.018), red)
+        root["grf/shaft"].set_object(mg.Cylinder(1.0, 0.008),
+                                     mg.MeshLambertMaterial(color=_hex(GRF_RGBA)))
+        root["grf/head"].set_object(mg.Cylinder(0.05, radiusTop=0.0, radiusBottom=0.022),
+                                    mg.MeshLambertMaterial(color=_hex(GRF_RGBA)))
+        self.apply_frame(vis, 0)
+
+    def apply_frame(self, vis, f: int) -> None:
+        """Set every animated transform to frame ``f`` (a still picture)."""
+        root = vis[ROOT]
+        for g, item in enumerate(self._visuals):
+            root["robot"][item.path].set_transform(self.placements[f, g])
+        for path, (T, scale) in self._force_transforms(f).items():
+            root[path].set_transform(T)
+            if scale is not None:
+                root[path].set_property("scale", scale)
+
+    def animation(self):
+        """The ``meshcat.animation.Animation`` of the walk (key frames at ``fps``)."""
+        from meshcat.animation import Animation
+
+        anim = Animation(default_framerate=self.walk.fps)
+        P = self.placements
+        for f in range(len(self.walk.t)):
+            frame = float(self.walk.t[f] * self.walk.fps)  # key time in frames
+            with anim.at_frame(_PathOnly(ROOT), frame) as fv:
+                for g, item in enumerate(self._visuals):
+                    fv["robot"][item.path].set_transform(P[f, g])
+                for path, (T, scale) in self._force_transforms(f).items():
+                    fv[path].set_transform(T)
+                    if scale is not None:
+                        fv[path].set_property("scale", "vector3", scale)
+        return anim
+
+    def play(self, vis, repetitions: int | float = math.inf) -> None:
+        """Load the scene into ``vis`` and start the animation (looping by default).
+
+        meshcat passes ``repetitions`` to three.js ``setLoop(LoopRepeat, n)``; n = 0 would play
+        the walk once, so the default is an endless loop (msgpack carries ``inf``).
+        """
+        self.load(vis)
+        vis.set_animation(self.animation(), play=True, repetitions=repetitions)
+
+    # -- outputs ---------------------------------------------------------------------------------
+    def static_html(self, repetitions: int | float = math.inf) -> str:
+        """Self-contained HTML page of the animation (no server; plays on load)."""
+        import meshcat
+
+        vis = meshcat.Visualizer(window=_OfflineWindow())
+        self.play(vis, repetitions=repetitions)
+        return vis.static_html()
+
+    def export_html(self, path: str | os.PathLike) -> Path:
+        """Write :meth:`static_html` atomically to ``path``."""
+        return atomic_write_text(Path(path), self.static_html())
+
+    def show(self, open_browser: bool = False) -> str:
+        """Start the local meshcat server (once), send the scene, play it; returns the URL."""
+        if self._server is None or not self._server.alive():
+            self._server = _LocalServer()
+            self._vis = _connect(self._server.zmq_url)
+        self.play(self._vis)
+        if open_browser:  # pragma: no cover - needs a desktop
+            import webbrowser
+
+            webbrowser.open(self._server.web_url, new=2)
+        return self._server.web_url
+
+    @property
+    def url(self) -> str | None:
+        """URL of the live viewer (None before :meth:`show`)."""
+        return self._server.web_url if self._server is not None else None
+
+    def serve(self, out=None, poll_s: float = 0.5) -> int:
+        """Show, print the URL and wait for Ctrl-C (returns 0 then; 1 if the server dies)."""
+        out = out or sys.stdout
+        url = self.show()
+        print(f"meshcat viewer at {url} (127.0.0.1 only); Ctrl-C to stop", file=out, flush=True)
+        try:
+            while self._server is not None and self._server.alive():
+                time.sleep(poll_s)
+            print("rollingknee: the meshcat server stopped", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            return 0
+        finally:
+            self.close()
+
+    def jupyter_cell(self, height: int = 420, live: bool | None = None):
+        """Notebook view: the static page in an iframe (no server, no browser needed to run the
+        cell); with ``live=True`` (default when ``ROLLINGKNEE_DISPLAY=1``) the live server."""
+        from IPython.display import HTML
+
+        if live is None:
+            live = os.environ.get("ROLLINGKNEE_DISPLAY", "") == "1"
+        if live:
+            self.show()
+            assert self._vis is not None
+            return self._vis.jupyter_cell(height=height)
+        srcdoc = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
+        return HTML(
+            f'<div style="height: {int(height)}px; width: 100%; overflow: hidden; '
+            f'resize: both"><iframe srcdoc="{srcdoc}" style="width: 100%; height: 100%; '
+            'border: none"></iframe></div>'
+        )
+
+    def close(self) -> None:
+        """Stop the server if this viewer started one."""
+        if self._vis is not None:
+            with contextlib.suppress(Exception):
+                self._vis.window.zmq_socket.close(linger=0)
+            self._vis = None
+        if self._server is not None:
+            self._server.stop()
+            self._server = None
+
+    def __enter__(self) -> GaitViewer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _PathOnly:
+    """What ``Animation.at_frame`` needs of a visualizer: its ``path``."""
+
+    def __init__(self, root: str) -> None:
+        from meshcat.path import Path as MeshcatPath
+
+        self.path = MeshcatPath(("meshcat", root))
+
+
+def export_html(gait: GaitFile | str | os.PathLike, path: str | os.PathLike, steps: int = 4,
+                fps: float = DEFAULT_FPS) -> Path:
+    """Write one self-contained HTML file that plays ``steps`` steps of the gait in a loop."""
+    return GaitViewer(gait, steps=steps, fps=fps).export_html(path)
+
+
+def decode_static_html(html: str) -> Iterator[dict]:
+    """The meshcat commands embedded in a static page (for tests and checks)."""
+    import base64
+    import re
+
+    import umsgpack
+
+    for m in re.finditer(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)',
+                         html):
+        yield umsgpack.unpackb(base64.b64decode(m.group(1)))

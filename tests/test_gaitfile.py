@@ -1,0 +1,155 @@
+"""The gait file re-checked from the file alone: Pinocchio rebuilt from its URDF, no package code."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from rollingknee.errors import GaitFileError
+from rollingknee.gaitfile import SCHEMA, load_gait
+
+
+@pytest.fixture(scope="module")
+def doc(gait_path):
+    return json.loads(gait_path.read_text())
+
+
+@pytest.fixture(scope="module")
+def model(doc):
+    return pin.buildModelFromXML(doc["urdf_xml"], mimic=True)
+
+
+def _arr(doc, key):
+    return np.asarray(doc["samples"][key])
+
+
+def test_required_fields(doc):
+    assert doc["schema"] == SCHEMA
+    for key in ("urdf_xml", "r1", "r2", "speed", "step_length", "step_duration", "stance_side",
+                "friction", "joint_names", "params", "criterion", "criterion_penalized",
+                "feasible", "constraints_min", "optimizer", "samples", "impact"):
+        assert key in doc
+    assert len(doc["params"]) == 17
+    assert len(doc["joint_names"]) == 6
+    assert doc["step_duration"] == pytest.approx(doc["step_length"] / doc["speed"])
+    for k in ("fv", "cs", "kJ"):
+        assert len(doc["friction"][k]) == 6
+    assert set(doc["constraints_min"]) == set(doc["constraint_names"])
+
+
+def test_criterion_recomputed_from_samples(doc):
+    t, tau, w = _arr(doc, "t"), _arr(doc, "torque"), _arr(doc, "theta_dot")
+    fr = doc["friction"]
+    power = (np.asarray(fr["kJ"]) * tau**2 + np.asarray(fr["cs"]) * np.abs(w)
+             + np.asarray(fr["fv"]) * w**2).sum(axis=1)
+    c = 2.0 / doc["step_length"] * np.trapezoid(power, t)
+    assert c == pytest.approx(doc["criterion"], rel=1e-12)
+    assert doc["energy_per_meter"] == pytest.approx(c / 2)
+    assert t[-1] == pytest.approx(doc["step_duration"])
+
+
+def test_motor_torque_is_eq8(doc):
+    fr = doc["friction"]
+    w = _arr(doc, "theta_dot")
+    expected = _arr(doc, "torque") + np.asarray(fr["fv"]) * w + np.asarray(fr["cs"]) * np.sign(w)
+    np.testing.assert_allclose(_arr(doc, "motor_torque"), expected, atol=1e-12)
+
+
+def _joint_v_index(model, name):
+    return model.joints[model.getJointId(name)].idx_v
+
+
+def test_torques_and_grf_satisfy_the_dynamics(doc, model):
+    """rnea(q, v, a) = Sᵀ Γ + J_soleᵀ F1 at every exported sample."""
+    data = model.createData()
+    idx = [_joint_v_index(model, n) for n in doc["joint_names"]]
+    sole = model.getFrameId(f"{doc['stance_side']}_sole")
+    q, v, a = _arr(doc, "q"), _arr(doc, "v"), _arr(doc, "a")
+    tau, grf = _arr(doc, "torque"), _arr(doc, "grf")
+    worst = 0.0
+    for k in range(0, len(q), 7):
+        lhs = pin.rnea(model, data, q[k], v[k], a[k])
+        J = pin.computeFrameJacobian(model, data, q[k], sole, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4]]
+        rhs = J.T @ grf[k]
+        rhs[idx] += tau[k]
+        worst = max(worst, np.abs(lhs - rhs).max())
+    assert worst < 1e-8
+
+
+def test_stance_sole_at_origin_and_zmp_from_grf(doc, model):
+    data = model.createData()
+    sole = model.getFrameId(f"{doc['stance_side']}_sole")
+    for qk in _arr(doc, "q")[::20]:
+        pin.framesForwardKinematics(model, data, qk)
+        np.testing.assert_allclose(data.oMf[sole].translation, [0, data.oMf[sole].translation[1],
+                                                                 0], atol=1e-9)
+        np.testing.assert_allclose(data.oMf[sole].rotation, np.eye(3), atol=1e-9)
+    grf = _arr(doc, "grf")
+    np.testing.assert_allclose(_arr(doc, "zmp_x"), -grf[:, 2] / grf[:, 1], atol=1e-12)
+
+
+def test_constraints_min_from_samples(doc, model):
+    cm = doc["constraints_min"]
+    grf, zmp = _arr(doc, "grf"), _arr(doc, "zmp_x")
+    foot = doc["foot"]
+    assert cm["normal_force_N"] == pytest.approx(grf[:, 1].min())
+    assert cm["zmp_heel_margin_m"] == pytest.approx((zmp + foot["heel"]).min())
+    assert cm["zmp_toe_margin_m"] == pytest.approx((foot["toe"] - zmp).min())
+    data = model.createData()
+    swing = "left" if doc["stance_side"] == "right" else "right"
+    heel = model.getFrameId(f"{swing}_heel")
+    z = []
+    for qk in _arr(doc, "q"):
+        pin.framesForwardKinematics(model, data, qk)
+        z.append(data.oMf[heel].translation[2])
+    np.testing.assert_allclose(z, _arr(doc, "swing_heel_z"), atol=1e-12)
+    assert cm["swing_heel_height_m"] == pytest.approx(min(z[1:-1]), abs=1e-12)
+    assert doc["feasible"] is all(val >= -1e-9 for val in cm.values())
+
+
+def test_impact_and_cyclicity_from_file(doc, model):
+    imp = doc["impact"]
+    q, vm, vp, impulse = (np.asarray(imp[k]) for k in ("q", "v_minus", "v_plus", "impulse"))
+    data = model.createData()
+    M = pin.crba(model, data, q)
+    M = np.triu(M) + np.triu(M, 1).T
+    swing = "left" if doc["stance_side"] == "right" else "right"
+    J = pin.computeFrameJacobian(model, data, q, model.getFrameId(f"{swing}_sole"),
+                                 pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4]]
+    np.testing.assert_allclose(J @ vp, 0, atol=1e-10)
+    np.testing.assert_allclose(M @ (vp - vm), J.T @ impulse, atol=1e-8)
+    np.testing.assert_allclose(q, _arr(doc, "q")[-1], atol=1e-12)
+    # legs swapped, shifted back by d: the next step starts where this one did
+    q0, v0 = q.copy(), vp.copy()
+    for x in (q0, v0):
+        x[3:6], x[6:9] = x[6:9].copy(), x[3:6].copy()
+    q0[0] -= doc["step_length"]
+    np.testing.assert_allclose(_arr(doc, "q")[0], q0, atol=1e-9)
+    np.testing.assert_allclose(_arr(doc, "v")[0], v0, atol=1e-8)
+
+
+def test_load_gait_validates(gait_path, tmp_path):
+    g = load_gait(gait_path)
+    assert g.samples["q"].shape[1] == 9
+    assert g.biped().model.nq == 9
+    text = gait_path.read_text()
+    cases = {
+        "truncated.json": text[: len(text) // 2],
+        "foreign.json": json.dumps({"schema": "other/1"}),
+        "list.json": "[1, 2]",
+        "missing.json": json.dumps({"schema": SCHEMA}),
+    }
+    bad = json.loads(text)
+    bad["samples"]["q"] = bad["samples"]["q"][:-3]
+    cases["shape.json"] = json.dumps(bad)
+    for name, content in cases.items():
+        p = tmp_path / name
+        p.write_text(content)
+        with pytest.raises(GaitFileError) as err:
+            load_gait(p)
+        assert "\n" not in str(err.value) and name in str(err.value)
+    with pytest.raises(GaitFileError, match="no such"):
+        load_gait(tmp_path / "absent.json")

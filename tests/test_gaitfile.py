@@ -1,4 +1,4 @@
-"""The gait file re-checked from the file alone: Pinocchio rebuilt from its URDF, no package code."""
+"""The gait file re-checked from the file alone: Pinocchio rebuilt from its URDF."""
 
 from __future__ import annotations
 

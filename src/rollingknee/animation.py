@@ -236,7 +236,16 @@ def _run_local_meshcat_server() -> None:  # pragma: no cover - runs in the serve
             app.listen = listen_local  # type: ignore[method-assign]
             return app
 
+    import tornado.ioloop
+
+    parent = os.getppid()
     bridge = LocalBridge(host=LOCALHOST)
+
+    def orphaned() -> None:  # the viewer process died without stopping us: stop too
+        if os.getppid() != parent:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(orphaned, 1000).start()
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
     with contextlib.suppress(KeyboardInterrupt):
@@ -371,15 +380,17 @@ class GaitViewer:
         return [go.name for go in self.geom_model.geometryObjects
                 if type(go.geometry).__name__ == "Cylinder"]
 
-    def _stance_sole_y(self, side: str) -> float:
-        w = float(self.gait.robot.hip_width_m)
-        return 0.5 * w if side == "left" else -0.5 * w
+    @property
+    def force_plane_y(self) -> float:
+        """y [m] of the plane the ZMP and the ground reaction are drawn in: just outside the right
+        foot, towards the camera (the model is planar: y carries no physics), so that the stance
+        leg never hides the arrow."""
+        return -(0.5 * float(self.gait.robot.hip_width_m) + 0.07)
 
     def _force_transforms(self, f: int) -> dict[str, tuple[np.ndarray, list[float] | None]]:
         """ZMP sphere and arrow node transforms (and shaft scale) at frame ``f``."""
         w = self.walk
-        y = self._stance_sole_y(w.stance[f])
-        p = np.array([w.zmp_x[f], y, 0.0])
+        p = np.array([w.zmp_x[f], self.force_plane_y, 0.0])
         fx, fz = float(w.grf[f, 0]), float(w.grf[f, 1])
         mag = math.hypot(fx, fz)
         length = max(mag * self.grf_scale, 1e-4)
@@ -396,15 +407,20 @@ class GaitViewer:
 
     # -- meshcat scene ---------------------------------------------------------------------------
     def _camera(self) -> tuple[np.ndarray, list[float]]:
-        """Camera target (translation of /Cameras/default) and offset (three.js y-up frame)."""
+        """Scene placement and camera position.
+
+        meshcat's orbit controls look at the world origin, so the scene (everything under
+        ``ROOT``) is shifted to put the middle of the walk, at mid-height, there.  The camera
+        position (a, b, c) is in meshcat's y-up camera frame, i.e. world (a, -c, b): from the
+        robot's right side (-y), a little from the front and above.
+        """
         x0 = float(self.walk.q[0, 0])
         x1 = float(self.walk.q[-1, 0])
-        target = _homogeneous(p=(0.5 * (x0 + x1), 0.0, 0.62))
-        span = max(x1 - x0, 0.0) + 0.9
-        dist = max(2.0, 0.78 * span + 0.8)
-        # offset (a, b, c) in the rotated camera frame is world (a, -c, b): from the robot's
-        # right side (-y), a little from the front and above
-        return target, [0.25 * dist, 0.22 * dist, dist]
+        height = float(self.gait.robot.standing_height_m)
+        shift = _homogeneous(p=(-0.5 * (x0 + x1), 0.0, -0.45 * height))
+        span = max(x1 - x0, 0.0) + 0.6
+        dist = max(1.4, 0.55 * span + 0.5 * height)
+        return shift, [0.35 * dist, 0.25 * dist, dist]
 
     def load(self, vis) -> None:
         """Send the scene objects and the first frame's transforms to a ``meshcat.Visualizer``."""
@@ -416,9 +432,10 @@ class GaitViewer:
         vis["/Axes"].set_property("visible", False)
         vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
         vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
-        target, offset = self._camera()
-        vis["/Cameras/default"].set_transform(target)
-        vis["/Cameras/default/rotated/<object>"].set_property("position", offset)
+        shift, camera = self._camera()
+        root.set_transform(shift)
+        vis["/Cameras/default"].set_transform(np.eye(4))
+        vis["/Cameras/default/rotated/<object>"].set_property("position", camera)
 
         x0 = float(self.walk.q[0, 0]) - 0.6
         x1 = float(self.walk.q[-1, 0]) + 0.6
@@ -523,10 +540,20 @@ class GaitViewer:
 
     def serve(self, out=None, poll_s: float = 0.5) -> int:
         """Show, print the URL and wait for Ctrl-C (returns 0 then; 1 if the server dies)."""
+        import signal
+        import threading
+
         out = out or sys.stdout
-        url = self.show()
-        print(f"meshcat viewer at {url} (127.0.0.1 only); Ctrl-C to stop", file=out, flush=True)
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            def on_term(signum, frame):  # SIGTERM: stop as cleanly as on Ctrl-C
+                raise KeyboardInterrupt
+
+            previous = signal.signal(signal.SIGTERM, on_term)
         try:
+            url = self.show()
+            print(f"meshcat viewer at {url} (127.0.0.1 only); Ctrl-C to stop", file=out,
+                  flush=True)
             while self._server is not None and self._server.alive():
                 time.sleep(poll_s)
             print("rollingknee: the meshcat server stopped", file=sys.stderr)
@@ -535,6 +562,8 @@ class GaitViewer:
             return 0
         finally:
             self.close()
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     def jupyter_cell(self, height: int = 420, live: bool | None = None):
         """Notebook view: the static page in an iframe (no server, no browser needed to run the

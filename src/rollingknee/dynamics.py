@@ -47,7 +47,7 @@ class SupportDynamics:
 
 def _rnea(biped: Biped, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
     model = biped.model
-    data = model.createData()
+    data = biped.work_data
     tau = np.empty_like(q)
     for i in range(q.shape[0]):
         tau[i] = pin.rnea(model, data, q[i], v[i], a[i])

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -129,7 +129,8 @@ def clamped_spline(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Two cubic pieces on knots (0, t_m, T), C2 at t_m, clamped slopes at both ends.
 
-    ``values`` (3, n) at the knots; returns (position, velocity, acceleration), each (len(t), n).
+    ``values`` (3, n) at the knots; ``t`` sorted; returns (position, velocity, acceleration),
+    each (len(t), n).
     Same spline as ``scipy.interpolate.CubicSpline(knots, values, bc_type=((1, s0), (1, sT)))``
     (a test checks), written out because the optimizer evaluates it ~10⁵ times and SciPy's
     constructor costs as much as the dynamics of a whole step.
@@ -142,21 +143,20 @@ def clamped_spline(
         2.0 * (1.0 / h1 + 1.0 / h2)
     )
     t = np.asarray(t, dtype=float)
-    left = t <= tm
-    h = np.where(left, h1, h2)[:, None]
-    ya = np.where(left[:, None], y0, ym)
-    yb = np.where(left[:, None], ym, yf)
-    sa = np.where(left[:, None], slope_start, sm)
-    sb = np.where(left[:, None], sm, slope_end)
-    s = ((t - np.where(left, t0, tm))[:, None]) / h
-    # Hermite basis
-    s2, s3 = s * s, s * s * s
-    h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
-    pos = h00 * ya + h10 * h * sa + h01 * yb + h11 * h * sb
-    d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
-    vel = (d00 * ya + d01 * yb) / h + d10 * sa + d11 * sb
-    e00, e10, e01, e11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
-    acc = (e00 * ya + e01 * yb) / h**2 + (e10 * sa + e11 * sb) / h
+    n = t.size
+    pos, vel, acc = np.empty((n, y0.size)), np.empty((n, y0.size)), np.empty((n, y0.size))
+    k = int(np.searchsorted(t, tm, side="right"))  # t is sorted: [0, k) left piece, [k, n) right
+    for sl, ta, h, ya, yb, sa, sb in (
+        (slice(0, k), t0, h1, y0, ym, slope_start, sm),
+        (slice(k, n), tm, h2, ym, yf, sm, slope_end),
+    ):
+        # the cubic c0 + c1 τ + c2 τ² + c3 τ³ (τ = t - ta) with values ya, yb, slopes sa, sb
+        c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
+        c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
+        tau = (t[sl] - ta)[:, None]
+        pos[sl] = ya + tau * (sa + tau * (c2 + tau * c3))
+        vel[sl] = sa + tau * (2.0 * c2 + 3.0 * tau * c3)
+        acc[sl] = 2.0 * c2 + 6.0 * tau * c3
     return pos, vel, acc
 
 
@@ -300,6 +300,13 @@ def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
+@lru_cache(maxsize=16)
+def _unit_grid(n: int) -> np.ndarray:
+    grid = np.linspace(0.0, 1.0, n)
+    grid.flags.writeable = False
+    return grid
+
+
 def _knots(problem: GaitProblem, p: np.ndarray):
     """Knot values of θ and the boundary slopes from the parameters (IGM, impact, swap)."""
     biped = problem.biped
@@ -311,12 +318,14 @@ def _knots(problem: GaitProblem, p: np.ndarray):
     theta_m = kin.theta_from_task(biped, mid_task)
     J = kin.task_jacobian(biped, theta_f)
     omega_f = np.linalg.solve(J, p[10:16])
-    qf, vf, _ = kin.pinocchio_state(
-        biped, problem.stance, theta_f[None], omega_f[None], np.zeros((1, 6))
-    )
-    impact = plastic_impact(biped, qf[0], vf[0], landing_side=problem.swing)
-    q0, v0 = swap_legs(qf[0], impact.v_plus, d)
     idx = problem.actuated_index
+    # the final Pinocchio state straight from its task coordinates: base = (hip, -trunk angle)
+    qf, vf = np.empty(9), np.empty(9)
+    qf[:3] = (p[1], p[2], -p[3])
+    vf[:3] = (p[10], p[11], -p[12])
+    qf[idx], vf[idx] = theta_f, omega_f
+    impact = plastic_impact(biped, qf, vf, landing_side=problem.swing)
+    q0, v0 = swap_legs(qf, impact.v_plus, d)
     return q0[idx], v0[idx], theta_m, theta_f, omega_f, impact
 
 
@@ -338,16 +347,19 @@ def _evaluate(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
     except (UnreachableError, np.linalg.LinAlgError) as exc:
         return GaitEvaluation(problem, p, ok=False, error=str(exc), penalized=IGM_ERROR)
     T = d / problem.speed_mps
-    t = np.linspace(0.0, T, n)
+    t = T * _unit_grid(n)
     th, dth, ddth = clamped_spline(
         np.array([0.0, frac * T, T]), np.vstack([theta_0, theta_m, theta_f]), omega_0, omega_f, t
     )
     q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
     dyn = single_support(biped, problem.stance, q, v, a)
     angles = kin.angles_from_theta(biped, th)
-    chains = (kin.swing_chain(biped, "heel"), kin.swing_chain(biped, "toe"))
-    heel_z, toe_z = (c.position(th)[:, 1] for c in chains)
     f = biped.params.foot
+    # heel and toe from the sole point and the foot angle q5 (eq. 4 and 6)
+    sole_z = kin.swing_chain(biped, "sole").position(th)[:, 1]
+    sin_q5 = np.sin(angles[:, 5])
+    heel_z = sole_z - f.heel_m * sin_q5
+    toe_z = sole_z + f.toe_m * sin_q5
     zmp = dyn.zmp_x
     path = np.vstack(
         [

@@ -55,10 +55,15 @@ def plastic_impact(
     q = np.asarray(q, dtype=float)
     v_minus = np.asarray(v_minus, dtype=float)
     M = biped.mass_matrix(q)
-    data = biped.data()
-    pin.forwardKinematics(biped.model, data, q)
-    pin.updateFramePlacements(biped.model, data)
-    J = biped.frame_jacobian_xz(data, q, f"{landing_side}_sole")
+    model, data = biped.model, biped.work_data
+    pin.computeJointJacobians(model, data, q)
+    pin.updateFramePlacements(model, data)
+
+    def jac(frame: str) -> np.ndarray:
+        J = pin.getFrameJacobian(model, data, biped.frame_id(frame), pin.LOCAL_WORLD_ALIGNED)
+        return J[[0, 2, 4], :]
+
+    J = jac(f"{landing_side}_sole")
     kkt = np.zeros((12, 12))
     kkt[:9, :9] = M
     kkt[:9, 9:] = -J.T
@@ -67,10 +72,7 @@ def plastic_impact(
     sol = np.linalg.solve(kkt, rhs)
     v_plus, impulse = sol[:9], sol[9:]
     old = other_side(landing_side)
-    vz = []
-    for corner in ("heel", "toe"):
-        Jc = biped.frame_jacobian_xz(data, q, f"{old}_{corner}")
-        vz.append(float(Jc[1] @ v_plus))
+    vz = [float(jac(f"{old}_{corner}")[1] @ v_plus) for corner in ("heel", "toe")]
     sole_x = float(data.oMf[biped.frame_id(f"{landing_side}_sole")].translation[0])
     return ImpactResult(
         q=q,

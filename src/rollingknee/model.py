@@ -126,9 +126,42 @@ class Biped:
 
     def frame_id(self, name: str) -> int:
         """Pinocchio frame id by name."""
-        if not self.model.existFrame(name):
+        fid = self._frame_ids.get(name)
+        if fid is None:
             raise ParameterError("frame", name, "a frame of the biped model")
-        return self.model.getFrameId(name)
+        return fid
+
+    @cached_property
+    def _frame_ids(self) -> dict[str, int]:
+        ids: dict[str, int] = {}
+        for i, f in enumerate(self.model.frames):
+            ids.setdefault(f.name, i)  # first match, like Model.getFrameId
+        return ids
+
+    @cached_property
+    def work_data(self) -> pin.Data:
+        """A scratch ``Data`` for algorithms that overwrite all they read on each call (``rnea``,
+        kinematics, ``computeJointJacobians``; tests check they repeat exactly).  Never ``crba``.
+        Saves a ``createData`` (~20 µs) per use in the optimizer's inner loop."""
+        return self.model.createData()
+
+    @cached_property
+    def _full_model(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray]:
+        """The URDF without mimic (passive joint as a coordinate), its Data, and the coupling
+        q_full = G q + offset."""
+        full = pin.buildModelFromXML(self.urdf, mimic=False)
+        G = np.zeros((full.nv, self.model.nv))
+        offset = np.zeros(full.nq)
+        for jid in range(1, full.njoints):
+            iv = full.joints[jid].idx_v
+            reduced = self.model.joints[self.model.getJointId(full.names[jid])]
+            if reduced.shortname() == "JointModelMimic":
+                mimic = reduced.extract()
+                G[iv, reduced.idx_v] = mimic.scaling  # idx_v is the mimicked joint's
+                offset[full.joints[jid].idx_q] = mimic.offset
+            else:
+                G[iv, reduced.idx_v] = 1.0
+        return full, full.createData(), G, offset
 
     # -- geometry shortcuts ----------------------------------------------------------------------
     @property
@@ -165,12 +198,14 @@ class Biped:
         """Joint-space inertia matrix M(q) (9x9, symmetric) [kg, kg·m, kg·m²].
 
         Pinocchio 4.1's ``crba`` on a mimic model is wrong from the second call on the same
-        ``Data`` (tests/test_model.py::test_crba_mimic_repeat_bug shows it).  A fresh ``Data`` per
-        call is the one workaround, kept here and nowhere else.
+        ``Data`` (tests/test_model.py::test_crba_mimic_repeat_bug shows it).  The workaround, kept
+        here and nowhere else: CRBA on the same URDF without mimic joints, whose ``crba``
+        repeats exactly, projected by the coupling G: M = Gᵀ M_full(G q) G.
         """
-        data = self.model.createData()
-        M = pin.crba(self.model, data, np.asarray(q, dtype=float))
-        return np.triu(M) + np.triu(M, 1).T
+        full, data, G, offset = self._full_model
+        M_full = pin.crba(full, data, G @ np.asarray(q, dtype=float) + offset)
+        M_full = np.triu(M_full) + np.triu(M_full, 1).T
+        return G.T @ M_full @ G
 
     def frame_jacobian_xz(self, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
         """3x9 Jacobian of a frame's (vx, vz, wy) in the world-aligned frame at its origin."""

@@ -1,0 +1,345 @@
+"""Figures of one gait file: joint angles, torques, ground reaction, ZMP, clearance, power, stick
+diagram.
+
+Matplotlib's Agg canvas only (``matplotlib.figure.Figure`` + ``FigureCanvasAgg``): no pyplot, no
+window, no change of the global backend, so it is safe in scripts, tests and notebooks alike.  Each
+figure is written as PNG and SVG, atomically (rendered to bytes first).
+
+>>> from rollingknee import load_gait
+>>> from rollingknee.plots import plot_gait
+>>> plot_gait(load_gait("gait.json"), "figures")               # doctest: +SKIP
+[PosixPath('figures/joint_angles.png'), PosixPath('figures/joint_angles.svg'), ...]
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from io import BytesIO
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_write_bytes
+from .errors import GaitFileError, ParameterError
+from .gaitfile import GaitFile, load_gait
+
+__all__ = ["FIGURES", "figure_data", "gait_figures", "plot_gait", "stick_points"]
+
+#: figure name -> what it shows (the files are NAME.png and NAME.svg)
+FIGURES = {
+    "joint_angles": "joint angles θ of the six actuated joints",
+    "torques": "joint torque Γ and motor torque Γm",
+    "ground_reaction": "ground reaction at the stance sole: F1x, F1z, Cy",
+    "zmp": "zero-moment point against the stance foot's heel and toe",
+    "swing_clearance": "height of the swing foot's heel and toe above the ground",
+    "joint_power": "joint power Γ·θ̇ of each joint and in total",
+    "stick_diagram": "the robot drawn at ~10 instants of the step",
+}
+STICK_INSTANTS = 10
+_DPI = 110
+
+
+def _figure(width: float = 9.0, height: float = 5.5):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width, height), dpi=_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _subtitle(gait: GaitFile) -> str:
+    d = gait.doc
+    knee = (f"rolling knee r1 = {d['r1']:g} m, r2 = {d['r2']:g} m" if d["knee"] == "rolling"
+            else "revolute knee")
+    crit = d.get("criterion")
+    crit_s = f"C = {crit:.2f} J/m" if isinstance(crit, (int, float)) else "C = n/a"
+    return (f"{d['robot']['robot']['name']}, {knee}; v = {d['speed']:g} m/s, "
+            f"step {d['step_length']:.3f} m in {d['step_duration']:.3f} s, {crit_s}, "
+            f"stance {d['stance_side']}")
+
+
+def _t(gait: GaitFile) -> np.ndarray:
+    return gait.samples["t"]
+
+
+def _grid(fig, names, build: Callable, ylabel: str) -> None:
+    axes = fig.subplots(2, 3, sharex=True)
+    for i, ax in enumerate(axes.ravel()):
+        build(ax, i)
+        ax.set_title(names[i], fontsize=10)
+        ax.grid(True, alpha=0.3)
+        if i % 3 == 0:
+            ax.set_ylabel(ylabel)
+        if i >= 3:
+            ax.set_xlabel("time t [s]")
+
+
+def fig_joint_angles(gait: GaitFile):
+    s, names = gait.samples, gait.doc["joint_names"]
+    t = _t(gait)
+    q = s["q"]
+    fig = _figure()
+    # θ in the paper's order = the Pinocchio coordinates of the named joints
+    idx = [list(gait.doc["configuration_names"]).index(n) for n in names]
+
+    def build(ax, i):
+        ax.plot(t, np.degrees(q[:, idx[i]]), color="C0")
+
+    _grid(fig, names, build, "θ [deg]")
+    fig.suptitle("Joint angles θ (stance ankle, knee, hip; swing hip, knee, ankle)\n"
+                 + _subtitle(gait), fontsize=10)
+    return fig
+
+
+def fig_torques(gait: GaitFile):
+    s, names = gait.samples, gait.doc["joint_names"]
+    t = _t(gait)
+    fig = _figure()
+
+    def build(ax, i):
+        ax.plot(t, s["torque"][:, i], color="C0", label="Γ (joint)")
+        ax.plot(t, s["motor_torque"][:, i], color="C3", ls="--", label="Γm (motor)")
+        if i == 0:
+            ax.legend(fontsize=8)
+
+    _grid(fig, names, build, "torque [N·m]")
+    fig.suptitle("Joint torque Γ and motor torque Γm = Γ + friction\n" + _subtitle(gait),
+                 fontsize=10)
+    return fig
+
+
+def fig_ground_reaction(gait: GaitFile):
+    grf = gait.samples["grf"]
+    t = _t(gait)
+    fig = _figure(9.0, 6.5)
+    axes = fig.subplots(3, 1, sharex=True)
+    labels = [("F1x [N]", "tangential force F1x"), ("F1z [N]", "normal force F1z"),
+              ("Cy [N·m]", "moment Cy about +y at the stance sole")]
+    for i, (ax, (yl, title)) in enumerate(zip(axes, labels)):
+        ax.plot(t, grf[:, i], color=f"C{i}")
+        ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_ylabel(yl)
+        ax.set_title(title, fontsize=10)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("time t [s]")
+    fig.suptitle("Ground reaction on the stance foot\n" + _subtitle(gait), fontsize=10)
+    return fig
+
+
+def fig_zmp(gait: GaitFile):
+    t = _t(gait)
+    zmp = gait.samples["zmp_x"]
+    heel, toe = float(gait.doc["foot"]["heel"]), float(gait.doc["foot"]["toe"])
+    fig = _figure(9.0, 4.5)
+    ax = fig.subplots()
+    ax.axhspan(-heel, toe, color="C2", alpha=0.12, label="stance foot sole")
+    ax.axhline(-heel, color="C2", lw=1.2, ls="--", label=f"heel −{heel:g} m")
+    ax.axhline(toe, color="C2", lw=1.2, ls=":", label=f"toe +{toe:g} m")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.plot(t, zmp, color="C3", lw=2, label="ZMP x")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("x from the stance ankle [m]")
+    ax.set_ylim(-heel - 0.25 * (heel + toe), toe + 0.25 * (heel + toe))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right", ncols=2)
+    ax.set_title("Zero-moment point: it must stay in [−heel, toe]", fontsize=10)
+    fig.suptitle(_subtitle(gait), fontsize=9)
+    return fig
+
+
+def fig_swing_clearance(gait: GaitFile):
+    t = _t(gait)
+    s = gait.samples
+    fig = _figure(9.0, 4.5)
+    ax = fig.subplots()
+    ax.plot(t, 1000.0 * s["swing_heel_z"], color="C0", label="swing heel")
+    ax.plot(t, 1000.0 * s["swing_toe_z"], color="C1", label="swing toe")
+    ax.axhline(0.0, color="k", lw=0.8, label="ground")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("height above the ground [mm]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("Swing foot clearance (heel and toe must stay ≥ 0)", fontsize=10)
+    fig.suptitle(_subtitle(gait), fontsize=9)
+    return fig
+
+
+def fig_joint_power(gait: GaitFile):
+    t = _t(gait)
+    s = gait.samples
+    power = s["torque"] * s["theta_dot"]
+    fig = _figure(9.0, 5.0)
+    ax = fig.subplots()
+    for i, name in enumerate(gait.doc["joint_names"]):
+        ax.plot(t, power[:, i], lw=1.2, label=name)
+    ax.plot(t, power.sum(axis=1), color="k", lw=2, label="total")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("power Γ·θ̇ [W]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncols=4)
+    ax.set_title("Joint power Γ·θ̇ (> 0: the actuator gives energy)", fontsize=10)
+    fig.suptitle(_subtitle(gait), fontsize=9)
+    return fig
+
+
+# -- stick diagram ----------------------------------------------------------------------------
+def stick_points(gait: GaitFile, instants: int = STICK_INSTANTS,
+                 biped=None) -> list[dict[str, np.ndarray]]:
+    """World (x, z) of the drawn points at ``instants`` evenly spaced samples of the step.
+
+    Each dict has ``t`` and, from Pinocchio frame placements of the file's own model,
+    ``H`` (hip), ``N`` (top of the trunk) and per side s: ``{s}_C2`` (femur cylinder centre =
+    ``{s}_rod`` frame), ``{s}_C1`` (tibia cylinder centre = ``{s}_tibia`` frame), ``{s}_A``
+    (ankle = ``{s}_foot``), ``{s}_heel``, ``{s}_toe``.  For a revolute knee C1 = C2 = the knee.
+    """
+    import pinocchio as pin
+
+    if not (isinstance(instants, int) and instants >= 1):
+        raise ParameterError("instants", instants, "an integer >= 1")
+    biped = biped or gait.biped()
+    model = biped.model
+    data = model.createData()
+    trunk_len = float(gait.robot.trunk_length_m)
+    t, q = gait.samples["t"], gait.samples["q"]
+    rows = np.unique(np.linspace(0, len(t) - 1, instants).round().astype(int))
+
+    def xz(frame: str, local=(0.0, 0.0, 0.0)) -> np.ndarray:
+        M = data.oMf[model.getFrameId(frame)]
+        p = M.rotation @ np.asarray(local, dtype=float) + M.translation
+        return np.array([p[0], p[2]])
+
+    out = []
+    for r in rows:
+        pin.framesForwardKinematics(model, data, q[r])
+        pts = {"t": np.array(float(t[r])), "H": xz("trunk"), "N": xz("trunk", (0, 0, trunk_len))}
+        for s in ("left", "right"):
+            pts[f"{s}_hip"] = xz(f"{s}_femur")
+            if biped.rolling:
+                pts[f"{s}_C2"] = xz(f"{s}_rod")
+                pts[f"{s}_C1"] = xz(f"{s}_tibia")
+            else:
+                pts[f"{s}_C2"] = pts[f"{s}_C1"] = xz(f"{s}_tibia")
+            pts[f"{s}_A"] = xz(f"{s}_foot")
+            pts[f"{s}_heel"] = xz(f"{s}_heel")
+            pts[f"{s}_toe"] = xz(f"{s}_toe")
+        out.append(pts)
+    return out
+
+
+def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+    from matplotlib.patches import Circle
+
+    biped = gait.biped()
+    frames = stick_points(gait, instants, biped)
+    r1 = float(gait.doc["r1"])
+    r2 = float(gait.doc["r2"])
+    stance = gait.doc["stance_side"]
+    swing = "left" if stance == "right" else "right"
+    t = gait.samples["t"]
+    norm = Normalize(float(t[0]), float(t[-1]))
+    cmap = colormaps["viridis"]
+    fig = _figure(7.5, 8.5)
+    ax = fig.subplots()
+    for pts in frames:
+        c = cmap(norm(float(pts["t"])))
+        ax.plot(*np.array([pts["H"], pts["N"]]).T, color=c, lw=3.0, solid_capstyle="round")
+        for side, style in ((stance, "-"), (swing, "--")):
+            leg = np.array([pts[f"{side}_hip"], pts[f"{side}_C2"]])
+            ax.plot(*leg.T, color=c, lw=1.8, ls=style)  # femur
+            rod = np.array([pts[f"{side}_C2"], pts[f"{side}_C1"]])
+            ax.plot(*rod.T, color="k", lw=0.8, alpha=0.7)  # rod C2-C1
+            ax.plot(*np.array([pts[f"{side}_C1"], pts[f"{side}_A"]]).T, color=c, lw=1.8,
+                    ls=style)  # tibia
+            foot = np.array([pts[f"{side}_A"], pts[f"{side}_heel"], pts[f"{side}_toe"],
+                             pts[f"{side}_A"]])
+            ax.plot(*foot.T, color=c, lw=1.2, ls=style)
+            if r1 > 0 and r2 > 0:
+                ax.add_patch(Circle(tuple(pts[f"{side}_C2"]), r2, fill=False, ec=c, lw=0.9,
+                                    ls=style))
+                ax.add_patch(Circle(tuple(pts[f"{side}_C1"]), r1, fill=False, ec=c, lw=0.9,
+                                    ls=style))
+    heel, toe = float(gait.doc["foot"]["heel"]), float(gait.doc["foot"]["toe"])
+    d = float(gait.doc["step_length"])
+    ax.axhline(0.0, color="0.3", lw=1.0)
+    ax.fill_between([-heel, toe], -0.02, 0.0, color="C2", alpha=0.3,
+                    label="stance foot [−heel, toe]")
+    ax.plot(gait.samples["zmp_x"], np.zeros_like(t), color="C3", lw=4, alpha=0.8,
+            label="ZMP path")
+    ax.plot([d], [0.0], marker="v", color="k", ms=7, ls="none",
+            label=f"next stance ankle x = d = {d:.3f} m")
+    ax.plot([], [], color="0.4", ls="-", label=f"stance leg ({stance})")
+    ax.plot([], [], color="0.4", ls="--", label=f"swing leg ({swing})")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m] (forward, from the stance ankle)")
+    ax.set_ylabel("z [m] (up)")
+    ax.grid(True, alpha=0.25)
+    fig.legend(fontsize=8, loc="outside lower center", ncols=3)
+    sm = ScalarMappable(norm=norm, cmap=cmap)
+    fig.colorbar(sm, ax=ax, label="time t [s]", shrink=0.7)
+    ax.set_title(f"Stick diagram of one step, {len(frames)} instants\n(circles: knee cylinders, "
+                 f"r2 on the femur at C2, r1 on the tibia at C1; thin black: rod C2–C1)",
+                 fontsize=9)
+    fig.suptitle(_subtitle(gait).replace("; ", "\n", 1), fontsize=9)
+    return fig
+
+
+_BUILDERS: dict[str, Callable] = {
+    "joint_angles": fig_joint_angles,
+    "torques": fig_torques,
+    "ground_reaction": fig_ground_reaction,
+    "zmp": fig_zmp,
+    "swing_clearance": fig_swing_clearance,
+    "joint_power": fig_joint_power,
+    "stick_diagram": fig_stick_diagram,
+}
+
+
+def _as_gait(gait: GaitFile | str | os.PathLike) -> GaitFile:
+    g = gait if isinstance(gait, GaitFile) else load_gait(gait)
+    if g.samples["t"].shape[0] < 2:
+        raise GaitFileError(f"{g.path}: the gait has no samples (infeasible optimization?); "
+                            "nothing to plot")
+    return g
+
+
+def gait_figures(gait: GaitFile | str | os.PathLike) -> dict:
+    """Every figure as a ``matplotlib.figure.Figure`` (Agg canvas), by name."""
+    g = _as_gait(gait)
+    return {name: build(g) for name, build in _BUILDERS.items()}
+
+
+def figure_data(fig, fmt: str) -> bytes:
+    """The figure rendered to PNG or SVG bytes (reproducible: no date, fixed SVG ids)."""
+    import matplotlib
+
+    buf = BytesIO()
+    if fmt == "svg":
+        with matplotlib.rc_context({"svg.hashsalt": "rollingknee", "svg.fonttype": "path"}):
+            fig.savefig(buf, format="svg", metadata={"Date": None})
+    elif fmt == "png":
+        fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
+    else:
+        raise ParameterError("format", fmt, "'png' or 'svg'")
+    return buf.getvalue()
+
+
+def plot_gait(gait: GaitFile | str | os.PathLike, out_dir: str | os.PathLike,
+              formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """Write every figure of :data:`FIGURES` to ``out_dir`` as PNG and SVG; returns the paths."""
+    g = _as_gait(gait)
+    out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise ParameterError("out_dir", str(out), "a folder (it is a file)")
+    paths: list[Path] = []
+    for name, build in _BUILDERS.items():
+        fig = build(g)
+        for fmt in formats:
+            paths.append(atomic_write_bytes(out / f"{name}.{fmt}", figure_data(fig, fmt)))
+        fig.clear()
+    return paths

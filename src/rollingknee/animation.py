@@ -48,9 +48,13 @@ __all__ = [
     "DEFAULT_FPS",
     "GRF_SCALE_M_PER_N",
     "GaitViewer",
+    "RobotScene",
     "ViewerError",
     "WalkTrajectory",
+    "decode_static_html",
     "export_html",
+    "robot_cell",
+    "robot_html",
     "walk_trajectory",
 ]
 
@@ -63,6 +67,7 @@ GROUND_RGBA = (0.78, 0.78, 0.76, 1.0)
 ZMP_RGBA = (0.90, 0.05, 0.05, 1.0)
 GRF_RGBA = (0.90, 0.05, 0.05, 1.0)
 SPOKE_RGBA = (0.08, 0.08, 0.08, 1.0)
+_HEAD_M = 0.05  # length of the arrow's cone [m]
 _SERVER_START_TIMEOUT_S = 30.0
 
 
@@ -124,7 +129,7 @@ def walk_trajectory(gait: GaitFile, steps: int = 4, fps: float = DEFAULT_FPS) ->
     d = float(gait.doc["step_length"])
     first = gait.doc["stance_side"]
     other = "left" if first == "right" else "right"
-    n_frames = int(math.floor(steps * T * fps + 1e-9)) + 1
+    n_frames = math.floor(steps * T * fps + 1e-9) + 1
     t = np.arange(n_frames) / fps
     if t[-1] < steps * T - 1e-9:
         t = np.append(t, steps * T)
@@ -166,8 +171,25 @@ _Y_TO_Z = _homogeneous(_rot_x(math.pi / 2))
 
 
 def _hex(rgba) -> int:
-    r, g, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
+    r, g, b = (round(255 * min(max(float(c), 0.0), 1.0)) for c in rgba[:3])
     return (r << 16) | (g << 8) | b
+
+
+def _import_meshcat():
+    """Import meshcat; its server module warns about a pyzmq API it only uses for pyzmq < 17
+    (a DeprecationWarning at import): silenced here, the one place meshcat is first imported."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*zmq\.eventloop\.ioloop.*")
+        import meshcat
+        import meshcat.servers.zmqserver
+    return meshcat
+
+
+def _bridge_class():
+    """meshcat's ``ZMQWebSocketBridge``: the server's scene and command handling."""
+    return _import_meshcat().servers.zmqserver.ZMQWebSocketBridge
 
 
 # -- an in-process meshcat "window": the server's scene tree without a server ------------------
@@ -196,8 +218,7 @@ class _OfflineWindow:
         pass
 
     def _handle(self, frames: list[bytes]) -> bytes:
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
+        ZMQWebSocketBridge = _bridge_class()
         ZMQWebSocketBridge.handle_zmq(self, frames)  # type: ignore[arg-type]
         return self.zmq_socket.last
 
@@ -222,7 +243,8 @@ def _run_local_meshcat_server() -> None:  # pragma: no cover - runs in the serve
     """Entry point of the server subprocess: meshcat's ZMQ/websocket bridge with its web server
     listening on 127.0.0.1 only (meshcat's own ``app.listen(port)`` binds every interface)."""
     import tornado.web
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    ZMQWebSocketBridge = _bridge_class()
 
     class LocalBridge(ZMQWebSocketBridge):
         def make_app(self) -> tornado.web.Application:
@@ -306,8 +328,9 @@ class _LocalServer:
 def _connect(zmq_url: str, timeout_ms: int = 20000):
     """A ``meshcat.Visualizer`` talking to the server at ``zmq_url`` (REQ socket with time-outs,
     so that a dead server raises instead of hanging)."""
-    import meshcat
     import zmq
+
+    meshcat = _import_meshcat()
     from meshcat.visualizer import ViewerWindow
 
     with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
@@ -319,14 +342,147 @@ def _connect(zmq_url: str, timeout_ms: int = 20000):
     return meshcat.Visualizer(window=window)
 
 
-# -- the viewer ---------------------------------------------------------------------------------
-@dataclass
-class _Visual:
-    path: str  # meshcat path below ROOT/robot
-    geom_index: int
-    correction: np.ndarray  # 4x4 applied after oMg (cylinder axis y -> z)
+# -- the robot's URDF visuals in meshcat ----------------------------------------------------------
+class RobotScene:
+    """The URDF visual geometry of a biped (boxes, knee cylinders, URDF colours) as meshcat
+    objects, placed with Pinocchio's ``updateGeometryPlacements`` for any configuration."""
+
+    def __init__(self, biped) -> None:
+        import pinocchio as pin
+
+        _import_meshcat()
+        self.biped = biped
+        self.geom_model = pin.buildGeomFromUrdfString(biped.model, biped.urdf,
+                                                      pin.GeometryType.VISUAL)
+        self.names = [go.name for go in self.geom_model.geometryObjects]
+        self.kinds = [type(go.geometry).__name__ for go in self.geom_model.geometryObjects]
+        unsupported = sorted({k for k in self.kinds if k not in ("Box", "Cylinder")})
+        if unsupported:
+            raise ViewerError(f"URDF visuals of type {', '.join(unsupported)} are not drawn; "
+                              "expected boxes and cylinders")
+        # meshcat cylinders lie along local y, URDF ones along z
+        self._corrections = np.array([_Y_TO_Z if k == "Cylinder" else np.eye(4)
+                                      for k in self.kinds])
+
+    @property
+    def knee_cylinders(self) -> list[str]:
+        """Names of the cylinder visuals (the knees' rolling surfaces); each gets a spoke."""
+        return [n for n, k in zip(self.names, self.kinds) if k == "Cylinder"]
+
+    def color(self, name: str) -> tuple[float, float, float, float]:
+        """RGBA of a visual, as Pinocchio read it from the URDF material."""
+        go = self.geom_model.geometryObjects[self.names.index(name)]
+        return tuple(float(c) for c in go.meshColor)  # type: ignore[return-value]
+
+    def placements(self, qs: np.ndarray) -> np.ndarray:
+        """(F, G, 4, 4) meshcat transforms of the G visuals for each configuration of ``qs``."""
+        import pinocchio as pin
+
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        model = self.biped.model
+        data = model.createData()
+        gdata = pin.GeometryData(self.geom_model)
+        out = np.empty((len(qs), len(self.names), 4, 4))
+        for f, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, self.geom_model, gdata)
+            for g in range(len(self.names)):
+                out[f, g] = gdata.oMg[g].homogeneous
+        return out @ self._corrections[None]
+
+    def load(self, node) -> None:
+        """Create the objects below the meshcat path ``node`` (``node/<visual name>``)."""
+        import meshcat.geometry as mg
+
+        for go, kind in zip(self.geom_model.geometryObjects, self.kinds):
+            geom = go.geometry
+            material = mg.MeshLambertMaterial(color=_hex(go.meshColor),
+                                              opacity=float(go.meshColor[3]))
+            child = node[go.name]
+            if kind == "Box":
+                child.set_object(mg.Box(list(2.0 * np.asarray(geom.halfSide))), material)
+            else:
+                r, h = float(geom.radius), float(2.0 * geom.halfLength)
+                child.set_object(mg.Cylinder(h, r), material)
+                # a dark diameter bar through the cylinder, sticking out of both faces: it turns
+                # with the cylinder, so that one sees the two knee cylinders roll on each other
+                child["spoke"].set_object(mg.Box([1.9 * r, h + 0.006, 0.012]),
+                                          mg.MeshLambertMaterial(color=_hex(SPOKE_RGBA)))
+
+    def set_configuration(self, node, q: np.ndarray) -> None:
+        """Place every visual at configuration ``q``."""
+        for name, T in zip(self.names, self.placements(q)[0]):
+            node[name].set_transform(T)
 
 
+def _scene_defaults(vis) -> None:
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+    vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
+
+
+def _camera(vis, x0: float, x1: float, height: float) -> np.ndarray:
+    """Point the camera at the walk [x0, x1] (robot ``height`` [m] tall); returns the shift to
+    apply to the scene root.
+
+    meshcat's orbit controls look at the world origin, so the scene (everything under ``ROOT``)
+    is shifted to put the middle of the walk, at mid-height, there.  The camera position
+    (a, b, c) is in meshcat's y-up camera frame, i.e. world (a, -c, b): from the robot's right
+    side (-y), a little from the front and above.
+    """
+    shift = _homogeneous(p=(-0.5 * (x0 + x1), 0.0, -0.45 * height))
+    span = max(x1 - x0, 0.0) + 0.6
+    dist = max(1.4, 0.55 * span + 0.5 * height)
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [0.35 * dist, 0.25 * dist, dist])
+    return shift
+
+
+def _ground(node, x0: float, x1: float) -> None:
+    import meshcat.geometry as mg
+
+    thick = 0.01
+    node.set_object(mg.Box([x1 - x0, 0.8, thick]),
+                    mg.MeshLambertMaterial(color=_hex(GROUND_RGBA)))
+    node.set_transform(_homogeneous(p=(0.5 * (x0 + x1), 0.0, -0.5 * thick)))
+
+
+def _iframe_html(page: str, height: int):
+    from IPython.display import HTML
+
+    srcdoc = page.replace("&", "&amp;").replace('"', "&quot;")
+    return HTML(
+        f'<div style="height: {int(height)}px; width: 100%; overflow: hidden; resize: both">'
+        f'<iframe srcdoc="{srcdoc}" style="width: 100%; height: 100%; border: none"></iframe>'
+        "</div>"
+    )
+
+
+def robot_html(biped, q: np.ndarray | None = None) -> str:
+    """Self-contained HTML page of the robot standing still at ``q`` (default: neutral stance),
+    made without any server."""
+    meshcat = _import_meshcat()
+
+    q = biped.neutral_stance() if q is None else np.asarray(q, dtype=float)
+    vis = meshcat.Visualizer(window=_OfflineWindow())
+    _scene_defaults(vis)
+    root = vis[ROOT]
+    root.set_transform(_camera(vis, float(q[0]), float(q[0]), biped.params.standing_height_m))
+    _ground(root["ground"], float(q[0]) - 0.6, float(q[0]) + 0.6)
+    scene = RobotScene(biped)
+    scene.load(root["robot"])
+    scene.set_configuration(root["robot"], q)
+    return vis.static_html()
+
+
+def robot_cell(biped, q: np.ndarray | None = None, height: int = 420):
+    """Notebook view of :func:`robot_html` (an iframe; needs no server)."""
+    return _iframe_html(robot_html(biped, q), height)
+
+
+# -- the gait viewer ----------------------------------------------------------------------------
 class GaitViewer:
     """Meshcat scene of ``steps`` consecutive steps of a gait.
 
@@ -337,21 +493,15 @@ class GaitViewer:
 
     def __init__(self, gait: GaitFile | str | os.PathLike, steps: int = 4,
                  fps: float = DEFAULT_FPS, grf_scale: float = GRF_SCALE_M_PER_N) -> None:
-        import pinocchio as pin
-
         self.gait = _as_gait(gait)
         self.steps = _check_steps(steps)
-        if not (math.isfinite(grf_scale) and grf_scale > 0):
+        if not (isinstance(grf_scale, (int, float)) and math.isfinite(grf_scale)
+                and grf_scale > 0):
             raise ParameterError("grf_scale", grf_scale, "a length per newton > 0 [m/N]")
         self.grf_scale = float(grf_scale)
         self.walk = walk_trajectory(self.gait, self.steps, fps)
         self.biped = self.gait.biped()
-        self.geom_model = pin.buildGeomFromUrdfString(self.biped.model, self.biped.urdf,
-                                                      pin.GeometryType.VISUAL)
-        self._visuals: list[_Visual] = []
-        for i, go in enumerate(self.geom_model.geometryObjects):
-            corr = _Y_TO_Z if type(go.geometry).__name__ == "Cylinder" else np.eye(4)
-            self._visuals.append(_Visual(path=go.name, geom_index=i, correction=corr))
+        self.scene = RobotScene(self.biped)
         self._server: _LocalServer | None = None
         self._vis = None
         self._placements: np.ndarray | None = None
@@ -359,26 +509,10 @@ class GaitViewer:
     # -- geometry per frame ------------------------------------------------------------------
     @property
     def placements(self) -> np.ndarray:
-        """(F, G, 4, 4) meshcat transforms of every URDF visual at every frame."""
+        """(F, G, 4, 4) meshcat transforms of every URDF visual (``scene.names``) per frame."""
         if self._placements is None:
-            import pinocchio as pin
-
-            model = self.biped.model
-            data = model.createData()
-            gdata = pin.GeometryData(self.geom_model)
-            out = np.empty((len(self.walk.t), len(self._visuals), 4, 4))
-            for f, q in enumerate(self.walk.q):
-                pin.forwardKinematics(model, data, q)
-                pin.updateGeometryPlacements(model, data, self.geom_model, gdata)
-                for g, vis in enumerate(self._visuals):
-                    out[f, g] = gdata.oMg[vis.geom_index].homogeneous @ vis.correction
-            self._placements = out
+            self._placements = self.scene.placements(self.walk.q)
         return self._placements
-
-    def knee_cylinders(self) -> list[str]:
-        """Names of the knee-cylinder visuals (they get a spoke)."""
-        return [go.name for go in self.geom_model.geometryObjects
-                if type(go.geometry).__name__ == "Cylinder"]
 
     @property
     def force_plane_y(self) -> float:
@@ -387,8 +521,9 @@ class GaitViewer:
         leg never hides the arrow."""
         return -(0.5 * float(self.gait.robot.hip_width_m) + 0.07)
 
-    def _force_transforms(self, f: int) -> dict[str, tuple[np.ndarray, list[float] | None]]:
-        """ZMP sphere and arrow node transforms (and shaft scale) at frame ``f``."""
+    def force_transforms(self, f: int) -> dict[str, tuple[np.ndarray, list[float] | None]]:
+        """Transforms (and scale, for the arrow's parts) of the ZMP sphere and the ground
+        reaction arrow at frame ``f``, by meshcat path below ``ROOT``."""
         w = self.walk
         p = np.array([w.zmp_x[f], self.force_plane_y, 0.0])
         fx, fz = float(w.grf[f, 0]), float(w.grf[f, 1])
@@ -396,134 +531,89 @@ class GaitViewer:
         length = max(mag * self.grf_scale, 1e-4)
         phi = math.atan2(fx, fz) if mag > 0 else 0.0
         R = _rot_y(phi) @ _rot_x(math.pi / 2)  # local y (meshcat cylinder axis) along F
-        head = min(0.05, 0.5 * length)
+        head = min(_HEAD_M, 0.5 * length)
         shaft = max(length - head, 1e-4)
         return {
             "zmp": (_homogeneous(p=p), None),
             "grf": (_homogeneous(R, p), None),
             "grf/shaft": (_homogeneous(p=(0.0, 0.5 * shaft, 0.0)), [1.0, shaft, 1.0]),
-            "grf/head": (_homogeneous(p=(0.0, shaft + 0.5 * head, 0.0)), [1.0, head / 0.05, 1.0]),
+            "grf/head": (_homogeneous(p=(0.0, shaft + 0.5 * head, 0.0)),
+                         [1.0, head / _HEAD_M, 1.0]),
         }
 
     # -- meshcat scene ---------------------------------------------------------------------------
-    def _camera(self) -> tuple[np.ndarray, list[float]]:
-        """Scene placement and camera position.
-
-        meshcat's orbit controls look at the world origin, so the scene (everything under
-        ``ROOT``) is shifted to put the middle of the walk, at mid-height, there.  The camera
-        position (a, b, c) is in meshcat's y-up camera frame, i.e. world (a, -c, b): from the
-        robot's right side (-y), a little from the front and above.
-        """
-        x0 = float(self.walk.q[0, 0])
-        x1 = float(self.walk.q[-1, 0])
-        height = float(self.gait.robot.standing_height_m)
-        shift = _homogeneous(p=(-0.5 * (x0 + x1), 0.0, -0.45 * height))
-        span = max(x1 - x0, 0.0) + 0.6
-        dist = max(1.4, 0.55 * span + 0.5 * height)
-        return shift, [0.35 * dist, 0.25 * dist, dist]
-
     def load(self, vis) -> None:
         """Send the scene objects and the first frame's transforms to a ``meshcat.Visualizer``."""
         import meshcat.geometry as mg
 
         root = vis[ROOT]
         root.delete()
-        vis["/Grid"].set_property("visible", False)
-        vis["/Axes"].set_property("visible", False)
-        vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
-        vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
-        shift, camera = self._camera()
-        root.set_transform(shift)
-        vis["/Cameras/default"].set_transform(np.eye(4))
-        vis["/Cameras/default/rotated/<object>"].set_property("position", camera)
-
-        x0 = float(self.walk.q[0, 0]) - 0.6
-        x1 = float(self.walk.q[-1, 0]) + 0.6
-        thick = 0.01
-        root["ground"].set_object(mg.Box([x1 - x0, 0.8, thick]),
-                                  mg.MeshLambertMaterial(color=_hex(GROUND_RGBA)))
-        root["ground"].set_transform(_homogeneous(p=(0.5 * (x0 + x1), 0.0, -0.5 * thick)))
-
-        cylinders = set(self.knee_cylinders())
-        for vis_item in self._visuals:
-            go = self.geom_model.geometryObjects[vis_item.geom_index]
-            geom = go.geometry
-            kind = type(geom).__name__
-            material = mg.MeshLambertMaterial(color=_hex(go.meshColor),
-                                              opacity=float(go.meshColor[3]))
-            node = root["robot"][vis_item.path]
-            if kind == "Box":
-                node.set_object(mg.Box(list(2.0 * np.asarray(geom.halfSide))), material)
-            elif kind == "Cylinder":
-                node.set_object(mg.Cylinder(2.0 * geom.halfLength, geom.radius), material)
-            else:  # pragma: no cover - the generated URDF has boxes and cylinders only
-                raise ViewerError(f"visual {go.name}: unsupported geometry {kind}")
-            if go.name in cylinders:
-                # a dark spoke (a diameter bar) sticking out of the cylinder's face towards the
-                # camera: the cylinder's rotation, and hence the rolling, becomes visible
-                r, h = float(geom.radius), float(2.0 * geom.halfLength)
-                node["spoke"].set_object(mg.Box([1.9 * r, h + 0.006, 0.012]),
-                                         mg.MeshLambertMaterial(color=_hex(SPOKE_RGBA)))
-        red = mg.MeshLambertMaterial(color=_hex(ZMP_RGBA))
-        root["zmp"].set_object(mg.Sphere(0.018), red)
+        _scene_defaults(vis)
+        x0, x1 = float(self.walk.q[0, 0]), float(self.walk.q[-1, 0])
+        root.set_transform(_camera(vis, x0, x1, float(self.gait.robot.standing_height_m)))
+        _ground(root["ground"], x0 - 0.6, x1 + 0.6)
+        self.scene.load(root["robot"])
+        root["zmp"].set_object(mg.Sphere(0.018), mg.MeshLambertMaterial(color=_hex(ZMP_RGBA)))
         root["grf/shaft"].set_object(mg.Cylinder(1.0, 0.008),
                                      mg.MeshLambertMaterial(color=_hex(GRF_RGBA)))
-        root["grf/head"].set_object(mg.Cylinder(0.05, radiusTop=0.0, radiusBottom=0.022),
+        root["grf/head"].set_object(mg.Cylinder(_HEAD_M, radiusTop=0.0, radiusBottom=0.022),
                                     mg.MeshLambertMaterial(color=_hex(GRF_RGBA)))
         self.apply_frame(vis, 0)
 
     def apply_frame(self, vis, f: int) -> None:
         """Set every animated transform to frame ``f`` (a still picture)."""
         root = vis[ROOT]
-        for g, item in enumerate(self._visuals):
-            root["robot"][item.path].set_transform(self.placements[f, g])
-        for path, (T, scale) in self._force_transforms(f).items():
+        for name, T in zip(self.scene.names, self.placements[f]):
+            root["robot"][name].set_transform(T)
+        for path, (T, scale) in self.force_transforms(f).items():
             root[path].set_transform(T)
             if scale is not None:
                 root[path].set_property("scale", scale)
 
     def animation(self):
         """The ``meshcat.animation.Animation`` of the walk (key frames at ``fps``)."""
+        _import_meshcat()
         from meshcat.animation import Animation
 
         anim = Animation(default_framerate=self.walk.fps)
         P = self.placements
         for f in range(len(self.walk.t)):
-            frame = float(self.walk.t[f] * self.walk.fps)  # key time in frames
+            frame = float(self.walk.t[f] * self.walk.fps)  # key time, in frames
             with anim.at_frame(_PathOnly(ROOT), frame) as fv:
-                for g, item in enumerate(self._visuals):
-                    fv["robot"][item.path].set_transform(P[f, g])
-                for path, (T, scale) in self._force_transforms(f).items():
+                for name, T in zip(self.scene.names, P[f]):
+                    fv["robot"][name].set_transform(T)
+                for path, (T, scale) in self.force_transforms(f).items():
                     fv[path].set_transform(T)
                     if scale is not None:
                         fv[path].set_property("scale", "vector3", scale)
         return anim
 
-    def play(self, vis, repetitions: int | float = math.inf) -> None:
-        """Load the scene into ``vis`` and start the animation (looping by default).
+    def play(self, vis, repetitions: float = math.inf) -> None:
+        """Load the scene into ``vis`` and start the animation (an endless loop by default).
 
-        meshcat passes ``repetitions`` to three.js ``setLoop(LoopRepeat, n)``; n = 0 would play
-        the walk once, so the default is an endless loop (msgpack carries ``inf``).
+        meshcat hands ``repetitions`` to three.js ``setLoop(LoopRepeat, n)``, where n = 0 plays
+        the walk once and stops (checked in Chromium); msgpack carries ``inf`` as Infinity.
         """
         self.load(vis)
         vis.set_animation(self.animation(), play=True, repetitions=repetitions)
 
     # -- outputs ---------------------------------------------------------------------------------
-    def static_html(self, repetitions: int | float = math.inf) -> str:
-        """Self-contained HTML page of the animation (no server; plays on load)."""
-        import meshcat
+    def static_html(self, repetitions: float = math.inf) -> str:
+        """Self-contained HTML page of the animation (made without a server; plays on load)."""
+        meshcat = _import_meshcat()
 
         vis = meshcat.Visualizer(window=_OfflineWindow())
         self.play(vis, repetitions=repetitions)
         return vis.static_html()
 
-    def export_html(self, path: str | os.PathLike) -> Path:
+    def export_html(self, path: str | os.PathLike, repetitions: float = math.inf) -> Path:
         """Write :meth:`static_html` atomically to ``path``."""
-        return atomic_write_text(Path(path), self.static_html())
+        return atomic_write_text(Path(path), self.static_html(repetitions))
 
     def show(self, open_browser: bool = False) -> str:
         """Start the local meshcat server (once), send the scene, play it; returns the URL."""
         if self._server is None or not self._server.alive():
+            self.close()
             self._server = _LocalServer()
             self._vis = _connect(self._server.zmq_url)
         self.play(self._vis)
@@ -539,7 +629,8 @@ class GaitViewer:
         return self._server.web_url if self._server is not None else None
 
     def serve(self, out=None, poll_s: float = 0.5) -> int:
-        """Show, print the URL and wait for Ctrl-C (returns 0 then; 1 if the server dies)."""
+        """Show, print the URL and wait for Ctrl-C or SIGTERM (returns 0 then; 1 if the server
+        dies)."""
         import signal
         import threading
 
@@ -566,22 +657,15 @@ class GaitViewer:
                 signal.signal(signal.SIGTERM, previous)
 
     def jupyter_cell(self, height: int = 420, live: bool | None = None):
-        """Notebook view: the static page in an iframe (no server, no browser needed to run the
-        cell); with ``live=True`` (default when ``ROLLINGKNEE_DISPLAY=1``) the live server."""
-        from IPython.display import HTML
-
+        """Notebook view: the static page in an iframe (no server, and no browser needed to run
+        the cell); with ``live=True`` (default when ``ROLLINGKNEE_DISPLAY=1``) the live server."""
         if live is None:
             live = os.environ.get("ROLLINGKNEE_DISPLAY", "") == "1"
         if live:
             self.show()
             assert self._vis is not None
             return self._vis.jupyter_cell(height=height)
-        srcdoc = self.static_html().replace("&", "&amp;").replace('"', "&quot;")
-        return HTML(
-            f'<div style="height: {int(height)}px; width: 100%; overflow: hidden; '
-            f'resize: both"><iframe srcdoc="{srcdoc}" style="width: 100%; height: 100%; '
-            'border: none"></iframe></div>'
-        )
+        return _iframe_html(self.static_html(), height)
 
     def close(self) -> None:
         """Stop the server if this viewer started one."""

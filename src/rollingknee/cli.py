@@ -168,6 +168,44 @@ def _demo_outputs(gait, out: Path) -> list[str]:
     return lines
 
 
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}")
+
+
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .studies import DEFAULT_FLAT_R1, DEFAULT_RADII, DEFAULT_SPEEDS, StudySettings, run_study
+
+    if args.robot is not None:
+        from .params import load_robot
+
+        load_robot(args.robot)  # fail now, with one line, not in a worker
+    settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
+                             starts=args.starts, samples=args.samples)
+    out = Path(args.out)
+    results = run_study(
+        args.study, out,
+        speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or DEFAULT_RADII,
+        flat_r1=DEFAULT_FLAT_R1 if args.flat_r1 is None else args.flat_r1,
+        settings=settings, workers=args.workers, scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    for name, rows in results.items():
+        n_ok = sum(1 for r in rows if r["feasible"])
+        print(f"{name:6s} {len(rows)} cases, {n_ok} feasible: {out / name / 'report.md'}")
+    return 0
+
+
+def _cmd_reduce(args: argparse.Namespace) -> int:
+    from .reduce import write_reduced
+
+    path = write_reduced(args.name, args.out)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cmd_show(args: argparse.Namespace) -> int:
     from .gaitfile import load_gait
     from .summary import gait_summary
@@ -226,6 +264,33 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("show", help="print a gait file's summary")
     p.add_argument("gait", metavar="GAIT.json")
     p.set_defaults(func=_cmd_show)
+
+    p = sub.add_parser("study", help="the paper's studies: speed, radii, knee, or all")
+    p.add_argument("study", choices=("speed", "radii", "knee", "all"))
+    p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
+    p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",
+                   help="walking speeds [m/s] (default 0.2,0.3,...,1.0)")
+    p.add_argument("--radii", type=_floats, default=None, metavar="R1,R2,...",
+                   help="grid of r1 and r2 [m] (default 0.02,0.04,...,0.10)")
+    p.add_argument("--flat-r1", type=_floats, default=None, metavar="R1,...",
+                   help="larger r1 toward a flat tibia, with r2 = 0.05 m (default 0.14,0.2,"
+                        "0.26; empty string for none)")
+    p.add_argument("--optimizer", default="slsqp", help="slsqp (default) or nelder-mead")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--starts", type=int, default=3)
+    p.add_argument("--samples", type=int, default=201)
+    p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="run the cases on this Dask distributed scheduler")
+    p.add_argument("--out", default="out/studies", metavar="DIR")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_cmd_study)
+
+    p = sub.add_parser("reduce", help="derive a planar parameter file from an "
+                                      "example-robot-data biped")
+    p.add_argument("name", help="example-robot-data name, e.g. talos_legs, bolt, human")
+    p.add_argument("--out", required=True, metavar="ROBOT.toml")
+    p.set_defaults(func=_cmd_reduce)
 
     for extra in _EXTRA_COMMANDS:
         extra(sub)

@@ -1,0 +1,365 @@
+"""The paper's studies (its figure 3 and conclusions), reproduced: parallel, resumable, plotted.
+
+* ``speed``: criterion against walking speed, with and without dry friction, r1 = r2 = 0.05 m;
+  the relative gain (C_dry - C_nodry) / C_dry beside the paper's ~85 % (0.2 m/s), ~50 % (1 m/s).
+* ``radii``: criterion over a grid of (r1, r2) at 0.5 m/s, plus larger r1 toward a flat tibia.
+* ``knee``: rolling knee (0.05/0.05 and the best radii of the radii study) against the revolute
+  knee across speeds: energy gain in %.
+
+Each case is one gait optimization, written as a gait file in ``OUT/gaits/`` (named after the
+case, shared by the studies, written atomically).  A rerun reuses every valid file whose case
+matches, so an interrupted or killed study loses at most the cases in flight.  Cases run in
+worker processes (as many as cores) or on a Dask cluster (``scheduler="tcp://host:port"``); each
+case is deterministic, so results do not depend on the number of workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from ._io import atomic_write_text
+from .errors import GaitFileError, ParameterError
+
+__all__ = [
+    "DEFAULT_RADII",
+    "DEFAULT_SPEEDS",
+    "STUDIES",
+    "Case",
+    "cases_for",
+    "read_table",
+    "run_cases",
+    "run_study",
+]
+
+STUDIES = ("speed", "radii", "knee", "all")
+DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
+#: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
+DEFAULT_FLAT_R1 = (0.14, 0.20, 0.26)
+RADII_SPEED = 0.5
+REFERENCE_RADII = (0.05, 0.05)
+#: The paper's figure 3 (left): energy gain of removing dry friction, read from its text.
+PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
+
+TABLE_COLUMNS = (
+    "study", "speed", "knee", "r1", "r2", "friction", "criterion", "energy_per_meter",
+    "feasible", "optimal", "step_length", "evaluations", "wall_time", "gait_file",
+)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One gait optimization of a study."""
+
+    speed: float
+    knee: str = "rolling"  # or "revolute"
+    r1: float = 0.05
+    r2: float = 0.05
+    dry_friction: bool = True
+
+    @property
+    def key(self) -> str:
+        """File-name key, unique per case (radii in 0.1 mm, speed in mm/s)."""
+        geom = ("revolute" if self.knee == "revolute"
+                else f"r1-{round(self.r1 * 1e4):04d}_r2-{round(self.r2 * 1e4):04d}")
+        return (f"v{round(self.speed * 1000):04d}_{geom}_"
+                f"{'dry' if self.dry_friction else 'nodry'}")
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """How every case is optimized (part of a case's identity for reuse)."""
+
+    robot: str | None = None
+    optimizer: str = "slsqp"
+    seed: int = 0
+    starts: int = 3
+    samples: int = 201
+
+
+# -- the cases ------------------------------------------------------------------------------------
+def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
+              radii: Sequence[float] = DEFAULT_RADII,
+              flat_r1: Sequence[float] = DEFAULT_FLAT_R1,
+              best_radii: tuple[float, float] | None = None) -> list[Case]:
+    """The cases of one study, in table order."""
+    r1, r2 = REFERENCE_RADII
+    if study == "speed":
+        return [Case(v, "rolling", r1, r2, dry) for dry in (True, False) for v in speeds]
+    if study == "radii":
+        grid = [Case(RADII_SPEED, "rolling", a, b) for a in radii for b in radii]
+        # toward the flat tibia: larger r1 at the reference r2 (with the reference itself)
+        line = [Case(RADII_SPEED, "rolling", a, r2) for a in (r1, *flat_r1)]
+        return grid + [c for c in line if c not in grid]
+    if study == "knee":
+        out = [Case(v, "rolling", r1, r2) for v in speeds]
+        if best_radii is not None and tuple(best_radii) != (r1, r2):
+            out += [Case(v, "rolling", *best_radii) for v in speeds]
+        return out + [Case(v, "revolute", 0.0, 0.0) for v in speeds]
+    raise ParameterError("study", study, " or ".join(STUDIES))
+
+
+def _check_grid(speeds: Sequence[float], radii: Sequence[float]) -> None:
+    for v in speeds:
+        if not (isinstance(v, float) and math.isfinite(v) and v > 0):
+            raise ParameterError("--speeds", v, "positive walking speeds [m/s]")
+    for r in radii:
+        if not (isinstance(r, float) and math.isfinite(r) and r > 0):
+            raise ParameterError("--radii", r, "positive radii [m]")
+
+
+# -- one case (runs in a worker) --------------------------------------------------------------------
+def _limit_threads() -> None:
+    """One BLAS thread per worker: parallelism comes from the cases, not from tiny matrices."""
+    try:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1)
+    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
+        pass
+
+
+def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> dict[str, Any]:
+    """Optimize one case (or reuse its valid gait file) and return its table row."""
+    path = Path(gaits_dir) / f"{case.key}.json"
+    row = _row_from_file(path, case, settings)
+    if row is not None:
+        return row
+    _limit_threads()
+    from .gait import GaitProblem
+    from .gaitfile import save_gait
+    from .model import Biped
+    from .optimize import optimize_gait
+    from .params import load_robot
+
+    params = load_robot(settings.robot)
+    rolling = case.knee == "rolling"
+    if rolling:
+        params = params.with_radii(case.r1, case.r2)
+    biped = Biped.from_params(params, rolling=rolling)
+    problem = GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
+                          n_samples=settings.samples)
+    result = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
+                           starts=settings.starts)
+    if result.interrupted:  # Ctrl-C reached the worker: do not store a partial case
+        raise KeyboardInterrupt
+    save_gait(result, path)
+    row = _row_from_file(path, case, settings)
+    assert row is not None  # we just wrote it
+    return row
+
+
+def _row_from_file(path: Path, case: Case, settings: StudySettings) -> dict[str, Any] | None:
+    """The row of a finished case's file, or None if absent, invalid or of other settings."""
+    if not path.exists():
+        return None
+    from .gaitfile import load_gait
+
+    try:
+        g = load_gait(path)
+    except GaitFileError:
+        return None  # a corrupt file is recomputed (and replaced atomically), never trusted
+    d = g.doc
+    opt = d["optimizer"]
+    if (d["interrupted"] or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
+            or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
+            or d["knee"] != case.knee or d["dry_friction"] != case.dry_friction
+            or not math.isclose(d["speed"], case.speed)
+            or (case.knee == "rolling" and not (math.isclose(d["r1"], case.r1)
+                                                and math.isclose(d["r2"], case.r2)))):
+        return None
+    return {
+        "speed": d["speed"], "knee": d["knee"], "r1": d["r1"], "r2": d["r2"],
+        "friction": "dry" if d["dry_friction"] else "no-dry",
+        "criterion": d["criterion"], "energy_per_meter": d["energy_per_meter"],
+        "feasible": d["feasible"], "optimal": d["optimal"], "step_length": d["step_length"],
+        "evaluations": opt["evaluations"], "wall_time": opt["wall_time_s"],
+        "gait_file": f"gaits/{path.name}",
+    }
+
+
+# -- running many cases -----------------------------------------------------------------------------
+def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
+    """Run ``cases`` (reusing finished ones) and return their rows in the order given."""
+    gaits = out / "gaits"
+    gaits.mkdir(parents=True, exist_ok=True)
+    for stale in gaits.glob(".*.tmp"):  # left by a killed run; never read
+        stale.unlink(missing_ok=True)
+    unique = list(dict.fromkeys(cases))
+    rows: dict[Case, dict[str, Any]] = {}
+    todo = []
+    for c in unique:
+        row = _row_from_file(gaits / f"{c.key}.json", c, settings)
+        if row is None:
+            todo.append(c)
+        else:
+            rows[c] = row
+    bar = _bar(progress, len(unique), len(rows))
+    try:
+        for case, row in _execute(todo, settings, str(gaits), workers, scheduler):
+            rows[case] = row
+            if bar is not None:
+                bar.update(1)
+                best = min((r["criterion"] for r in rows.values()
+                            if r["feasible"] and r["criterion"] is not None), default=None)
+                if best is not None:
+                    bar.set_postfix_str(f"best feasible C = {best:.2f} J/m")
+    finally:
+        if bar is not None:
+            bar.close()
+    return [rows[c] for c in cases]
+
+
+def _execute(todo: list[Case], settings: StudySettings, gaits: str, workers: int | None,
+             scheduler: str | None) -> Iterable[tuple[Case, dict[str, Any]]]:
+    if not todo:
+        return
+    if scheduler:
+        yield from _execute_dask(todo, settings, gaits, scheduler)
+        return
+    n = workers or os.cpu_count() or 1
+    if n == 1:
+        for c in todo:
+            yield c, run_case(c, settings, gaits)
+        return
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    # spawn: no inherited threads or locks (tqdm's monitor, BLAS pools) in the workers
+    with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=mp.get_context("spawn"),
+                             initializer=_limit_threads) as pool:
+        futures = {pool.submit(run_case, c, settings, gaits): c for c in todo}
+        try:
+            for fut in as_completed(futures):
+                yield futures[fut], fut.result()
+        except BaseException:
+            for fut in futures:
+                fut.cancel()
+            raise
+
+
+def _execute_dask(todo, settings, gaits, scheduler):
+    try:
+        from distributed import Client, as_completed
+    except ImportError as exc:  # pragma: no cover - distributed is a dependency
+        raise ParameterError("--scheduler", scheduler, "an installed dask.distributed") from exc
+    try:
+        client = Client(scheduler, timeout="10s")
+    except (OSError, TimeoutError) as exc:
+        raise ParameterError("--scheduler", scheduler,
+                             f"a reachable Dask scheduler address ({exc.__class__.__name__})"
+                             ) from None
+    try:
+        futures = {client.submit(run_case, c, settings, gaits, pure=False, key=f"case-{c.key}"):
+                   c for c in todo}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    finally:
+        client.close()
+
+
+def _bar(progress: bool, total: int, done: int):
+    if not progress:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=done, desc="cases", unit="case", dynamic_ncols=True)
+
+
+# -- tables -------------------------------------------------------------------------------------
+def _write_table(path: Path, study: str, rows: Sequence[dict[str, Any]]) -> None:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=TABLE_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({"study": study, **{k: _fmt(r[k]) for k in TABLE_COLUMNS if k != "study"}})
+    atomic_write_text(path, buf.getvalue())
+
+
+def _fmt(x: Any) -> Any:
+    if isinstance(x, bool):
+        return "true" if x else "false"
+    if isinstance(x, float):
+        return repr(x)
+    return "" if x is None else x
+
+
+def read_table(path: str | Path) -> list[dict[str, Any]]:
+    """Read a study table (CSV) back with typed values; a broken file raises GaitFileError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise GaitFileError(f"{p}: no such study table") from None
+    reader = csv.DictReader(io.StringIO(text))
+    if reader.fieldnames is None or tuple(reader.fieldnames) != TABLE_COLUMNS:
+        raise GaitFileError(f"{p}: not a rollingknee study table (columns {reader.fieldnames})")
+    rows = []
+    for i, r in enumerate(reader, start=2):
+        try:
+            rows.append({
+                "study": r["study"], "speed": float(r["speed"]), "knee": r["knee"],
+                "r1": float(r["r1"]), "r2": float(r["r2"]), "friction": r["friction"],
+                "criterion": float(r["criterion"]) if r["criterion"] else None,
+                "energy_per_meter": (float(r["energy_per_meter"]) if r["energy_per_meter"]
+                                     else None),
+                "feasible": r["feasible"] == "true", "optimal": r["optimal"] == "true",
+                "step_length": float(r["step_length"]), "evaluations": int(r["evaluations"]),
+                "wall_time": float(r["wall_time"]), "gait_file": r["gait_file"],
+            })
+        except (TypeError, ValueError):
+            raise GaitFileError(f"{p}: line {i} is not a valid row") from None
+    return rows
+
+
+# -- studies ------------------------------------------------------------------------------------
+def best_radii(rows: Sequence[dict[str, Any]]) -> tuple[float, float] | None:
+    """The feasible optimal (r1, r2) of least criterion, or None."""
+    ok = [r for r in rows if r["feasible"] and r["optimal"] and r["criterion"] is not None]
+    if not ok:
+        return None
+    best = min(ok, key=lambda r: r["criterion"])
+    return best["r1"], best["r2"]
+
+
+def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPEEDS,
+              radii: Sequence[float] = DEFAULT_RADII,
+              flat_r1: Sequence[float] = DEFAULT_FLAT_R1, settings: StudySettings | None = None,
+              workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, figures: bool = True) -> dict[str, list[dict[str, Any]]]:
+    """Run a study (or ``"all"``) into ``out``; returns the rows of each study run."""
+    if study not in STUDIES:
+        raise ParameterError("study", study, " or ".join(STUDIES))
+    speeds = [float(v) for v in speeds]
+    radii = [float(r) for r in radii]
+    flat_r1 = [float(r) for r in flat_r1]
+    _check_grid(speeds, radii + flat_r1)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ParameterError("--workers", workers, "an integer >= 1")
+    settings = settings or StudySettings()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    order = ["speed", "radii", "knee"] if study == "all" else [study]
+    if study == "knee":
+        order = ["radii", "knee"]  # the knee study compares with the best radii found
+    results: dict[str, list[dict[str, Any]]] = {}
+    for name in order:
+        best = best_radii(results["radii"]) if name == "knee" and "radii" in results else None
+        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best)
+        rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
+                         progress=progress)
+        results[name] = rows
+        _write_table(out / name / "table.csv", name, rows)
+        if figures:
+            from .study_report import write_report
+
+            write_report(name, rows, out / name, settings=asdict(settings))
+    return results

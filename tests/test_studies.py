@@ -1,0 +1,215 @@
+"""Studies on small grids: tables, figures, reports, resumption after a kill, workers, Dask."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from rollingknee.errors import GaitFileError, ParameterError
+from rollingknee.studies import (
+    TABLE_COLUMNS,
+    Case,
+    StudySettings,
+    cases_for,
+    read_table,
+    run_study,
+)
+from rollingknee.study_report import speed_gains, write_report
+
+FAST = StudySettings(starts=1, samples=61)
+SPEEDS = (0.4, 0.8)
+
+
+def _without_time(rows):
+    return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+
+
+@pytest.fixture(scope="module")
+def speed_study(tmp_path_factory):
+    out = tmp_path_factory.mktemp("speed")
+    res = run_study("speed", out, speeds=SPEEDS, settings=FAST, workers=2, progress=False)
+    return out, res["speed"]
+
+
+def test_speed_study_outputs(speed_study):
+    out, rows = speed_study
+    assert len(rows) == 4
+    table = read_table(out / "speed" / "table.csv")
+    assert [r["criterion"] for r in table] == [r["criterion"] for r in rows]
+    with open(out / "speed" / "table.csv") as fh:
+        assert tuple(next(csv.reader(fh))) == TABLE_COLUMNS
+    for name in ("criterion_vs_speed", "dry_friction_gain"):
+        assert (out / "speed" / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert b"<svg" in (out / "speed" / f"{name}.svg").read_bytes()[:500]
+    report = (out / "speed" / "report.md").read_text()
+    for v, g in speed_gains(rows):
+        assert f"| {v:.2f} |" in report
+        if g is not None:
+            assert f"{100 * g:.1f}" in report
+    # each row is its gait file's numbers
+    for r in rows:
+        doc = json.loads((out / r["gait_file"]).read_text())
+        assert doc["criterion"] == r["criterion"] and doc["speed"] == r["speed"]
+        assert doc["dry_friction"] == (r["friction"] == "dry")
+
+
+def test_dry_friction_costs_energy(speed_study):
+    _, rows = speed_study
+    for v, g in speed_gains(rows):
+        assert g is not None and 0.0 < g < 1.0, (v, g)
+
+
+def test_results_do_not_depend_on_workers(speed_study, tmp_path):
+    _, rows2 = speed_study
+    rows1 = run_study("speed", tmp_path, speeds=SPEEDS, settings=FAST, workers=1,
+                      progress=False)["speed"]
+    assert _without_time(rows1) == _without_time(rows2)
+
+
+def test_rerun_reuses_finished_cases_and_recomputes_corrupt_ones(speed_study, tmp_path):
+    out, rows = speed_study
+    gaits = out / "gaits"
+    stamp = {p.name: p.stat().st_mtime_ns for p in gaits.glob("*.json")}
+    victim = sorted(gaits.glob("*.json"))[0]
+    victim.write_text(victim.read_text()[:500])  # corrupt: must be recomputed, not trusted
+    t0 = time.perf_counter()
+    again = run_study("speed", out, speeds=SPEEDS, settings=FAST, workers=1,
+                      progress=False)["speed"]
+    assert time.perf_counter() - t0 < 30
+    assert _without_time(again) == _without_time(rows)
+    for p in gaits.glob("*.json"):
+        if p != victim:
+            assert p.stat().st_mtime_ns == stamp[p.name]
+    json.loads(victim.read_text())  # valid again
+
+
+def test_other_settings_are_not_reused(speed_study):
+    from rollingknee.studies import _row_from_file
+
+    out, _ = speed_study
+    case = Case(0.4)
+    path = out / "gaits" / f"{case.key}.json"
+    assert _row_from_file(path, case, FAST) is not None
+    assert _row_from_file(path, case, StudySettings(starts=2, samples=61)) is None
+    assert _row_from_file(path, Case(0.4, r1=0.06), FAST) is None
+
+
+def test_killed_study_resumes_without_loss(tmp_path):
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "rollingknee", "study", "speed", "--speeds", "0.3,0.5,0.7",
+           "--starts", "1", "--samples", "61", "--workers", "1", "--quiet", "--out", str(out)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and len(list((out / "gaits").glob("*.json"))) < 2:
+            time.sleep(0.05)
+        assert proc.poll() is None, "the study ended before it could be killed"
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    done = {p.name: p.read_bytes() for p in (out / "gaits").glob("*.json")}
+    assert 2 <= len(done) < 6
+    for text in done.values():
+        json.loads(text)  # atomic writes: finished files are whole
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False)
+    assert r.returncode == 0, r.stderr
+    rows = read_table(out / "speed" / "table.csv")
+    assert len(rows) == 6 and all(r["criterion"] is not None for r in rows)
+    for name, text in done.items():
+        assert (out / "gaits" / name).read_bytes() == text  # reused, not recomputed
+    assert not list((out / "gaits").glob(".*.tmp"))
+
+
+def test_dask_cluster_on_loopback(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  host="127.0.0.1", dashboard_address=None) as cluster:
+        address = cluster.scheduler_address
+        assert address.startswith("tcp://127.0.0.1:")
+        res = run_study("speed", tmp_path, speeds=(0.4,), settings=FAST, scheduler=address,
+                        progress=False)
+    rows = res["speed"]
+    assert len(rows) == 2 and all(r["feasible"] for r in rows)
+    local = run_study("speed", tmp_path / "local", speeds=(0.4,), settings=FAST, workers=1,
+                      progress=False)["speed"]
+    assert _without_time(local) == _without_time(rows)
+
+
+def test_unreachable_scheduler_is_one_line_error(tmp_path):
+    with pytest.raises(ParameterError, match="--scheduler"):
+        run_study("speed", tmp_path, speeds=(0.4,), settings=FAST,
+                  scheduler="tcp://127.0.0.1:9", progress=False)
+
+
+def test_case_lists():
+    assert len(cases_for("speed")) == 18
+    radii = cases_for("radii")
+    assert len(radii) >= 25 + 3 and len(set(radii)) == len(radii)
+    assert any(c.r1 >= 0.2 for c in radii)
+    knee = cases_for("knee", best_radii=(0.1, 0.02))
+    assert {c.knee for c in knee} == {"rolling", "revolute"}
+    assert len({c.key for c in cases_for("radii")}) == len(radii)
+    with pytest.raises(ParameterError):
+        cases_for("nothing")
+
+
+def test_bad_grid_is_refused(tmp_path):
+    with pytest.raises(ParameterError, match="speeds"):
+        run_study("speed", tmp_path, speeds=(-0.4,), settings=FAST, progress=False)
+    with pytest.raises(ParameterError, match="workers"):
+        run_study("speed", tmp_path, speeds=(0.4,), settings=FAST, workers=0, progress=False)
+
+
+def _row(speed, r1, r2, c, feasible=True, friction="dry", knee="rolling"):
+    return {"speed": speed, "knee": knee, "r1": r1, "r2": r2, "friction": friction,
+            "criterion": c, "energy_per_meter": c / 2, "feasible": feasible,
+            "optimal": feasible, "step_length": 0.3, "evaluations": 10, "wall_time": 1.0,
+            "gait_file": "gaits/x.json"}
+
+
+def test_radii_report_marks_infeasible_and_finds_optimum(tmp_path):
+    rows = [_row(0.5, a, b, 40 + 10 * b - 5 * a) for a in (0.02, 0.06, 0.1)
+            for b in (0.02, 0.06, 0.1)]
+    rows[0] = _row(0.5, 0.02, 0.02, 1.0, feasible=False)  # cheapest, but infeasible
+    write_report("radii", rows, tmp_path)
+    text = (tmp_path / "report.md").read_text()
+    assert "**1 infeasible**" in text
+    assert "optimum lies at r1 = 0.1 m, r2 = 0.02 m" in text
+    assert "Energy falls when r1 > r2" in text
+    assert (tmp_path / "criterion_radii_map.png").exists()
+
+
+def test_read_table_rejects_foreign_csv(tmp_path):
+    p = tmp_path / "t.csv"
+    p.write_text("a,b\n1,2\n")
+    with pytest.raises(GaitFileError, match="not a rollingknee study table"):
+        read_table(p)
+
+
+def test_cli_study(tmp_path, capsys):
+    from rollingknee.cli import main
+
+    rc = main(["study", "speed", "--speeds", "0.4", "--starts", "1", "--samples", "61",
+               "--workers", "1", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    assert "report.md" in capsys.readouterr().out
+    assert main(["study", "speed", "--speeds", "0.4,-1", "--quiet", "--out", str(tmp_path)]) == 2
+
+
+@pytest.mark.slow
+def test_full_studies_default_resolution(tmp_path):
+    """`study all` at its default resolution: every case feasible, the paper's trends checked."""
+    res = run_study("all", tmp_path, progress=False)
+    assert len(res["speed"]) == 18 and len(res["radii"]) >= 28
+    assert all(r["feasible"] for rows in res.values() for r in rows)
+    gains = [g for _, g in speed_gains(res["speed"])]
+    assert gains[0] > gains[-1]  # dry friction's share falls with speed

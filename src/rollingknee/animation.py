@@ -460,26 +460,43 @@ def _iframe_html(page: str, height: int):
     )
 
 
-def robot_html(biped, q: np.ndarray | None = None) -> str:
-    """Self-contained HTML page of the robot standing still at ``q`` (default: neutral stance),
-    made without any server."""
-    meshcat = _import_meshcat()
-
+def _robot_scene(vis, biped, q: np.ndarray | None) -> None:
     q = biped.neutral_stance() if q is None else np.asarray(q, dtype=float)
-    vis = meshcat.Visualizer(window=_OfflineWindow())
     _scene_defaults(vis)
     root = vis[ROOT]
+    root.delete()
     root.set_transform(_camera(vis, float(q[0]), float(q[0]), biped.params.standing_height_m))
     _ground(root["ground"], float(q[0]) - 0.6, float(q[0]) + 0.6)
     scene = RobotScene(biped)
     scene.load(root["robot"])
     scene.set_configuration(root["robot"], q)
+
+
+def robot_html(biped, q: np.ndarray | None = None) -> str:
+    """Self-contained HTML page of the robot standing still at ``q`` (default: neutral stance),
+    made without any server."""
+    meshcat = _import_meshcat()
+    vis = meshcat.Visualizer(window=_OfflineWindow())
+    _robot_scene(vis, biped, q)
     return vis.static_html()
 
 
-def robot_cell(biped, q: np.ndarray | None = None, height: int = 420):
-    """Notebook view of :func:`robot_html` (an iframe; needs no server)."""
-    return _iframe_html(robot_html(biped, q), height)
+_LIVE: list[_LocalServer] = []  # servers started by robot_cell(live=True), stopped at exit
+
+
+def robot_cell(biped, q: np.ndarray | None = None, height: int = 420,
+               live: bool | None = None):
+    """Notebook view of the robot at ``q``: the static page in an iframe (no server); with
+    ``live=True`` (default when ``ROLLINGKNEE_DISPLAY=1``) a live viewer on 127.0.0.1."""
+    if live is None:
+        live = os.environ.get("ROLLINGKNEE_DISPLAY", "") == "1"
+    if not live:
+        return _iframe_html(robot_html(biped, q), height)
+    server = _LocalServer()
+    _LIVE.append(server)
+    vis = _connect(server.zmq_url)
+    _robot_scene(vis, biped, q)
+    return vis.jupyter_cell(height=height)
 
 
 # -- the gait viewer ----------------------------------------------------------------------------
@@ -566,9 +583,10 @@ class GaitViewer:
         for name, T in zip(self.scene.names, self.placements[f]):
             root["robot"][name].set_transform(T)
         for path, (T, scale) in self.force_transforms(f).items():
-            root[path].set_transform(T)
-            if scale is not None:
-                root[path].set_property("scale", scale)
+            # the scale goes into the matrix (meshcat decomposes it): a separate "scale"
+            # property would be replayed before the transform, which resets it, by the
+            # server's scene and the static page
+            root[path].set_transform(T if scale is None else T @ np.diag([*scale, 1.0]))
 
     def animation(self):
         """The ``meshcat.animation.Animation`` of the walk (key frames at ``fps``)."""
@@ -604,6 +622,16 @@ class GaitViewer:
 
         vis = meshcat.Visualizer(window=_OfflineWindow())
         self.play(vis, repetitions=repetitions)
+        return vis.static_html()
+
+    def still_html(self, f: int) -> str:
+        """Self-contained HTML page of frame ``f`` alone (no animation): for pictures."""
+        if not (isinstance(f, (int, np.integer)) and -len(self.walk.t) <= f < len(self.walk.t)):
+            raise ParameterError("frame", f, f"an index into the {len(self.walk.t)} frames")
+        meshcat = _import_meshcat()
+        vis = meshcat.Visualizer(window=_OfflineWindow())
+        self.load(vis)
+        self.apply_frame(vis, int(f))
         return vis.static_html()
 
     def export_html(self, path: str | os.PathLike, repetitions: float = math.inf) -> Path:

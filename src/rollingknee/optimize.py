@@ -233,10 +233,7 @@ def optimize_gait(
     scale = _scales(problem)
     box = parameter_bounds(problem)
     zbounds = (box - p_init[:, None]) / scale[:, None]
-    rng = np.random.default_rng(seed)
-    z_starts = [np.zeros(17)] + [
-        np.clip(rng.normal(0.0, 0.5, 17), zbounds[:, 0], zbounds[:, 1]) for _ in range(starts - 1)
-    ]
+    z_starts = _start_points(problem, p_init, scale, zbounds, starts, seed)
 
     bar = _progress_bar(progress, problem, optimizer)
     t_start = time.perf_counter()
@@ -302,6 +299,23 @@ def optimize_gait(
         message=message,
         fine_check_min=fine.constraints_min if fine.ok else np.full(9, -math.inf),
     )
+
+
+def _start_points(problem: GaitProblem, p_init: np.ndarray, scale: np.ndarray,
+                  zbounds: np.ndarray, starts: int, seed: int) -> list[np.ndarray]:
+    """The initial gait, then random perturbations of it that are valid steps (the IGM succeeds):
+    a start the IGM rejects would stall SLSQP at once, so it is redrawn closer (σ × 0.7)."""
+    rng = np.random.default_rng(seed)
+    points = [np.zeros(17)]
+    for _ in range(starts - 1):
+        sigma = 0.6
+        for _attempt in range(40):
+            z = np.clip(rng.normal(0.0, sigma, 17), zbounds[:, 0], zbounds[:, 1])
+            if problem.evaluate(p_init + scale * z, n_samples=21).ok:
+                break
+            sigma *= 0.7
+        points.append(z)
+    return points
 
 
 class _Bar:

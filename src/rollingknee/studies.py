@@ -19,10 +19,12 @@ import csv
 import io
 import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from ._io import atomic_write_text
 from .errors import GaitFileError, ParameterError
@@ -115,7 +117,7 @@ def _check_grid(speeds: Sequence[float], radii: Sequence[float]) -> None:
             raise ParameterError("--radii", r, "positive radii [m]")
 
 
-# -- one case (runs in a worker) --------------------------------------------------------------------
+# -- one case (runs in a worker) ----------------------------------------------------------------
 def _limit_threads() -> None:
     """One BLAS thread per worker: parallelism comes from the cases, not from tiny matrices."""
     try:
@@ -133,19 +135,10 @@ def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> dict[str, A
     if row is not None:
         return row
     _limit_threads()
-    from .gait import GaitProblem
     from .gaitfile import save_gait
-    from .model import Biped
     from .optimize import optimize_gait
-    from .params import load_robot
 
-    params = load_robot(settings.robot)
-    rolling = case.knee == "rolling"
-    if rolling:
-        params = params.with_radii(case.r1, case.r2)
-    biped = Biped.from_params(params, rolling=rolling)
-    problem = GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
-                          n_samples=settings.samples)
+    problem = _problem(case, settings)
     result = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
                            starts=settings.starts)
     if result.interrupted:  # Ctrl-C reached the worker: do not store a partial case
@@ -156,8 +149,24 @@ def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> dict[str, A
     return row
 
 
-def _row_from_file(path: Path, case: Case, settings: StudySettings) -> dict[str, Any] | None:
-    """The row of a finished case's file, or None if absent, invalid or of other settings."""
+def _problem(case: Case, settings: StudySettings):
+    from .gait import GaitProblem
+    from .model import Biped
+    from .params import load_robot
+
+    params = load_robot(settings.robot)
+    rolling = case.knee == "rolling"
+    if rolling:
+        params = params.with_radii(case.r1, case.r2)
+    return GaitProblem(Biped.from_params(params, rolling=rolling), case.speed,
+                       dry_friction=case.dry_friction, n_samples=settings.samples)
+
+
+def _row_from_file(path: Path, case: Case, settings: StudySettings,
+                   warm_starts: list[str] | None = None,
+                   prefix: str = "gaits") -> dict[str, Any] | None:
+    """The row of a finished case's file, or None if absent, invalid or of other settings
+    (for a pass-2 file: other warm starts)."""
     if not path.exists():
         return None
     from .gaitfile import load_gait
@@ -173,7 +182,8 @@ def _row_from_file(path: Path, case: Case, settings: StudySettings) -> dict[str,
             or d["knee"] != case.knee or d["dry_friction"] != case.dry_friction
             or not math.isclose(d["speed"], case.speed)
             or (case.knee == "rolling" and not (math.isclose(d["r1"], case.r1)
-                                                and math.isclose(d["r2"], case.r2)))):
+                                                and math.isclose(d["r2"], case.r2)))
+            or (warm_starts is not None and opt.get("warm_starts") != warm_starts)):
         return None
     return {
         "speed": d["speed"], "knee": d["knee"], "r1": d["r1"], "r2": d["r2"],
@@ -181,54 +191,148 @@ def _row_from_file(path: Path, case: Case, settings: StudySettings) -> dict[str,
         "criterion": d["criterion"], "energy_per_meter": d["energy_per_meter"],
         "feasible": d["feasible"], "optimal": d["optimal"], "step_length": d["step_length"],
         "evaluations": opt["evaluations"], "wall_time": opt["wall_time_s"],
-        "gait_file": f"gaits/{path.name}",
+        "gait_file": f"{prefix}/{path.name}",
     }
 
 
-# -- running many cases -----------------------------------------------------------------------------
+# -- running many cases -------------------------------------------------------------------------
 def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers: int | None = None,
-              scheduler: str | None = None, progress: bool = True) -> list[dict[str, Any]]:
-    """Run ``cases`` (reusing finished ones) and return their rows in the order given."""
+              scheduler: str | None = None, progress: bool = True,
+              study: str | None = None) -> list[dict[str, Any]]:
+    """Run ``cases`` (reusing finished ones) and return their rows in the order given.
+
+    Pass 1 optimizes every case on its own (files in ``out/gaits``, shared by the studies).
+    With ``study`` set, pass 2 re-optimizes each case from the pass-1 optima of up to
+    :data:`N_DONORS` related cases (:func:`donors`) and keeps the best (files in
+    ``out/<study>/gaits``).  The optimizer is local; continuation from the neighbours' optima
+    removes much of the case-to-case scatter of independent runs.  Both passes depend only on
+    pass-1 results, so the numbers do not depend on the workers or on interruptions.
+    """
     gaits = out / "gaits"
     gaits.mkdir(parents=True, exist_ok=True)
     for stale in gaits.glob(".*.tmp"):  # left by a killed run; never read
         stale.unlink(missing_ok=True)
     unique = list(dict.fromkeys(cases))
+    first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
+                      lambda c: _row_from_file(gaits / f"{c.key}.json", c, settings),
+                      workers, scheduler, progress, "pass 1")
+    if study is None:
+        return [first[c] for c in cases]
+    polished_dir = out / study / "gaits"
+    polished_dir.mkdir(parents=True, exist_ok=True)
+    for stale in polished_dir.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
+    plan = {c: donors(c, first) for c in unique}
+    second = _run_pass(
+        [(c, polish_case, (c, plan[c], settings, str(gaits), str(polished_dir)))
+         for c in unique],
+        lambda c: _row_from_file(polished_dir / f"{c.key}.json", c, settings,
+                                 warm_starts=[d.key for d in plan[c]], prefix=f"{study}/gaits"),
+        workers, scheduler, progress, "pass 2")
+    return [second[c] for c in cases]
+
+
+#: Pass-2 warm starts per case.
+N_DONORS = 3
+
+
+def donors(case: Case, rows: dict[Case, dict[str, Any]], k: int = N_DONORS) -> list[Case]:
+    """Related cases whose pass-1 optima seed ``case``'s second pass, in a fixed order: the
+    cheapest feasible ones at the same speed and friction, then the same knee at the nearest
+    other speeds."""
+    def ok(c: Case) -> bool:
+        r = rows[c]
+        return c != case and bool(r["feasible"]) and r["criterion"] is not None
+
+    same = sorted((c for c in rows if ok(c) and c.speed == case.speed
+                   and c.dry_friction == case.dry_friction),
+                  key=lambda c: (rows[c]["criterion"], c.key))
+    chosen = same[:k]
+    if len(chosen) < k:
+        near = sorted((c for c in rows if ok(c) and c.speed != case.speed
+                       and c.dry_friction == case.dry_friction and c.knee == case.knee
+                       and (c.r1, c.r2) == (case.r1, case.r2)),
+                      key=lambda c: (abs(c.speed - case.speed), c.speed))
+        chosen += near[: k - len(chosen)]
+    return chosen
+
+
+def polish_case(case: Case, donor_cases: Sequence[Case], settings: StudySettings,
+                gaits_dir: str, polished_dir: str) -> dict[str, Any]:
+    """Pass 2 of one case: SLSQP from each donor's optimum; keep the best (pass 1 included)."""
+    import json
+
+    from .gaitfile import gait_to_dict, load_gait
+    from .optimize import optimize_gait
+
+    _limit_threads()
+    first = load_gait(Path(gaits_dir) / f"{case.key}.json")
+    best_doc = dict(first.doc)
+    problem = _problem(case, settings)
+    evaluations, wall = first.doc["optimizer"]["evaluations"], first.doc["optimizer"]["wall_time_s"]
+    for d in donor_cases:
+        donor = load_gait(Path(gaits_dir) / f"{d.key}.json")
+        result = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
+                               starts=1, initial=np.asarray(donor.doc["params"]))
+        if result.interrupted:
+            raise KeyboardInterrupt
+        evaluations += result.evaluations
+        wall += result.wall_time_s
+        if _better(result.feasible, result.evaluation.criterion, best_doc):
+            best_doc = gait_to_dict(result)
+    best_doc["optimizer"] = {
+        **best_doc["optimizer"],
+        "evaluations": evaluations, "wall_time_s": wall, "seed": settings.seed,
+        "starts": settings.starts, "warm_starts": [d.key for d in donor_cases],
+        "pass1_criterion": first.doc["criterion"],
+    }
+    path = Path(polished_dir) / f"{case.key}.json"
+    atomic_write_text(path, json.dumps(best_doc, allow_nan=False, separators=(",", ":")) + "\n")
+    row = _row_from_file(path, case, settings, warm_starts=[d.key for d in donor_cases],
+                         prefix=Path(polished_dir).parent.name + "/gaits")
+    assert row is not None
+    return row
+
+
+def _better(feasible: bool, criterion: float, than: dict[str, Any]) -> bool:
+    if feasible != bool(than["feasible"]):
+        return feasible
+    c = than["criterion"]
+    return c is None or (criterion is not None and criterion < c - 1e-12)
+
+
+def _run_pass(tasks, reuse, workers, scheduler, progress, label) -> dict[Case, dict[str, Any]]:
     rows: dict[Case, dict[str, Any]] = {}
     todo = []
-    for c in unique:
-        row = _row_from_file(gaits / f"{c.key}.json", c, settings)
+    for task in tasks:
+        row = reuse(task[0])
         if row is None:
-            todo.append(c)
+            todo.append(task)
         else:
-            rows[c] = row
-    bar = _bar(progress, len(unique), len(rows))
+            rows[task[0]] = row
+    bar = _bar(progress, len(tasks), len(rows), label)
     try:
-        for case, row in _execute(todo, settings, str(gaits), workers, scheduler):
+        for case, row in _execute(todo, workers, scheduler):
             rows[case] = row
             if bar is not None:
                 bar.update(1)
-                best = min((r["criterion"] for r in rows.values()
-                            if r["feasible"] and r["criterion"] is not None), default=None)
-                if best is not None:
-                    bar.set_postfix_str(f"best feasible C = {best:.2f} J/m")
     finally:
         if bar is not None:
             bar.close()
-    return [rows[c] for c in cases]
+    return rows
 
 
-def _execute(todo: list[Case], settings: StudySettings, gaits: str, workers: int | None,
-             scheduler: str | None) -> Iterable[tuple[Case, dict[str, Any]]]:
+def _execute(todo, workers: int | None, scheduler: str | None):
+    """Run (key, fn, args) tasks; yield (key, result) as they finish."""
     if not todo:
         return
     if scheduler:
-        yield from _execute_dask(todo, settings, gaits, scheduler)
+        yield from _execute_dask(todo, scheduler)
         return
     n = workers or os.cpu_count() or 1
     if n == 1:
-        for c in todo:
-            yield c, run_case(c, settings, gaits)
+        for key, fn, args in todo:
+            yield key, fn(*args)
         return
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -236,7 +340,7 @@ def _execute(todo: list[Case], settings: StudySettings, gaits: str, workers: int
     # spawn: no inherited threads or locks (tqdm's monitor, BLAS pools) in the workers
     with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=mp.get_context("spawn"),
                              initializer=_limit_threads) as pool:
-        futures = {pool.submit(run_case, c, settings, gaits): c for c in todo}
+        futures = {pool.submit(fn, *args): key for key, fn, args in todo}
         try:
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
@@ -246,7 +350,7 @@ def _execute(todo: list[Case], settings: StudySettings, gaits: str, workers: int
             raise
 
 
-def _execute_dask(todo, settings, gaits, scheduler):
+def _execute_dask(todo, scheduler):
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - distributed is a dependency
@@ -258,20 +362,21 @@ def _execute_dask(todo, settings, gaits, scheduler):
                              f"a reachable Dask scheduler address ({exc.__class__.__name__})"
                              ) from None
     try:
-        futures = {client.submit(run_case, c, settings, gaits, pure=False, key=f"case-{c.key}"):
-                   c for c in todo}
+        futures = {client.submit(fn, *args, pure=False, key=f"{fn.__name__}-{key.key}"): key
+                   for key, fn, args in todo}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
     finally:
         client.close()
 
 
-def _bar(progress: bool, total: int, done: int):
+def _bar(progress: bool, total: int, done: int, label: str):
     if not progress:
         return None
     from tqdm.auto import tqdm
 
-    return tqdm(total=total, initial=done, desc="cases", unit="case", dynamic_ncols=True)
+    return tqdm(total=total, initial=done, desc=f"cases, {label}", unit="case",
+                dynamic_ncols=True)
 
 
 # -- tables -------------------------------------------------------------------------------------
@@ -355,7 +460,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
         best = best_radii(results["radii"]) if name == "knee" and "radii" in results else None
         cases = cases_for(name, speeds, radii, flat_r1, best_radii=best)
         rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
-                         progress=progress)
+                         progress=progress, study=name)
         results[name] = rows
         _write_table(out / name / "table.csv", name, rows)
         if figures:

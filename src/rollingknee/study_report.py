@@ -145,10 +145,13 @@ def _c(r) -> str:
 def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
     plt = _figure()
     files, text = [], []
-    r1s = sorted({r["r1"] for r in rows})
-    r2s = sorted({r["r2"] for r in rows})
-    grid_r1 = sorted({r["r1"] for r in rows if sum(1 for s in rows if s["r1"] == r["r1"]) > 1})
-    grid_r2 = sorted({r["r2"] for r in rows if sum(1 for s in rows if s["r2"] == r["r2"]) > 1})
+    # the square grid: radii that occur several times as r1 and as r2 (the flat-tibia line's
+    # r1 values and its r2 = 0.05 m do not)
+    grid = sorted(
+        v for v in {r["r1"] for r in rows} | {r["r2"] for r in rows}
+        if sum(r["r1"] == v for r in rows) > 1 and sum(r["r2"] == v for r in rows) > 1
+    )
+    grid_r1 = grid_r2 = grid
     by = {(r["r1"], r["r2"]): r for r in rows}
     Z = np.full((len(grid_r2), len(grid_r1)), np.nan)
     infeasible = []

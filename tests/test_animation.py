@@ -19,7 +19,6 @@ import pinocchio as pin
 import pytest
 
 from rollingknee import cli
-from rollingknee._viz_cli import add_animate_command, add_plot_command
 from rollingknee.animation import (
     GaitViewer,
     RobotScene,
@@ -57,14 +56,8 @@ def viewer(gait):
 
 
 @pytest.fixture
-def run_cli(monkeypatch):
-    """``rollingknee.cli.main`` with the plot/animate commands registered (if the lead has not
-    wired them yet)."""
-    extra = list(cli._EXTRA_COMMANDS)
-    for add in (add_plot_command, add_animate_command):
-        if add not in extra:
-            extra.append(add)
-    monkeypatch.setattr(cli, "_EXTRA_COMMANDS", extra)
+def run_cli():
+    """``rollingknee.cli.main``."""
     return cli.main
 
 
@@ -214,6 +207,24 @@ def test_export_html_is_self_contained_and_autoplays(gait, tmp_path):
     assert max(times) / fps == pytest.approx(T2)
 
 
+def test_still_frame_page(viewer):
+    """A still page: the frame's transforms, the arrow's length baked into its matrix (a separate
+    scale property would be reset by the transform replayed after it), no animation."""
+    f = len(viewer.walk.t) // 2
+    cmds = list(decode_static_html(viewer.still_html(f)))
+    assert not any(c["type"] == "set_animation" for c in cmds)
+    assert not any(c["type"] == "set_property" and c["property"] == "scale" for c in cmds)
+    last = {c["path"]: c["matrix"] for c in cmds if c["type"] == "set_transform"}
+    shaft = np.array(last["/meshcat/rollingknee/grf/shaft"]).reshape(4, 4).T  # column-major
+    (_, scale) = viewer.force_transforms(f)["grf/shaft"]
+    assert np.linalg.norm(shaft[:3, 1]) == pytest.approx(scale[1])
+    g = viewer.scene.names.index("left_foot_0")
+    foot = np.array(last["/meshcat/rollingknee/robot/left_foot_0"]).reshape(4, 4).T
+    np.testing.assert_allclose(foot, viewer.placements[f, g], atol=1e-6)
+    with pytest.raises(ParameterError):
+        viewer.still_html(len(viewer.walk.t))
+
+
 def test_robot_html_without_server():
     html = robot_html(Biped.from_params(load_robot()))
     cmds = list(decode_static_html(html))
@@ -325,16 +336,8 @@ def test_server_binds_localhost_only(gait):
 def test_cli_serve_until_ctrl_c(gait_path, tmp_path):
     """``rollingknee animate --serve`` prints a 127.0.0.1 URL, serves, and exits 0 on Ctrl-C,
     taking its server down."""
-    script = (
-        "import sys\n"
-        "from rollingknee import cli\n"
-        "from rollingknee._viz_cli import add_animate_command, add_plot_command\n"
-        "for a in (add_plot_command, add_animate_command):\n"
-        "    if a not in cli._EXTRA_COMMANDS: cli._EXTRA_COMMANDS.append(a)\n"
-        "sys.exit(cli.main(sys.argv[1:]))\n"
-    )
     proc = subprocess.Popen(
-        [sys.executable, "-c", script, "animate", str(gait_path), "--steps", "1", "--serve"],
+        [sys.executable, "-m", "rollingknee", "animate", str(gait_path), "--steps", "1", "--serve"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
     )
     try:

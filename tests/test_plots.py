@@ -12,7 +12,6 @@ import pytest
 from PIL import Image
 
 from rollingknee import cli
-from rollingknee._viz_cli import add_animate_command, add_plot_command
 from rollingknee.errors import GaitFileError, ParameterError
 from rollingknee.gait import GaitProblem
 from rollingknee.gaitfile import GaitFile, load_gait, save_gait
@@ -51,12 +50,7 @@ def written(gait, tmp_path_factory):
 
 
 @pytest.fixture
-def run_cli(monkeypatch):
-    extra = list(cli._EXTRA_COMMANDS)
-    for add in (add_plot_command, add_animate_command):
-        if add not in extra:
-            extra.append(add)
-    monkeypatch.setattr(cli, "_EXTRA_COMMANDS", extra)
+def run_cli():
     return cli.main
 
 

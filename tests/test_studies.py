@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -212,3 +213,48 @@ def test_full_studies_default_resolution(tmp_path):
     assert all(r["feasible"] for rows in res.values() for r in rows)
     gains = [g for _, g in speed_gains(res["speed"])]
     assert gains[0] > gains[-1]  # dry friction's share falls with speed
+
+
+def test_second_pass_is_warm_started_and_never_worse(speed_study):
+    out, rows = speed_study
+    for r in rows:
+        doc = json.loads((out / r["gait_file"]).read_text())
+        opt = doc["optimizer"]
+        assert r["gait_file"].startswith("speed/gaits/")
+        assert len(opt["warm_starts"]) >= 1
+        assert doc["criterion"] <= opt["pass1_criterion"] + 1e-12
+        first = json.loads((out / "gaits" / Path(r["gait_file"]).name).read_text())
+        assert first["criterion"] == opt["pass1_criterion"]
+
+
+def test_donors_are_related_feasible_cases():
+    from rollingknee.studies import donors
+
+    rows = {Case(0.5, r1=a, r2=b): {"feasible": a != 0.06, "criterion": 40 + a - b}
+            for a in (0.02, 0.06, 0.1) for b in (0.02, 0.1)}
+    rows[Case(0.5, r1=0.02, r2=0.02, dry_friction=False)] = {"feasible": True, "criterion": 1.0}
+    chosen = donors(Case(0.5, r1=0.02, r2=0.02), rows)
+    assert len(chosen) == 3
+    assert all(c.dry_friction and c.r1 != 0.06 and c != Case(0.5, r1=0.02, r2=0.02)
+               for c in chosen)
+    crit = [rows[c]["criterion"] for c in chosen]
+    assert crit == sorted(crit)
+    # a lone case at its speed borrows from the same knee at the nearest speeds
+    speed_rows = {Case(v): {"feasible": True, "criterion": 40.0} for v in (0.2, 0.4, 0.6, 0.9)}
+    assert donors(Case(0.4), speed_rows) == [Case(0.2), Case(0.6), Case(0.9)]
+
+
+def test_default_grids_scale_with_the_robot(tmp_path):
+    from rollingknee.params import dump_robot_toml, load_robot
+    from rollingknee.studies import DEFAULT_RADII, default_grids
+
+    ref, grid, flat = default_grids(None)
+    assert ref == (0.05, 0.05) and grid == list(DEFAULT_RADII)
+    small = load_robot()
+    small = small.__class__(**{**small.__dict__, "tibia_length_m": 0.17, "thigh_length_m": 0.17,
+                               "r1_m": 0.02, "r2_m": 0.02})
+    p = tmp_path / "small.toml"
+    p.write_text(dump_robot_toml(small))
+    ref, grid, flat = default_grids(str(p))
+    assert ref == (0.02, 0.02)
+    assert max(grid) * 2 < 0.17 and max(flat) + 0.02 < 0.17

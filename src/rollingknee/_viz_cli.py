@@ -1,4 +1,4 @@
-"""The ``plot`` and ``animate`` subcommands, registered by ``cli._EXTRA_COMMANDS``.
+"""The ``plot`` and ``animate`` subcommands, registered by ``cli.build_parser``.
 
 ``rollingknee plot GAIT.json [--out DIR]`` writes the figures (PNG + SVG);
 ``rollingknee animate GAIT.json [--steps 4] [--html OUT.html] [--serve]`` writes a self-contained

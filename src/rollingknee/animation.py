@@ -103,7 +103,7 @@ def _as_gait(gait: GaitFile | str | os.PathLike) -> GaitFile:
     if isinstance(gait, GaitFile):
         g = gait
     elif isinstance(gait, (str, os.PathLike)):
-        g = load_gait(gait)
+        g = load_gait(Path(gait))
     else:
         raise ParameterError("gait", type(gait).__name__, "a GaitFile or the path of a gait file")
     if g.samples["t"].shape[0] < 2:
@@ -244,9 +244,9 @@ def _run_local_meshcat_server() -> None:  # pragma: no cover - runs in the serve
     listening on 127.0.0.1 only (meshcat's own ``app.listen(port)`` binds every interface)."""
     import tornado.web
 
-    ZMQWebSocketBridge = _bridge_class()
+    Bridge: Any = _bridge_class()
 
-    class LocalBridge(ZMQWebSocketBridge):
+    class LocalBridge(Bridge):
         def make_app(self) -> tornado.web.Application:
             app = super().make_app()
             listen = app.listen

@@ -154,7 +154,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 def _demo_outputs(gait, out: Path) -> list[str]:
     """Figures and animation of the demo gait (present once the viewer modules exist)."""
-    lines = []
+    lines: list[str] = []
     try:
         from .plots import plot_gait
     except ImportError:  # pragma: no cover - during development only
@@ -177,7 +177,7 @@ def _floats(text: str) -> list[float]:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .studies import DEFAULT_FLAT_R1, DEFAULT_RADII, DEFAULT_SPEEDS, StudySettings, run_study
+    from .studies import DEFAULT_SPEEDS, StudySettings, run_study
 
     if args.robot is not None:
         from .params import load_robot
@@ -188,8 +188,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     out = Path(args.out)
     results = run_study(
         args.study, out,
-        speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or DEFAULT_RADII,
-        flat_r1=DEFAULT_FLAT_R1 if args.flat_r1 is None else args.flat_r1,
+        speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or None, flat_r1=args.flat_r1,
         settings=settings, workers=args.workers, scheduler=args.scheduler,
         progress=not args.quiet,
     )
@@ -270,12 +269,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", choices=("speed", "radii", "knee", "all"))
     p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
     p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",
-                   help="walking speeds [m/s] (default 0.2,0.3,...,1.0)")
+                   help="walking speeds [m/s] (default 0.2,0.3,...,1.0); the radii study runs "
+                        "at 0.5 m/s, or at the speed given if only one is")
     p.add_argument("--radii", type=_floats, default=None, metavar="R1,R2,...",
-                   help="grid of r1 and r2 [m] (default 0.02,0.04,...,0.10)")
+                   help="grid of r1 and r2 [m] (default 0.02,0.04,...,0.10, scaled by the "
+                        "robot's min(l1, l2) relative to HYDROïD's)")
     p.add_argument("--flat-r1", type=_floats, default=None, metavar="R1,...",
-                   help="larger r1 toward a flat tibia, with r2 = 0.05 m (default 0.14,0.2,"
-                        "0.26; empty string for none)")
+                   help="larger r1 toward a flat tibia, with the robot's own r2 (default "
+                        "0.14,0.2,0.26, scaled like --radii; empty string for none)")
     p.add_argument("--optimizer", default="slsqp", help="slsqp (default) or nelder-mead")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--starts", type=int, default=3)
@@ -293,12 +294,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="ROBOT.toml")
     p.set_defaults(func=_cmd_reduce)
 
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
+    from ._viz_cli import add_animate_command, add_plot_command
+
+    add_plot_command(sub)
+    add_animate_command(sub)
     return parser
-
-
-_EXTRA_COMMANDS: list = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -282,9 +282,9 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
     fig.legend(fontsize=8, loc="outside lower center", ncols=3)
     sm = ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=ax, label="time t [s]", shrink=0.7)
-    ax.set_title(f"Stick diagram of one step, {len(frames)} instants\n(circles: knee cylinders, "
-                 f"r2 on the femur at C2, r1 on the tibia at C1; thin black: rod C2–C1)",
-                 fontsize=9)
+    legend = ("circles: knee cylinders, r2 on the femur at C2, r1 on the tibia at C1; thin "
+              "black: rod C2–C1" if r1 > 0 and r2 > 0 else "revolute knee: one hinge")
+    ax.set_title(f"Stick diagram of one step, {len(frames)} instants\n({legend})", fontsize=9)
     fig.suptitle(_subtitle(gait).replace("; ", "\n", 1), fontsize=9)
     return fig
 
@@ -301,7 +301,7 @@ _BUILDERS: dict[str, Callable] = {
 
 
 def _as_gait(gait: GaitFile | str | os.PathLike) -> GaitFile:
-    g = gait if isinstance(gait, GaitFile) else load_gait(gait)
+    g = gait if isinstance(gait, GaitFile) else load_gait(Path(gait))
     if g.samples["t"].shape[0] < 2:
         raise GaitFileError(f"{g.path}: the gait has no samples (infeasible optimization?); "
                             "nothing to plot")

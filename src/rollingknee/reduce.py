@@ -326,6 +326,8 @@ class _Leg:
     def ankle_point(self, robot: _Robot) -> np.ndarray:
         if self.ankle is not None:
             return robot.pos(self.ankle)
+        if self.ankle_frame is None:  # pragma: no cover - set whenever ankle is None
+            raise RollingKneeError("leg without ankle joint or ankle frame")
         return robot.frame_pos(self.ankle_frame)
 
 

@@ -90,9 +90,10 @@ class StudySettings:
 def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
               radii: Sequence[float] = DEFAULT_RADII,
               flat_r1: Sequence[float] = DEFAULT_FLAT_R1,
-              best_radii: tuple[float, float] | None = None) -> list[Case]:
-    """The cases of one study, in table order."""
-    r1, r2 = REFERENCE_RADII
+              best_radii: tuple[float, float] | None = None,
+              reference: tuple[float, float] = REFERENCE_RADII) -> list[Case]:
+    """The cases of one study, in table order; ``reference`` = the robot file's own radii."""
+    r1, r2 = reference
     if study == "speed":
         return [Case(v, "rolling", r1, r2, dry) for dry in (True, False) for v in speeds]
     if study == "radii":
@@ -177,7 +178,10 @@ def _row_from_file(path: Path, case: Case, settings: StudySettings,
         return None  # a corrupt file is recomputed (and replaced atomically), never trusted
     d = g.doc
     opt = d["optimizer"]
-    if (d["interrupted"] or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
+    from . import __version__
+
+    if (d.get("created_by") != f"rollingknee {__version__}" or d["interrupted"]
+            or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
             or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
             or d["knee"] != case.knee or d["dry_friction"] != case.dry_friction
             or not math.isclose(d["speed"], case.speed)
@@ -252,7 +256,7 @@ def donors(case: Case, rows: dict[Case, dict[str, Any]], k: int = N_DONORS) -> l
         near = sorted((c for c in rows if ok(c) and c.speed != case.speed
                        and c.dry_friction == case.dry_friction and c.knee == case.knee
                        and (c.r1, c.r2) == (case.r1, case.r2)),
-                      key=lambda c: (abs(c.speed - case.speed), c.speed))
+                      key=lambda c: (round(abs(c.speed - case.speed), 9), c.speed))
         chosen += near[: k - len(chosen)]
     return chosen
 
@@ -435,21 +439,44 @@ def best_radii(rows: Sequence[dict[str, Any]]) -> tuple[float, float] | None:
     return best["r1"], best["r2"]
 
 
+def default_grids(robot: str | None) -> tuple[tuple[float, float], list[float], list[float]]:
+    """(reference radii, radius grid, flat-tibia r1) for a robot file.
+
+    HYDROïD's grids (the paper's 0.02-0.10 m) scaled by the robot's shortest leg segment
+    min(l1, l2) relative to HYDROïD's, rounded to 0.1 mm, so that r1 + r2 < min(l1, l2) holds
+    on every robot; the reference radii are the file's own r1, r2.
+    """
+    from .params import load_robot
+
+    p = load_robot(robot)
+    h = load_robot()
+    scale = min(p.tibia_length_m, p.thigh_length_m) / min(h.tibia_length_m, h.thigh_length_m)
+
+    def sc(xs: Sequence[float]) -> list[float]:
+        return [round(x * scale, 4) for x in xs]
+
+    return (p.r1_m, p.r2_m), sc(DEFAULT_RADII), sc(DEFAULT_FLAT_R1)
+
+
 def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPEEDS,
-              radii: Sequence[float] = DEFAULT_RADII,
-              flat_r1: Sequence[float] = DEFAULT_FLAT_R1, settings: StudySettings | None = None,
+              radii: Sequence[float] | None = None, flat_r1: Sequence[float] | None = None,
+              settings: StudySettings | None = None,
               workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, figures: bool = True) -> dict[str, list[dict[str, Any]]]:
-    """Run a study (or ``"all"``) into ``out``; returns the rows of each study run."""
+    """Run a study (or ``"all"``) into ``out``; returns the rows of each study run.
+
+    ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot.
+    """
     if study not in STUDIES:
         raise ParameterError("study", study, " or ".join(STUDIES))
+    settings = settings or StudySettings()
+    reference, grid, flat = default_grids(settings.robot)
     speeds = [float(v) for v in speeds]
-    radii = [float(r) for r in radii]
-    flat_r1 = [float(r) for r in flat_r1]
+    radii = grid if radii is None else [float(r) for r in radii]
+    flat_r1 = flat if flat_r1 is None else [float(r) for r in flat_r1]
     _check_grid(speeds, radii + flat_r1)
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ParameterError("--workers", workers, "an integer >= 1")
-    settings = settings or StudySettings()
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     order = ["speed", "radii", "knee"] if study == "all" else [study]
@@ -458,7 +485,10 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     results: dict[str, list[dict[str, Any]]] = {}
     for name in order:
         best = best_radii(results["radii"]) if name == "knee" and "radii" in results else None
-        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best)
+        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference)
+        if name == "radii":
+            cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
+                     for c in cases]
         rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
                          progress=progress, study=name)
         results[name] = rows

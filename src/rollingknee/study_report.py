@@ -175,8 +175,9 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         if infeasible:
             ax.plot(*zip(*infeasible), "x", color="red", markersize=12,
                     label="infeasible (not an optimum)")
-        i, j = np.unravel_index(np.nanargmin(Z), Z.shape)
-        ax.plot(grid_r1[j], grid_r2[i], "*", color="orange", markersize=16, label="best")
+        bi, bj = np.unravel_index(np.nanargmin(Z), Z.shape)
+        ax.plot(grid_r1[int(bj)], grid_r2[int(bi)], "*", color="orange", markersize=16,
+                label="best")
         lim = [min(grid_r1[0], grid_r2[0]), max(grid_r1[-1], grid_r2[-1])]
         ax.plot(lim, lim, "w--", lw=1, label="r1 = r2")
         ax.legend(loc="upper left", fontsize=8)

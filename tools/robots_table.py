@@ -1,0 +1,66 @@
+"""The README's table of other robots: best knee radii and energy gain over the revolute knee.
+
+    .venv/bin/python tools/robots_table.py [--speed 0.5] [--out out/robots] [--robots ...]
+
+For HYDROïD and each example-robot-data biped: ``rollingknee reduce NAME`` (the planar parameter
+file), then ``rollingknee study knee --speeds V --robot FILE`` (the radius map at V, scaled to the
+robot's leg, then the rolling knee with its default and best radii against the revolute knee).
+Prints the Markdown table and writes it to OUT/robots.md.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from rollingknee._io import atomic_write_text
+from rollingknee.params import default_robot_path, load_robot
+from rollingknee.reduce import write_reduced
+from rollingknee.studies import StudySettings, run_study
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", type=float, default=0.5)
+    ap.add_argument("--out", default="out/robots")
+    ap.add_argument("--robots", default="hydroid,talos_legs,bolt,human")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    lines = [
+        f"| robot | mass [kg] | l1, l2 [m] | default r1 = r2 [m] | best r1, r2 [m] | C revolute "
+        f"[J/m] | C default radii [J/m] (gain) | C best radii [J/m] (gain) | feasible |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name in args.robots.split(","):
+        if name == "hydroid":
+            robot = str(default_robot_path())
+        else:
+            robot = str(write_reduced(name, out / f"{name}.toml"))
+        p = load_robot(robot)
+        res = run_study("knee", out / name, speeds=[args.speed],
+                        settings=StudySettings(robot=robot), progress=True)
+        radii = res["radii"]
+        knee = res["knee"]
+        rev = next(r for r in knee if r["knee"] == "revolute")
+        default = next(r for r in knee if r["knee"] == "rolling"
+                       and (r["r1"], r["r2"]) == (p.r1_m, p.r2_m))
+        best = min((r for r in radii if r["feasible"]), key=lambda r: r["criterion"])
+
+        def gain(r, rev=rev):
+            return 100 * (rev["criterion"] - r["criterion"]) / rev["criterion"]
+
+        n_ok = sum(r["feasible"] for r in radii + knee)
+        lines.append(
+            f"| {p.name} | {p.total_mass_kg:.2f} | {p.tibia_length_m:.3f}, "
+            f"{p.thigh_length_m:.3f} | {p.r1_m:g} | {best['r1']:g}, {best['r2']:g} | "
+            f"{rev['criterion']:.3f} | {default['criterion']:.3f} ({gain(default):+.1f} %) | "
+            f"{best['criterion']:.3f} ({gain(best):+.1f} %) | {n_ok}/{len(radii) + len(knee)} |")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    atomic_write_text(out / "robots.md", text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -86,3 +86,16 @@ def gait_path(optimized, tmp_path_factory):
     from rollingknee.gaitfile import save_gait
 
     return save_gait(optimized, tmp_path_factory.mktemp("gait") / "gait.json")
+
+
+@pytest.fixture(scope="session")
+def small_gait_path(tmp_path_factory):
+    """A small optimized gait (61 samples, one start: ~1.5 s) for the viewer tests."""
+    from rollingknee.gait import GaitProblem
+    from rollingknee.gaitfile import save_gait
+    from rollingknee.optimize import optimize_gait
+
+    biped = Biped.from_params(load_robot())
+    result = optimize_gait(GaitProblem(biped, 0.5, n_samples=61), starts=1, progress=False)
+    assert result.feasible
+    return save_gait(result, tmp_path_factory.mktemp("small_gait") / "gait.json")

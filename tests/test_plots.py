@@ -13,11 +13,7 @@ from PIL import Image
 
 from rollingknee import cli
 from rollingknee.errors import GaitFileError, ParameterError
-from rollingknee.gait import GaitProblem
-from rollingknee.gaitfile import GaitFile, load_gait, save_gait
-from rollingknee.model import Biped
-from rollingknee.optimize import optimize_gait
-from rollingknee.params import load_robot
+from rollingknee.gaitfile import GaitFile, load_gait
 from rollingknee.plots import (
     FIGURES,
     fig_stick_diagram,
@@ -30,12 +26,8 @@ from rollingknee.plots import (
 
 
 @pytest.fixture(scope="module")
-def gait_path(tmp_path_factory) -> Path:
-    """A small optimized gait (61 samples, one start: ~1.5 s)."""
-    biped = Biped.from_params(load_robot())
-    result = optimize_gait(GaitProblem(biped, 0.5, n_samples=61), starts=1, progress=False)
-    assert result.feasible
-    return save_gait(result, tmp_path_factory.mktemp("gait") / "gait.json")
+def gait_path(small_gait_path) -> Path:
+    return small_gait_path
 
 
 @pytest.fixture(scope="module")

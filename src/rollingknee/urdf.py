@@ -109,6 +109,15 @@ def _revolute(name, parent, child, xyz, mimic: yourdfpy.Mimic | None = None) -> 
     )
 
 
+def _base_joint(name, kind, parent, child, axis, bound) -> yourdfpy.Joint:
+    """An unactuated joint of the planar base (effort 0), range [-bound, bound]."""
+    return yourdfpy.Joint(
+        name=name, type=kind, parent=parent, child=child, origin=_origin(),
+        axis=np.array(axis, dtype=float),
+        limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-bound, upper=bound),
+    )
+
+
 def _fixed(name, parent, child, xyz) -> yourdfpy.Joint:
     return yourdfpy.Joint(name=name, type="fixed", parent=parent, child=child, origin=_origin(xyz))
 
@@ -134,33 +143,9 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
         ),
     ]
     joints = [
-        yourdfpy.Joint(
-            name="base_x",
-            type="prismatic",
-            parent="world",
-            child="base_x_link",
-            origin=_origin(),
-            axis=np.array([1.0, 0.0, 0.0]),
-            limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-1000.0, upper=1000.0),
-        ),
-        yourdfpy.Joint(
-            name="base_z",
-            type="prismatic",
-            parent="base_x_link",
-            child="base_z_link",
-            origin=_origin(),
-            axis=np.array([0.0, 0.0, 1.0]),
-            limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-10.0, upper=10.0),
-        ),
-        yourdfpy.Joint(
-            name="base_pitch",
-            type="revolute",
-            parent="base_z_link",
-            child="trunk",
-            origin=_origin(),
-            axis=np.array([0.0, 1.0, 0.0]),
-            limit=yourdfpy.Limit(effort=0.0, velocity=100.0, lower=-math.pi, upper=math.pi),
-        ),
+        _base_joint("base_x", "prismatic", "world", "base_x_link", (1, 0, 0), 1000.0),
+        _base_joint("base_z", "prismatic", "base_x_link", "base_z_link", (0, 0, 1), 10.0),
+        _base_joint("base_pitch", "revolute", "base_z_link", "trunk", (0, 1, 0), math.pi),
     ]
     for side in SIDES:
         y = (0.5 if side == "left" else -0.5) * p.hip_width_m

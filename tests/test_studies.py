@@ -59,6 +59,9 @@ def test_speed_study_outputs(speed_study):
         doc = json.loads((out / r["gait_file"]).read_text())
         assert doc["criterion"] == r["criterion"] and doc["speed"] == r["speed"]
         assert doc["dry_friction"] == (r["friction"] == "dry")
+        parts = r["criterion_joule"] + r["criterion_dry"] + r["criterion_viscous"]
+        assert parts == pytest.approx(r["criterion"], rel=1e-9)
+        assert (r["criterion_dry"] == 0.0) == (r["friction"] == "no-dry")
 
 
 def test_dry_friction_costs_energy(speed_study):
@@ -171,7 +174,8 @@ def test_bad_grid_is_refused(tmp_path):
 
 def _row(speed, r1, r2, c, feasible=True, friction="dry", knee="rolling"):
     return {"speed": speed, "knee": knee, "r1": r1, "r2": r2, "friction": friction,
-            "criterion": c, "energy_per_meter": c / 2, "feasible": feasible,
+            "criterion": c, "energy_per_meter": c / 2, "criterion_joule": 0.2 * c,
+            "criterion_dry": 0.7 * c, "criterion_viscous": 0.1 * c, "feasible": feasible,
             "optimal": feasible, "step_length": 0.3, "evaluations": 10, "wall_time": 1.0,
             "gait_file": "gaits/x.json"}
 
@@ -185,6 +189,7 @@ def test_radii_report_marks_infeasible_and_finds_optimum(tmp_path):
     assert "**1 infeasible**" in text
     assert "optimum lies at r1 = 0.1 m, r2 = 0.02 m" in text
     assert "Energy falls when r1 > r2" in text
+    assert "dry friction is 70 %" in text
     assert (tmp_path / "criterion_radii_map.png").exists()
 
 

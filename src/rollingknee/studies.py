@@ -52,6 +52,7 @@ PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
 
 TABLE_COLUMNS = (
     "study", "speed", "knee", "r1", "r2", "friction", "criterion", "energy_per_meter",
+    "criterion_joule", "criterion_dry", "criterion_viscous",
     "feasible", "optimal", "step_length", "evaluations", "wall_time", "gait_file",
 )
 
@@ -150,6 +151,24 @@ def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> dict[str, A
     return row
 
 
+def _criterion_parts(g) -> dict[str, float | None]:
+    """The criterion's Joule, dry-friction and viscous terms [J/m], from the file's samples."""
+    s, fr = g.samples, g.doc["friction"]
+    if s["t"].size == 0:
+        return {"criterion_joule": None, "criterion_dry": None, "criterion_viscous": None}
+    w = s["theta_dot"]
+    scale = 2.0 / g.doc["step_length"]
+
+    def integral(power: np.ndarray) -> float:
+        return float(scale * np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(s["t"])))
+
+    return {
+        "criterion_joule": integral((s["torque"] ** 2) @ np.asarray(fr["kJ"])),
+        "criterion_dry": integral(np.abs(w) @ np.asarray(fr["cs"])),
+        "criterion_viscous": integral((w**2) @ np.asarray(fr["fv"])),
+    }
+
+
 def _problem(case: Case, settings: StudySettings):
     from .gait import GaitProblem
     from .model import Biped
@@ -193,6 +212,7 @@ def _row_from_file(path: Path, case: Case, settings: StudySettings,
         "speed": d["speed"], "knee": d["knee"], "r1": d["r1"], "r2": d["r2"],
         "friction": "dry" if d["dry_friction"] else "no-dry",
         "criterion": d["criterion"], "energy_per_meter": d["energy_per_meter"],
+        **_criterion_parts(g),
         "feasible": d["feasible"], "optimal": d["optimal"], "step_length": d["step_length"],
         "evaluations": opt["evaluations"], "wall_time": opt["wall_time_s"],
         "gait_file": f"{prefix}/{path.name}",
@@ -418,8 +438,9 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
                 "study": r["study"], "speed": float(r["speed"]), "knee": r["knee"],
                 "r1": float(r["r1"]), "r2": float(r["r2"]), "friction": r["friction"],
                 "criterion": float(r["criterion"]) if r["criterion"] else None,
-                "energy_per_meter": (float(r["energy_per_meter"]) if r["energy_per_meter"]
-                                     else None),
+                **{k: (float(r[k]) if r[k] else None)
+                   for k in ("energy_per_meter", "criterion_joule", "criterion_dry",
+                             "criterion_viscous")},
                 "feasible": r["feasible"] == "true", "optimal": r["optimal"] == "true",
                 "step_length": float(r["step_length"]), "evaluations": int(r["evaluations"]),
                 "wall_time": float(r["wall_time"]), "gait_file": r["gait_file"],

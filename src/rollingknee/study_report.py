@@ -231,13 +231,28 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         text.append(
             verdict + f"The optimum lies at r1 = {best['r1']:g} m, r2 = {best['r2']:g} m "
             f"(C = {best['criterion']:.3f} J/m; the worst feasible case, r1 = {worst['r1']:g} m, "
-            f"r2 = {worst['r2']:g} m, costs {worst['criterion']:.3f} J/m). The knee "
-            "transmits the actuated torque with the ratio r1/(r1+r2) (eq. 1, 10-11): a large "
-            "r1 keeps the knee's motor torque close to that of a hinge, a large r2 multiplies "
-            "it and with it the Joule losses. "
+            f"r2 = {worst['r2']:g} m, costs {worst['criterion']:.3f} J/m). "
+            + _mechanism(allok)
             + (f"{n_bad} case(s) ended infeasible and are not counted as optima."
                if n_bad else "Every case ended feasible."))
     return files, text
+
+
+def _mechanism(rows: Sequence[dict[str, Any]]) -> str:
+    """Why the radii matter, with this study's own loss shares."""
+    parts = [r for r in rows if r.get("criterion_dry") is not None]
+    text = ("The knee is a transmission of ratio ρ = r1/(r1+r2) (eq. 1, 10-11): at the same leg "
+            "motion a smaller ρ (larger r2) multiplies the knee motor's torque by 1/ρ, and its "
+            "Joule loss kJ·Γ² by 1/ρ², but divides its speed by 1/ρ, and with it the dry "
+            "(cs·|θ̇|) and viscous (fv·θ̇²) friction losses. ")
+    if parts:
+        share = float(np.mean([r["criterion_dry"] / r["criterion"] for r in parts]))
+        joule = float(np.mean([r["criterion_joule"] / r["criterion"] for r in parts]))
+        text += (f"Here dry friction is {100 * share:.0f} % of the criterion and Joule losses "
+                 f"{100 * joule:.0f} % (mean over the cases), so the balance is set by the "
+                 "actuators' friction-to-Joule ratio, which the paper's ref. [3] fixes and we "
+                 "could only estimate. ")
+    return text
 
 
 def _edges(centers: Sequence[float]) -> np.ndarray:

@@ -263,3 +263,19 @@ def test_default_grids_scale_with_the_robot(tmp_path):
     ref, grid, flat = default_grids(str(p))
     assert ref == (0.02, 0.02)
     assert max(grid) * 2 < 0.17 and max(flat) + 0.02 < 0.17
+
+
+def test_small_knee_study_runs_radii_then_compares(tmp_path):
+    """The knee study on a 2 x 2 radius grid at one speed: best radii found, gains reported."""
+    res = run_study("knee", tmp_path, speeds=(0.4,), radii=(0.03, 0.08), flat_r1=(),
+                    settings=FAST, workers=2, progress=False)
+    radii, knee = res["radii"], res["knee"]
+    assert len(radii) == 5 and all(r["speed"] == 0.4 for r in radii)  # grid + reference
+    best = min((r for r in radii if r["feasible"]), key=lambda r: r["criterion"])
+    kinds = {(r["knee"], r["r1"], r["r2"]) for r in knee}
+    assert ("revolute", 0.0, 0.0) in kinds and ("rolling", 0.05, 0.05) in kinds
+    if (best["r1"], best["r2"]) != (0.05, 0.05):
+        assert ("rolling", best["r1"], best["r2"]) in kinds
+    report = (tmp_path / "knee" / "report.md").read_text()
+    assert "gain over revolute" in report
+    assert (tmp_path / "radii" / "criterion_radii_map.png").exists()

@@ -116,3 +116,28 @@ def test_module_entry_point():
     r = subprocess.run([sys.executable, "-m", "rollingknee", "--version"], capture_output=True,
                        text=True, check=False)
     assert r.returncode == 0 and "rollingknee" in r.stdout
+
+
+def test_reduced_robot_through_every_command(tmp_path, capsys):
+    """reduce -> info, urdf, optimize, show, plot with --robot (issue: any biped)."""
+    robot = tmp_path / "talos.toml"
+    assert main(["reduce", "talos_legs", "--out", str(robot)]) == 0
+    assert main(["info", "--robot", str(robot)]) == 0
+    assert "nq = 9" in capsys.readouterr().out
+    urdf = tmp_path / "talos.urdf"
+    assert main(["urdf", "--robot", str(robot), "--out", str(urdf)]) == 0
+    assert pin.buildModelFromUrdf(str(urdf), mimic=True).nq == 9
+    gait = tmp_path / "g.json"
+    rc = main(["optimize", "--robot", str(robot), "--speed", "0.5", "--starts", "1",
+               "--samples", "61", "--quiet", "--out", str(gait)])
+    doc = json.loads(gait.read_text())
+    assert rc == (0 if doc["feasible"] else 1)
+    assert doc["robot"]["robot"]["name"] != "HYDROID"
+    assert main(["plot", str(gait), "--out", str(tmp_path / "figs")]) == 0
+
+
+def test_reduce_refuses_non_biped(tmp_path, capsys):
+    assert main(["reduce", "panda", "--out", str(tmp_path / "p.toml")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "panda" in err and err.count("\n") == 0
+    assert not (tmp_path / "p.toml").exists()

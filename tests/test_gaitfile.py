@@ -107,7 +107,9 @@ def test_constraints_min_from_samples(doc, model):
         z.append(data.oMf[heel].translation[2])
     np.testing.assert_allclose(z, _arr(doc, "swing_heel_z"), atol=1e-12)
     assert cm["swing_heel_height_m"] == pytest.approx(min(z[1:-1]), abs=1e-12)
-    assert doc["feasible"] is all(val >= -1e-9 for val in cm.values())
+    tol = doc["constraint_tolerances"]
+    fine = doc["constraints_min_fine_grid"]
+    assert doc["feasible"] is all(cm[k] >= -tol[k] and fine[k] >= -tol[k] for k in cm)
 
 
 def test_impact_and_cyclicity_from_file(doc, model):

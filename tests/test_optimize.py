@@ -8,13 +8,14 @@ import numpy as np
 import pytest
 
 from rollingknee.errors import ParameterError
-from rollingknee.gait import GaitProblem, initial_parameters
+from rollingknee.gait import CONSTRAINT_TOL, GaitProblem, initial_parameters
 from rollingknee.optimize import OPTIMIZERS, optimize_gait
 
 
 def test_optimized_gait_is_feasible_and_optimal(optimized):
     assert optimized.feasible and optimized.is_optimal()
-    assert np.all(optimized.fine_check_min >= -1e-9)
+    assert np.all(optimized.fine_check_min >= -CONSTRAINT_TOL)
+    assert np.all(optimized.evaluation.constraints_min >= 0.0)  # SLSQP aims inside the bounds
     assert optimized.evaluations > 17
 
 

@@ -55,14 +55,14 @@ import numpy as np
 
 from . import kinematics as kin
 from .dynamics import SupportDynamics, motor_torque, single_support
-from .errors import ParameterError, RollingKneeError, UnreachableError
+from .errors import ParameterError, UnreachableError
 from .impact import ImpactResult, plastic_impact, swap_legs
 from .model import GRAVITY, Biped, other_side
 
 __all__ = [
     "CONSTRAINT_NAMES",
+    "CONSTRAINT_TOL",
     "DEFAULT_SAMPLES",
-    "FEASIBILITY_TOL",
     "PARAM_NAMES",
     "GaitEvaluation",
     "GaitProblem",
@@ -107,8 +107,13 @@ CONSTRAINT_NAMES = (
 N_PATH = 7
 
 DEFAULT_SAMPLES = 201
-#: A constraint counts as satisfied down to -FEASIBILITY_TOL (rounding at the touchdown samples).
-FEASIBILITY_TOL = 1e-9
+#: A constraint Ψi counts as satisfied down to -CONSTRAINT_TOL[i], in its own unit: 1 mN of
+#: normal force, 1 µm for the ZMP margins and foot heights, 1 µrad for knee flexion, 1 µN·s,
+#: 1 µm/s.  Finer than any physical meaning, coarser than SLSQP's own accuracy.
+CONSTRAINT_TOL = np.array([1e-3, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
+#: The gradient optimizer aims this many tolerances inside every bound, so that its optima stay
+#: feasible between samples (the finer check grid) and not only on them.
+SLSQP_MARGIN = 3.0
 PENALTY_K = 1e6
 IGM_ERROR = 1e6
 JUNCTION_BOUNDS = (0.2, 0.8)
@@ -265,9 +270,9 @@ class GaitEvaluation:
         mins += [float(path[i, 1:-1].min()) for i in (5, 6)]
         return np.array(mins + list(self.impact_constraints))
 
-    def is_feasible(self, tol: float = FEASIBILITY_TOL) -> bool:
-        """Every Ψ >= -tol on the samples and the IGM succeeded (Err = 0)."""
-        return self.ok and bool(np.all(self.constraints_min >= -tol))
+    def is_feasible(self) -> bool:
+        """Every Ψi >= -CONSTRAINT_TOL[i] on the samples and the IGM succeeded (Err = 0)."""
+        return self.ok and bool(np.all(self.constraints_min >= -CONSTRAINT_TOL))
 
     def slsqp_constraints(self) -> np.ndarray:
         """All constraints, scaled to O(1), for a gradient optimizer (values >= 0 wanted)."""
@@ -275,7 +280,8 @@ class GaitEvaluation:
             return np.full(N_PATH * self.problem.n_samples - 4 + 2, -1.0)
         f = self.problem.biped.params.foot
         weight = self.problem.biped.total_mass_kg * GRAVITY
-        path = self.path_constraints
+        m = SLSQP_MARGIN * CONSTRAINT_TOL
+        path = self.path_constraints - m[:N_PATH, None]
         scaled = [
             path[0] / weight,
             path[1] / f.length_m,
@@ -285,7 +291,9 @@ class GaitEvaluation:
             path[5, 1:-1] / 0.01,
             path[6, 1:-1] / 0.01,
         ]
-        imp = self.impact_constraints / np.array([self.problem.biped.total_mass_kg, 1.0])
+        imp = (self.impact_constraints - m[N_PATH:]) / np.array(
+            [self.problem.biped.total_mass_kg, 1.0]
+        )
         return np.concatenate([*scaled, imp])
 
 
@@ -439,11 +447,3 @@ def initial_parameters(biped: Biped, speed_mps: float) -> np.ndarray:
             0.5,
         ]
     )
-
-
-def check_params(problem: GaitProblem, params: np.ndarray) -> GaitEvaluation:
-    """Evaluate and raise :class:`RollingKneeError` if the IGM fails (for user-given params)."""
-    ev = problem.evaluate(params)
-    if not ev.ok:
-        raise RollingKneeError(f"gait parameters are not a valid step: {ev.error}")
-    return ev

@@ -20,7 +20,7 @@ import numpy as np
 from . import __version__
 from ._io import atomic_write_text
 from .errors import GaitFileError
-from .gait import CONSTRAINT_NAMES, PARAM_NAMES, GaitEvaluation
+from .gait import CONSTRAINT_NAMES, CONSTRAINT_TOL, PARAM_NAMES, GaitEvaluation
 from .model import GRAVITY, Biped
 from .optimize import OptimizationResult
 from .params import RobotParams, robot_from_dict
@@ -132,6 +132,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         "constraints_min": {
             n: _finite_or_none(x) for n, x in zip(CONSTRAINT_NAMES, ev.constraints_min)
         },
+        "constraint_tolerances": dict(zip(CONSTRAINT_NAMES, CONSTRAINT_TOL.tolist())),
         "constraints_min_fine_grid": {
             n: _finite_or_none(x) for n, x in zip(CONSTRAINT_NAMES, result.fine_check_min)
         },

@@ -34,13 +34,12 @@ class ImpactResult:
     impulse: np.ndarray  #: I1 = (I_F1x, I_F1z, I_Cy) at the landing sole point [N·s, N·s, N·m·s]
     landing_side: str  #: side of the foot that lands (the next stance foot)
     lift_off_velocity_mps: float  #: min vertical velocity of the old stance heel/toe after impact
+    sole_x: float  #: landing sole point abscissa [m]
 
     @property
     def impulse_center_x(self) -> float:
         """Abscissa where the impulsive moment vanishes (impulse's centre of pressure) [m]."""
         return float(self.sole_x - self.impulse[2] / self.impulse[1])
-
-    sole_x: float = 0.0  #: landing sole point abscissa [m]
 
     @property
     def lifts_off(self) -> bool:

@@ -17,7 +17,7 @@ from scipy.optimize import minimize
 
 from .errors import ParameterError
 from .gait import (
-    FEASIBILITY_TOL,
+    CONSTRAINT_TOL,
     IGM_ERROR,
     JUNCTION_BOUNDS,
     GaitEvaluation,
@@ -53,7 +53,7 @@ class OptimizationResult:
         return (
             self.evaluation.is_feasible()
             and self.fine_check_min.size > 0
-            and bool(np.all(self.fine_check_min >= -FEASIBILITY_TOL))
+            and bool(np.all(self.fine_check_min >= -CONSTRAINT_TOL))
         )
 
     def is_optimal(self) -> bool:

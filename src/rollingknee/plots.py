@@ -316,17 +316,32 @@ def gait_figures(gait: GaitFile | str | os.PathLike) -> dict:
 
 def figure_data(fig, fmt: str) -> bytes:
     """The figure rendered to PNG or SVG bytes (reproducible: no date, fixed SVG ids)."""
-    import matplotlib
 
     buf = BytesIO()
+    if fmt not in ("png", "svg"):
+        raise ParameterError("format", fmt, "'png' or 'svg'")
+    # The layout engine moves things a little on each draw until it settles: lay out once,
+    # then save with the layout frozen, so that every save of a figure gives the same bytes.
+    engine = fig.get_layout_engine()
+    if engine is not None:
+        fig.draw_without_rendering()
+        fig.set_layout_engine("none")
+    try:
+        _save(fig, buf, fmt)
+    finally:
+        if engine is not None:
+            fig.set_layout_engine(engine)
+    return buf.getvalue()
+
+
+def _save(fig, buf: BytesIO, fmt: str) -> None:
+    import matplotlib
+
     if fmt == "svg":
         with matplotlib.rc_context({"svg.hashsalt": "rollingknee", "svg.fonttype": "path"}):
             fig.savefig(buf, format="svg", metadata={"Date": None})
-    elif fmt == "png":
-        fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
     else:
-        raise ParameterError("format", fmt, "'png' or 'svg'")
-    return buf.getvalue()
+        fig.savefig(buf, format="png", dpi=_DPI, metadata={"Software": None})
 
 
 def plot_gait(gait: GaitFile | str | os.PathLike, out_dir: str | os.PathLike,

@@ -320,17 +320,12 @@ def figure_data(fig, fmt: str) -> bytes:
     buf = BytesIO()
     if fmt not in ("png", "svg"):
         raise ParameterError("format", fmt, "'png' or 'svg'")
-    # The layout engine moves things a little on each draw until it settles: lay out once,
-    # then save with the layout frozen, so that every save of a figure gives the same bytes.
-    engine = fig.get_layout_engine()
-    if engine is not None:
+    # The layout engine moves things a little on each draw: lay the figure out once and freeze
+    # that layout, so that every save of a figure gives the same bytes.
+    if fig.get_layout_engine() is not None:
         fig.draw_without_rendering()
         fig.set_layout_engine("none")
-    try:
-        _save(fig, buf, fmt)
-    finally:
-        if engine is not None:
-            fig.set_layout_engine(engine)
+    _save(fig, buf, fmt)
     return buf.getvalue()
 
 

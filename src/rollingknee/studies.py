@@ -452,8 +452,10 @@ def read_table(path: str | Path) -> list[dict[str, Any]]:
 
 # -- studies ------------------------------------------------------------------------------------
 def best_radii(rows: Sequence[dict[str, Any]]) -> tuple[float, float] | None:
-    """The feasible optimal (r1, r2) of least criterion, or None."""
-    ok = [r for r in rows if r["feasible"] and r["optimal"] and r["criterion"] is not None]
+    """The (r1, r2) of least criterion among feasible cases, or None.  (A feasible case that
+    did not converge still is a real gait at those radii, so its criterion counts, as in the
+    radii report.)"""
+    ok = [r for r in rows if r["feasible"] and r["criterion"] is not None]
     if not ok:
         return None
     best = min(ok, key=lambda r: r["criterion"])

@@ -114,6 +114,11 @@ def parameter_bounds(problem: GaitProblem) -> np.ndarray:
     )
 
 
+#: Grid-feasible points kept per start, checked on the fine grid at the end in order of
+#: criterion (a point can pass on the samples and dip a micrometre below the ground between them).
+_POOL = 8
+
+
 class _Objective:
     """Caches evaluations by z and tracks the best feasible / best penalized point seen."""
 
@@ -121,7 +126,7 @@ class _Objective:
         self.problem, self.p0, self.scale = problem, p0, scale
         self.n_eval = 0
         self._cache: dict[bytes, GaitEvaluation] = {}
-        self.best_feasible: GaitEvaluation | None = None
+        self._pool: list[GaitEvaluation] = []  # the best grid-feasible points, by criterion
         self.best_penalized: GaitEvaluation | None = None
         self.progress = progress
 
@@ -137,12 +142,10 @@ class _Objective:
             if len(self._cache) > 256:
                 self._cache.clear()
             self._cache[key] = ev
-            if (
-                ev.ok
-                and ev.is_feasible()
-                and (self.best_feasible is None or ev.criterion < self.best_feasible.criterion)
-            ):
-                self.best_feasible = ev
+            if ev.ok and ev.is_feasible():
+                self._pool.append(ev)
+                self._pool.sort(key=lambda e: e.criterion)
+                del self._pool[_POOL:]
             if self.best_penalized is None or ev.penalized < self.best_penalized.penalized:
                 self.best_penalized = ev
             if self.progress is not None:
@@ -150,8 +153,12 @@ class _Objective:
         return ev
 
     @property
-    def best(self) -> GaitEvaluation | None:
-        return self.best_feasible or self.best_penalized
+    def best_feasible(self) -> GaitEvaluation | None:
+        return self._pool[0] if self._pool else None
+
+    @property
+    def pool(self) -> list[GaitEvaluation]:
+        return list(self._pool)
 
 
 def _run_slsqp(obj: _Objective, z0: np.ndarray, bounds: np.ndarray, max_iter: int):
@@ -166,9 +173,14 @@ def _run_slsqp(obj: _Objective, z0: np.ndarray, bounds: np.ndarray, max_iter: in
 
     # Finite-difference step 1e-6 in scaled units (~1e-7 m): SciPy's default 1.5e-8 comes close
     # to the IGM's conditioning near a straight knee and makes line searches fail more often.
-    # A stop on a failed line search is retried from where it stopped, up to three times.
+    # A stop on a failed line search (SciPy status 8) is retried from where it stopped, up to
+    # three times.  When a retry can no longer lower the criterion (by 1e-7 relative) at a
+    # point feasible on the samples, the point is stationary to the accuracy of the
+    # finite-difference gradient (|θ̇| in the criterion is not smooth): that counts as converged.
     nit = 0
     z = np.asarray(z0, dtype=float)
+    converged = False
+    f_prev = math.inf
     for _ in range(4):
         res = minimize(
             f,
@@ -179,10 +191,18 @@ def _run_slsqp(obj: _Objective, z0: np.ndarray, bounds: np.ndarray, max_iter: in
             options={"maxiter": max(max_iter - nit, 1), "ftol": 1e-7, "eps": 1e-6},
         )
         nit += int(res.nit)
-        if res.success or nit >= max_iter or np.allclose(res.x, z, atol=1e-9):
+        if res.success:
+            converged = True
             break
+        stalled = res.status == 8 and float(res.fun) > f_prev * (1 - 1e-7)
+        if stalled and obj(res.x).is_feasible():
+            converged = True
+            break
+        if nit >= max_iter:
+            break
+        f_prev = min(f_prev, float(res.fun))
         z = res.x
-    return res, bool(res.success), nit
+    return res, converged, nit
 
 
 def _run_nelder_mead(obj: _Objective, z0: np.ndarray, bounds: np.ndarray, max_evaluations: int):
@@ -237,23 +257,9 @@ def optimize_gait(
 
     bar = _progress_bar(progress, problem, optimizer)
     t_start = time.perf_counter()
-    total_eval = total_iter = 0
+    total_iter = 0
     interrupted = False
-    converged_any = False
-    best_ev: GaitEvaluation | None = None
-    best_conv = False
-    message = ""
-
-    def better(ev: GaitEvaluation | None, than: GaitEvaluation | None) -> bool:
-        if ev is None:
-            return False
-        if than is None:
-            return True
-        fe, ft = ev.is_feasible(), than.is_feasible()
-        if fe != ft:
-            return fe
-        return (ev.criterion if fe else ev.penalized) < (than.criterion if ft else than.penalized)
-
+    finals: list[tuple[GaitEvaluation, bool, str]] = []  # (last iterate, converged, message)
     objectives: list[_Objective] = []
     try:
         for z0 in z_starts:
@@ -263,42 +269,63 @@ def optimize_gait(
                 res, ok, nit = _run_slsqp(obj, z0, zbounds, max_iterations)
             else:
                 res, ok, nit = _run_nelder_mead(obj, z0, zbounds, max_evaluations)
-            total_eval += obj.n_eval
             total_iter += nit
-            final = obj(res.x)
-            conv = ok and final.is_feasible()
-            converged_any |= conv
-            candidate = final if final.is_feasible() else obj.best
-            if better(candidate, best_ev):
-                best_ev, best_conv = candidate, conv and candidate is final
-                message = str(res.message)
+            finals.append((obj(res.x), ok, str(res.message)))
     except KeyboardInterrupt:
         interrupted = True
-        total_eval = sum(o.n_eval for o in objectives)
-        for o in objectives:
-            if better(o.best, best_ev):
-                best_ev, best_conv = o.best, False
-        message = "interrupted"
     finally:
         if bar:
             bar.close()
     wall = time.perf_counter() - t_start
-    if best_ev is None:  # interrupted before the first evaluation
-        best_ev = problem.evaluate(p_init)
-    fine = problem.evaluate(best_ev.params, n_samples=4 * (problem.n_samples - 1) + 1)
+    best, converged, message, fine = _select(problem, finals, objectives, p_init)
     return OptimizationResult(
-        evaluation=best_ev,
+        evaluation=best,
         optimizer=optimizer,
-        evaluations=total_eval,
+        evaluations=sum(o.n_eval for o in objectives),
         iterations=total_iter,
         wall_time_s=wall,
         seed=seed,
         starts=starts,
-        converged=best_conv,
+        converged=converged and not interrupted,
         interrupted=interrupted,
-        message=message,
-        fine_check_min=fine.constraints_min if fine.ok else np.full(9, -math.inf),
+        message="interrupted" if interrupted else message,
+        fine_check_min=fine,
     )
+
+
+def _select(problem: GaitProblem, finals, objectives, p_init):
+    """The result: the least-criterion point that is feasible on the samples *and* on the
+    4x finer check grid; else the least penalized point.  Returns (evaluation, converged,
+    message, fine-grid minima)."""
+    n_fine = 4 * (problem.n_samples - 1) + 1
+
+    def fine_min(ev: GaitEvaluation) -> np.ndarray:
+        f = problem.evaluate(ev.params, n_samples=n_fine)
+        return f.constraints_min if f.ok else np.full(9, -math.inf)
+
+    # each candidate with the outcome of its start: a point of a converged start counts as
+    # converged (SLSQP's last iterate keeps a safety margin inside the bounds; the best
+    # point of the same run may use the tolerance and cost a little less)
+    origin: dict[int, tuple[bool, str, float]] = {}
+    feasible: list[GaitEvaluation] = []
+    for obj, (final, ok, msg) in zip(objectives, finals):
+        for ev in [final, *obj.pool]:
+            origin[id(ev)] = (ok, msg, final.criterion)
+            if ev.is_feasible():
+                feasible.append(ev)
+    feasible.sort(key=lambda e: e.criterion)
+    for ev in feasible:
+        fm = fine_min(ev)
+        if np.all(fm >= -CONSTRAINT_TOL):
+            ok, msg, _ = origin.get(id(ev), (False, "stopped", math.inf))
+            return ev, ok, msg, fm
+    candidates = [o.best_penalized for o in objectives if o.best_penalized is not None]
+    if feasible:  # feasible on the samples only: reported, and marked infeasible
+        candidates = feasible[:1]
+    if not candidates:  # interrupted before the first evaluation
+        candidates = [problem.evaluate(p_init)]
+    ev = min(candidates, key=lambda e: e.criterion if e.is_feasible() else e.penalized)
+    return ev, False, "no point feasible on the fine grid", fine_min(ev)
 
 
 def _start_points(problem: GaitProblem, p_init: np.ndarray, scale: np.ndarray,

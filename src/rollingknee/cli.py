@@ -265,7 +265,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("gait", metavar="GAIT.json")
     p.set_defaults(func=_cmd_show)
 
-    p = sub.add_parser("study", help="the paper's studies: speed, radii, knee, or all")
+    p = sub.add_parser(
+        "study", help="the paper's studies: speed, radii, knee, or all",
+        description="speed: criterion vs speed with and without dry friction; radii: the "
+                    "(r1, r2) map at 0.5 m/s; knee: rolling (default and best radii) vs revolute "
+                    "knee across speeds (runs the radii study first, for its best radii); all: "
+                    "the three.  Resumable: rerun the same command after an interruption.")
     p.add_argument("study", choices=("speed", "radii", "knee", "all"))
     p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
     p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",

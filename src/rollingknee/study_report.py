@@ -39,6 +39,14 @@ def _save(fig, out: Path, name: str) -> list[str]:
     return names
 
 
+def _label(ax, xlabel: str, ylabel: str, title: str, **legend: Any) -> None:
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(**legend)
+
+
 def _ok(r: dict[str, Any]) -> bool:
     return bool(r["feasible"]) and r["criterion"] is not None
 
@@ -48,9 +56,11 @@ def _table_md(rows: Sequence[dict[str, Any]]) -> str:
     lines = [head, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         c = "n/a" if r["criterion"] is None else f"{r['criterion']:.3f}"
-        lines.append(f"| {r['speed']:.2f} | {r['knee']} | {r['r1']:.3f} | {r['r2']:.3f} | "
-                     f"{r['friction']} | {c} | {'yes' if r['feasible'] else '**no**'} | "
-                     f"{'yes' if r['optimal'] else 'no'} |")
+        lines.append(
+            f"| {r['speed']:.2f} | {r['knee']} | {r['r1']:.3f} | {r['r2']:.3f} | "
+            f"{r['friction']} | {c} | {'yes' if r['feasible'] else '**no**'} | "
+            f"{'yes' if r['optimal'] else 'no'} |"
+        )
     return "\n".join(lines)
 
 
@@ -75,22 +85,35 @@ def _plot_lines(plt, ax, series: dict[str, list[dict[str, Any]]], x: str) -> Non
         ax.plot(xs, ys, "o-", label=label)
         bad = [r for r in rs if not _ok(r) and r["criterion"] is not None]
         if bad:
-            ax.plot([r[x] for r in bad], [r["criterion"] for r in bad], "x", color="red",
-                    markersize=9, label=f"{label}: infeasible (not an optimum)")
+            ax.plot(
+                [r[x] for r in bad],
+                [r["criterion"] for r in bad],
+                "x",
+                color="red",
+                markersize=9,
+                label=f"{label}: infeasible (not an optimum)",
+            )
 
 
 def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
     plt = _figure()
     files, text = [], []
     fig, ax = plt.subplots(figsize=(6, 4))
-    _plot_lines(plt, ax, {"with dry friction": [r for r in rows if r["friction"] == "dry"],
-                          "without dry friction": [r for r in rows if r["friction"] == "no-dry"]},
-                "speed")
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("criterion C [J/m]")
-    ax.set_title("Criterion vs speed, r1 = r2 = 0.05 m (paper fig. 3, left)")
-    ax.grid(alpha=0.3)
-    ax.legend()
+    _plot_lines(
+        plt,
+        ax,
+        {
+            "with dry friction": [r for r in rows if r["friction"] == "dry"],
+            "without dry friction": [r for r in rows if r["friction"] == "no-dry"],
+        },
+        "speed",
+    )
+    _label(
+        ax,
+        "walking speed v [m/s]",
+        "criterion C [J/m]",
+        "Criterion vs speed, r1 = r2 = 0.05 m (paper fig. 3, left)",
+    )
     files += _save(fig, out, "criterion_vs_speed")
     plt.close(fig)
 
@@ -99,14 +122,20 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
     gx = [v for v, g in gains if g is not None]
     gy = [100 * g for v, g in gains if g is not None]
     ax.plot(gx, gy, "o-", label="this model")
-    ax.plot(list(_PAPER_GAIN), [100 * g for g in _PAPER_GAIN.values()], "kD", markersize=8,
-            label="paper (text of fig. 3)")
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("gain (C_dry - C_nodry) / C_dry [%]")
+    ax.plot(
+        list(_PAPER_GAIN),
+        [100 * g for g in _PAPER_GAIN.values()],
+        "kD",
+        markersize=8,
+        label="paper (text of fig. 3)",
+    )
+    _label(
+        ax,
+        "walking speed v [m/s]",
+        "gain (C_dry - C_nodry) / C_dry [%]",
+        "Energy share of dry friction",
+    )
     ax.set_ylim(0, 100)
-    ax.set_title("Energy share of dry friction")
-    ax.grid(alpha=0.3)
-    ax.legend()
     files += _save(fig, out, "dry_friction_gain")
     plt.close(fig)
 
@@ -118,7 +147,8 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
         paper = _PAPER_GAIN.get(round(v, 3))
         text.append(
             f"| {v:.2f} | {_c(cd)} | {_c(cn)} | {'n/a' if g is None else f'{100 * g:.1f}'} | "
-            f"{'' if paper is None else f'~{100 * paper:.0f}'} |")
+            f"{'' if paper is None else f'~{100 * paper:.0f}'} |"
+        )
     valid = [(v, g) for v, g in gains if g is not None]
     if len(valid) >= 2:
         (v0, g0), (v1, g1) = valid[0], valid[-1]
@@ -132,7 +162,8 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
             "so per metre at any speed, while the torque-related losses (Joule kJ·Γ² and "
             "viscous fv·θ̇²) grow with the accelerations of faster walking; the numbers differ "
             "from the paper's because its actuator and body parameters (its ref. [3]) are not "
-            "available and ours are plausible estimates (see data/hydroid.toml).")
+            "available and ours are plausible estimates (see data/hydroid.toml)."
+        )
     return files, text
 
 
@@ -148,7 +179,8 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
     # the square grid: radii that occur several times as r1 and as r2 (the flat-tibia line's
     # r1 values and its r2 = 0.05 m do not)
     grid = sorted(
-        v for v in {r["r1"] for r in rows} | {r["r2"] for r in rows}
+        v
+        for v in {r["r1"] for r in rows} | {r["r2"] for r in rows}
         if sum(r["r1"] == v for r in rows) > 1 and sum(r["r2"] == v for r in rows) > 1
     )
     grid_r1 = grid_r2 = grid
@@ -170,14 +202,21 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         for i, b in enumerate(grid_r2):
             for j, a in enumerate(grid_r1):
                 if np.isfinite(Z[i, j]):
-                    ax.text(a, b, f"{Z[i, j]:.1f}", ha="center", va="center", fontsize=7,
-                            color="white")
+                    ax.text(
+                        a, b, f"{Z[i, j]:.1f}", ha="center", va="center", fontsize=7, color="white"
+                    )
         if infeasible:
-            ax.plot(*zip(*infeasible), "x", color="red", markersize=12,
-                    label="infeasible (not an optimum)")
+            ax.plot(
+                *zip(*infeasible),
+                "x",
+                color="red",
+                markersize=12,
+                label="infeasible (not an optimum)",
+            )
         bi, bj = np.unravel_index(np.nanargmin(Z), Z.shape)
-        ax.plot(grid_r1[int(bj)], grid_r2[int(bi)], "*", color="orange", markersize=16,
-                label="best")
+        ax.plot(
+            grid_r1[int(bj)], grid_r2[int(bi)], "*", color="orange", markersize=16, label="best"
+        )
         lim = [min(grid_r1[0], grid_r2[0]), max(grid_r1[-1], grid_r2[-1])]
         ax.plot(lim, lim, "w--", lw=1, label="r1 = r2")
         ax.legend(loc="upper left", fontsize=8)
@@ -195,24 +234,30 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         line = sorted([r for r in rows if r["r2"] == line_r2], key=lambda r: r["r1"])
         fig, ax = plt.subplots(figsize=(6, 4))
         _plot_lines(plt, ax, {f"r2 = {line_r2:g} m": line}, "r1")
-        ax.set_xlabel("tibia radius r1 [m] (larger: flatter tibia)")
-        ax.set_ylabel("criterion C [J/m]")
-        ax.set_title("Toward the flat-tibia limit")
-        ax.grid(alpha=0.3)
-        ax.legend()
+        _label(
+            ax,
+            "tibia radius r1 [m] (larger: flatter tibia)",
+            "criterion C [J/m]",
+            "Toward the flat-tibia limit",
+        )
         files += _save(fig, out, "criterion_flat_tibia")
         plt.close(fig)
 
     ok = [r for r in rows if _ok(r) and r["r1"] in grid_r1 and r["r2"] in grid_r2]
-    groups = {"r1 > r2": [r for r in ok if r["r1"] > r["r2"]],
-              "r1 = r2": [r for r in ok if r["r1"] == r["r2"]],
-              "r1 < r2": [r for r in ok if r["r1"] < r["r2"]]}
+    groups = {
+        "r1 > r2": [r for r in ok if r["r1"] > r["r2"]],
+        "r1 = r2": [r for r in ok if r["r1"] == r["r2"]],
+        "r1 < r2": [r for r in ok if r["r1"] < r["r2"]],
+    }
     text.append("| cells | feasible | mean C [J/m] | min C [J/m] |")
     text.append("| --- | --- | --- | --- |")
     for k, g in groups.items():
         cs = [r["criterion"] for r in g]
-        text.append(f"| {k} | {len(g)} | {_mean(cs)} | {min(cs):.3f} |" if cs
-                    else f"| {k} | 0 | n/a | n/a |")
+        text.append(
+            f"| {k} | {len(g)} | {_mean(cs)} | {min(cs):.3f} |"
+            if cs
+            else f"| {k} | 0 | n/a | n/a |"
+        )
     n_bad = sum(1 for r in rows if not r["feasible"])
     allok = [r for r in rows if _ok(r)]
     if allok:
@@ -223,35 +268,45 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         if gt and lt:
             m_gt = np.mean([r["criterion"] for r in gt])
             m_lt = np.mean([r["criterion"] for r in lt])
-            verdict = (f"Energy {'falls' if m_gt < m_lt else 'does not fall'} when r1 > r2: "
-                       f"the mean criterion is {m_gt:.3f} J/m over the cells with r1 > r2 "
-                       f"against {m_lt:.3f} J/m with r1 < r2 "
-                       f"({'as' if m_gt < m_lt else 'unlike'} the paper's conclusion). ")
+            verdict = (
+                f"Energy {'falls' if m_gt < m_lt else 'does not fall'} when r1 > r2: "
+                f"the mean criterion is {m_gt:.3f} J/m over the cells with r1 > r2 "
+                f"against {m_lt:.3f} J/m with r1 < r2 "
+                f"({'as' if m_gt < m_lt else 'unlike'} the paper's conclusion). "
+            )
         text.append("")
         text.append(
             verdict + f"The optimum lies at r1 = {best['r1']:g} m, r2 = {best['r2']:g} m "
             f"(C = {best['criterion']:.3f} J/m; the worst feasible case, r1 = {worst['r1']:g} m, "
             f"r2 = {worst['r2']:g} m, costs {worst['criterion']:.3f} J/m). "
             + _mechanism(allok)
-            + (f"{n_bad} case(s) ended infeasible and are not counted as optima."
-               if n_bad else "Every case ended feasible."))
+            + (
+                f"{n_bad} case(s) ended infeasible and are not counted as optima."
+                if n_bad
+                else "Every case ended feasible."
+            )
+        )
     return files, text
 
 
 def _mechanism(rows: Sequence[dict[str, Any]]) -> str:
     """Why the radii matter, with this study's own loss shares."""
     parts = [r for r in rows if r.get("criterion_dry") is not None]
-    text = ("The knee is a transmission of ratio ρ = r1/(r1+r2) (eq. 1, 10-11): at the same leg "
-            "motion a smaller ρ (larger r2) multiplies the knee motor's torque by 1/ρ, and its "
-            "Joule loss kJ·Γ² by 1/ρ², but divides its speed by 1/ρ, and with it the dry "
-            "(cs·|θ̇|) and viscous (fv·θ̇²) friction losses. ")
+    text = (
+        "The knee is a transmission of ratio ρ = r1/(r1+r2) (eq. 1, 10-11): at the same leg "
+        "motion a smaller ρ (larger r2) multiplies the knee motor's torque by 1/ρ, and its "
+        "Joule loss kJ·Γ² by 1/ρ², but divides its speed by 1/ρ, and with it the dry "
+        "(cs·|θ̇|) and viscous (fv·θ̇²) friction losses. "
+    )
     if parts:
         share = float(np.mean([r["criterion_dry"] / r["criterion"] for r in parts]))
         joule = float(np.mean([r["criterion_joule"] / r["criterion"] for r in parts]))
-        text += (f"Here dry friction is {100 * share:.0f} % of the criterion and Joule losses "
-                 f"{100 * joule:.0f} % (mean over the cases), so the balance is set by the "
-                 "actuators' friction-to-Joule ratio, which the paper's ref. [3] fixes and we "
-                 "could only estimate. ")
+        text += (
+            f"Here dry friction is {100 * share:.0f} % of the criterion and Joule losses "
+            f"{100 * joule:.0f} % (mean over the cases), so the balance is set by the "
+            "actuators' friction-to-Joule ratio, which the paper's ref. [3] fixes and we "
+            "could only estimate. "
+        )
     return text
 
 
@@ -279,11 +334,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         series.setdefault(_knee_label(r), []).append(r)
     fig, ax = plt.subplots(figsize=(6, 4))
     _plot_lines(plt, ax, series, "speed")
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("criterion C [J/m]")
-    ax.set_title("Rolling vs revolute knee")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _label(ax, "walking speed v [m/s]", "criterion C [J/m]", "Rolling vs revolute knee", fontsize=8)
     files += _save(fig, out, "criterion_knee")
     plt.close(fig)
 
@@ -303,45 +354,59 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
                 gain = 100 * (base["criterion"] - r["criterion"]) / base["criterion"]
                 xs.append(r["speed"])
                 ys.append(gain)
-            text.append(f"| {r['speed']:.2f} | {label} | {_c(r)} | {_c(base)} | "
-                        f"{'n/a' if gain is None else f'{gain:.1f}'} |")
+            text.append(
+                f"| {r['speed']:.2f} | {label} | {_c(r)} | {_c(base)} | "
+                f"{'n/a' if gain is None else f'{gain:.1f}'} |"
+            )
         ax.plot(xs, ys, "o-", label=label)
         if ys:
             summary.append(f"{label}: {min(ys):.1f} % to {max(ys):.1f} %")
     ax.axhline(0, color="k", lw=0.8)
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("gain (C_revolute - C_rolling) / C_revolute [%]")
-    ax.set_title("Energy gain of the rolling knee")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    _label(
+        ax,
+        "walking speed v [m/s]",
+        "gain (C_revolute - C_rolling) / C_revolute [%]",
+        "Energy gain of the rolling knee",
+        fontsize=8,
+    )
     files += _save(fig, out, "knee_gain")
     plt.close(fig)
     if summary:
         text.append("")
-        text.append("Energy gain over the revolute knee across speeds (positive: the rolling "
-                    "knee saves energy): " + "; ".join(summary) + ".")
+        text.append(
+            "Energy gain over the revolute knee across speeds (positive: the rolling "
+            "knee saves energy): " + "; ".join(summary) + "."
+        )
     return files, text
 
 
-def write_report(study: str, rows: Sequence[dict[str, Any]], out: Path,
-                 settings: dict[str, Any] | None = None) -> Path:
+def write_report(
+    study: str, rows: Sequence[dict[str, Any]], out: Path, settings: dict[str, Any] | None = None
+) -> Path:
     """Figures and ``report.md`` of one study in ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee}[study]
     files, text = maker(list(rows), out)
-    title = {"speed": "Criterion vs walking speed, with and without dry friction",
-             "radii": "Criterion over the knee radii",
-             "knee": "Rolling knee against revolute knee"}[study]
+    title = {
+        "speed": "Criterion vs walking speed, with and without dry friction",
+        "radii": "Criterion over the knee radii",
+        "knee": "Rolling knee against revolute knee",
+    }[study]
     n_bad = sum(1 for r in rows if not r["feasible"])
     lines = [f"# Study `{study}`: {title}", ""]
     if settings:
-        lines.append("Settings: " + ", ".join(f"{k} = {v}" for k, v in settings.items()
-                                              if v is not None) + ".")
+        lines.append(
+            "Settings: "
+            + ", ".join(f"{k} = {v}" for k, v in settings.items() if v is not None)
+            + "."
+        )
         lines.append("")
-    lines.append(f"{len(rows)} cases, {len(rows) - n_bad} feasible"
-                 + (f", **{n_bad} infeasible** (marked, never plotted as optima)" if n_bad
-                    else "") + ". Table: `table.csv`; gait files in `../gaits/`.")
+    lines.append(
+        f"{len(rows)} cases, {len(rows) - n_bad} feasible"
+        + (f", **{n_bad} infeasible** (marked, never plotted as optima)" if n_bad else "")
+        + ". Table: `table.csv`; gait files in `../gaits/`."
+    )
     lines.append("")
     lines += [f"![{f}]({f})" for f in files if f.endswith(".png")]
     lines.append("")
@@ -349,4 +414,3 @@ def write_report(study: str, rows: Sequence[dict[str, Any]], out: Path,
     lines += ["", "## All cases", "", _table_md(rows), ""]
     path = atomic_write_text(out / "report.md", "\n".join(lines))
     return path
-

@@ -150,81 +150,42 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
     for side in SIDES:
         y = (0.5 if side == "left" else -0.5) * p.hip_width_m
         femur, tibia, foot = f"{side}_femur", f"{side}_tibia", f"{side}_foot"
+        # the hinge knee is the rolling knee with r1 = r2 = 0: C2 = C1 = K, and no rod
+        femur_len = l2 - r2 if rolling else l2  # H to C2
+        tibia_top = l1 - r1 if rolling else l1  # A to C1
+        femur_visuals = [_box_z(f"{femur}_body", 0.0, -femur_len, "femur")]
+        tibia_visuals = [_box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia")]
         if rolling:
-            femur_len = l2 - r2  # H to C2
-            tibia_top = l1 - r1  # A to C1
-            links.append(
-                yourdfpy.Link(
-                    name=femur,
-                    inertial=_inertial(
-                        p.thigh.mass_kg,
-                        (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
-                        p.thigh.inertia_kgm2,
-                    ),
-                    visuals=[
-                        _box_z(f"{femur}_body", 0.0, -femur_len, "femur"),
-                        _cylinder_y(f"{femur}_cylinder", r2, "femur_cylinder", -femur_len),
-                    ],
-                )
-            )
-            links.append(
-                yourdfpy.Link(
-                    name=f"{side}_rod",
-                    visuals=[_box_z(f"{side}_rod_body", 0.0, -(r1 + r2), "rod", width=0.012)],
-                )
-            )
-            links.append(
-                yourdfpy.Link(
-                    name=tibia,
-                    inertial=_inertial(
-                        p.shank.mass_kg,
-                        (p.shank.com_forward_m, 0.0, -tibia_top + p.shank.com_m),
-                        p.shank.inertia_kgm2,
-                    ),
-                    visuals=[
-                        _cylinder_y(f"{tibia}_cylinder", r1, "tibia_cylinder"),
-                        _box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia"),
-                    ],
-                )
-            )
-            joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
-            joints.append(_revolute(f"{side}_knee", femur, f"{side}_rod", (0.0, 0.0, -femur_len)))
-            joints.append(
-                _revolute(
-                    f"{side}_knee_rolling",
-                    f"{side}_rod",
-                    tibia,
-                    (0.0, 0.0, -(r1 + r2)),
-                    mimic=yourdfpy.Mimic(joint=f"{side}_knee", multiplier=r2 / r1, offset=0.0),
-                )
-            )
-            joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -tibia_top)))
-        else:
-            links.append(
-                yourdfpy.Link(
-                    name=femur,
-                    inertial=_inertial(
-                        p.thigh.mass_kg,
-                        (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
-                        p.thigh.inertia_kgm2,
-                    ),
-                    visuals=[_box_z(f"{femur}_body", 0.0, -l2, "femur")],
-                )
-            )
-            links.append(
-                yourdfpy.Link(
-                    name=tibia,
-                    inertial=_inertial(
-                        p.shank.mass_kg,
-                        (p.shank.com_forward_m, 0.0, -l1 + p.shank.com_m),
-                        p.shank.inertia_kgm2,
-                    ),
-                    visuals=[_box_z(f"{tibia}_body", 0.0, -l1, "tibia")],
-                )
-            )
-            joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
-            joints.append(_revolute(f"{side}_knee", femur, tibia, (0.0, 0.0, -l2)))
-            joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -l1)))
+            femur_visuals.append(
+                _cylinder_y(f"{femur}_cylinder", r2, "femur_cylinder", -femur_len))
+            tibia_visuals.insert(0, _cylinder_y(f"{tibia}_cylinder", r1, "tibia_cylinder"))
+        links.append(yourdfpy.Link(
+            name=femur,
+            inertial=_inertial(p.thigh.mass_kg, (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
+                               p.thigh.inertia_kgm2),
+            visuals=femur_visuals,
+        ))
+        if rolling:
+            links.append(yourdfpy.Link(
+                name=f"{side}_rod",
+                visuals=[_box_z(f"{side}_rod_body", 0.0, -(r1 + r2), "rod", width=0.012)],
+            ))
+        links.append(yourdfpy.Link(
+            name=tibia,
+            inertial=_inertial(p.shank.mass_kg,
+                               (p.shank.com_forward_m, 0.0, -tibia_top + p.shank.com_m),
+                               p.shank.inertia_kgm2),
+            visuals=tibia_visuals,
+        ))
+        joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
+        knee_child = f"{side}_rod" if rolling else tibia
+        joints.append(_revolute(f"{side}_knee", femur, knee_child, (0.0, 0.0, -femur_len)))
+        if rolling:
+            joints.append(_revolute(
+                f"{side}_knee_rolling", f"{side}_rod", tibia, (0.0, 0.0, -(r1 + r2)),
+                mimic=yourdfpy.Mimic(joint=f"{side}_knee", multiplier=r2 / r1, offset=0.0),
+            ))
+        joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -tibia_top)))
         links.append(
             yourdfpy.Link(
                 name=foot,

@@ -70,6 +70,27 @@ def random_support_state():
 
 
 
+# -- Ctrl-C during an optimization ---------------------------------------------------------------
+@pytest.fixture
+def ctrl_c_after(monkeypatch):
+    """ctrl_c_after(n): the n-th gait evaluation from now on raises KeyboardInterrupt."""
+    from rollingknee.gait import GaitProblem
+
+    def arm(n: int) -> None:
+        calls = {"n": 0}
+        original = GaitProblem.evaluate
+
+        def interrupting(self, params, n_samples=None):
+            calls["n"] += 1
+            if calls["n"] == n:
+                raise KeyboardInterrupt
+            return original(self, params, n_samples)
+
+        monkeypatch.setattr(GaitProblem, "evaluate", interrupting)
+
+    return arm
+
+
 # -- one optimized gait, shared by the gait, gait-file and CLI tests ----------------------------
 @pytest.fixture(scope="session")
 def optimized(rolling):

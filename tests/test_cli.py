@@ -89,19 +89,8 @@ def test_optimize_writes_gait_file(tmp_path, capsys):
     assert "criterion" in capsys.readouterr().out
 
 
-def test_optimize_interrupted_writes_best_so_far(tmp_path, monkeypatch, capsys):
-    from rollingknee.gait import GaitProblem
-
-    calls = {"n": 0}
-    original = GaitProblem.evaluate
-
-    def interrupting(self, params, n_samples=None):
-        calls["n"] += 1
-        if calls["n"] == 60:
-            raise KeyboardInterrupt
-        return original(self, params, n_samples)
-
-    monkeypatch.setattr(GaitProblem, "evaluate", interrupting)
+def test_optimize_interrupted_writes_best_so_far(tmp_path, ctrl_c_after, capsys):
+    ctrl_c_after(60)
     out = tmp_path / "g.json"
     assert main(["optimize", "--speed", "0.5", "--quiet", "--samples", "61",
                  "--out", str(out)]) == 130

@@ -53,18 +53,9 @@ def test_nelder_mead_runs_and_respects_its_budget(rolling):
     assert res.evaluation.penalized < start.penalized
 
 
-def test_ctrl_c_returns_best_so_far(rolling, monkeypatch):
+def test_ctrl_c_returns_best_so_far(rolling, ctrl_c_after):
     pr = GaitProblem(rolling, 0.5, n_samples=61)
-    calls = {"n": 0}
-    original = GaitProblem.evaluate
-
-    def interrupting(self, params, n_samples=None):
-        calls["n"] += 1
-        if calls["n"] == 120:
-            raise KeyboardInterrupt
-        return original(self, params, n_samples)
-
-    monkeypatch.setattr(GaitProblem, "evaluate", interrupting)
+    ctrl_c_after(120)
     res = optimize_gait(pr, starts=2)
     assert res.interrupted and not res.is_optimal()
     assert 0 < res.evaluations < 120  # (the start sampler's validity checks are not counted)

@@ -131,11 +131,9 @@ def _limit_threads() -> None:
 
 
 def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> dict[str, Any]:
-    """Optimize one case (or reuse its valid gait file) and return its table row."""
+    """Optimize one case and return its table row (reuse of finished files is decided once,
+    by :func:`run_cases`, before the case is submitted)."""
     path = Path(gaits_dir) / f"{case.key}.json"
-    row = _row_from_file(path, case, settings)
-    if row is not None:
-        return row
     _limit_threads()
     from .gaitfile import save_gait
     from .optimize import optimize_gait

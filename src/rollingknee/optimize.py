@@ -27,7 +27,7 @@ from .gait import (
 
 __all__ = ["OPTIMIZERS", "OptimizationResult", "optimize_gait", "parameter_bounds"]
 
-OPTIMIZERS = ("slsqp", "nelder-mead")
+OPTIMIZERS = ("slsqp", "nelder-mead", "slsqp-fd")
 DEFAULT_OPTIMIZER = "slsqp"
 
 
@@ -265,7 +265,7 @@ def optimize_gait(
         for z0 in z_starts:
             obj = _Objective(problem, p_init, scale, progress=bar.update_from if bar else None)
             objectives.append(obj)
-            if optimizer == "slsqp":
+            if optimizer in ("slsqp", "slsqp-fd"):
                 res, ok, nit = _run_slsqp(obj, z0, zbounds, max_iterations)
             else:
                 res, ok, nit = _run_nelder_mead(obj, z0, zbounds, max_evaluations)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from reference import SWING, flat_stance_state, random_theta
 
-from rollingknee.model import Biped
-from rollingknee.params import load_robot
+from rollingknee.robot.biped import Biped
+from rollingknee.robot.params import load_robot
 
 
 # -- robots --------------------------------------------------------------------------------------
@@ -80,11 +80,11 @@ def ctrl_c_after(monkeypatch):
         calls = {"n": 0}
         original = GaitProblem.evaluate
 
-        def interrupting(self, params, n_samples=None):
+        def interrupting(self, params, n_samples=None, derivatives=False):
             calls["n"] += 1
             if calls["n"] == n:
                 raise KeyboardInterrupt
-            return original(self, params, n_samples)
+            return original(self, params, n_samples, derivatives)
 
         monkeypatch.setattr(GaitProblem, "evaluate", interrupting)
 
@@ -96,7 +96,7 @@ def ctrl_c_after(monkeypatch):
 def optimized(rolling):
     """An SLSQP-optimized gait of HYDROïD at 0.5 m/s (one start, ~3 s)."""
     from rollingknee.gait import GaitProblem
-    from rollingknee.optimize import optimize_gait
+    from rollingknee.optim import optimize_gait
 
     return optimize_gait(GaitProblem(rolling, 0.5), starts=1)
 
@@ -104,7 +104,7 @@ def optimized(rolling):
 @pytest.fixture(scope="session")
 def gait_path(optimized, tmp_path_factory):
     """The optimized gait written as a gait file."""
-    from rollingknee.gaitfile import save_gait
+    from rollingknee.gait.file import save_gait
 
     return save_gait(optimized, tmp_path_factory.mktemp("gait") / "gait.json")
 
@@ -113,8 +113,8 @@ def gait_path(optimized, tmp_path_factory):
 def small_gait_path(tmp_path_factory):
     """A small optimized gait (61 samples, one start: ~1.5 s) for the viewer tests."""
     from rollingknee.gait import GaitProblem
-    from rollingknee.gaitfile import save_gait
-    from rollingknee.optimize import optimize_gait
+    from rollingknee.gait.file import save_gait
+    from rollingknee.optim import optimize_gait
 
     biped = Biped.from_params(load_robot())
     result = optimize_gait(GaitProblem(biped, 0.5, n_samples=61), starts=1, progress=False)

@@ -13,7 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
-from rollingknee.model import Biped
+from rollingknee.robot.biped import Biped
 
 LWA = pin.LOCAL_WORLD_ALIGNED
 SWING = {"left": "right", "right": "left"}

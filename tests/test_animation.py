@@ -19,7 +19,12 @@ import pinocchio as pin
 import pytest
 
 from rollingknee import cli
-from rollingknee.animation import (
+from rollingknee.errors import GaitFileError, ParameterError, RollingKneeError
+from rollingknee.gait.file import load_gait
+from rollingknee.robot.biped import Biped
+from rollingknee.robot.params import load_robot
+from rollingknee.robot.urdf import COLORS
+from rollingknee.viz import (
     GaitViewer,
     RobotScene,
     decode_static_html,
@@ -27,11 +32,6 @@ from rollingknee.animation import (
     robot_html,
     walk_trajectory,
 )
-from rollingknee.errors import GaitFileError, ParameterError, RollingKneeError
-from rollingknee.gaitfile import load_gait
-from rollingknee.model import Biped
-from rollingknee.params import load_robot
-from rollingknee.urdf import _COLORS
 
 
 @pytest.fixture(scope="module")
@@ -117,7 +117,7 @@ def test_scene_uses_the_urdf_visuals_and_colours(viewer):
         part = name.split("_")[1] if name.startswith(("left", "right")) else "trunk"
         if name in scene.knee_cylinders:
             part += "_cylinder"
-        assert scene.color(name) == pytest.approx(_COLORS[part], abs=1e-6), name
+        assert scene.color(name) == pytest.approx(COLORS[part], abs=1e-6), name
 
 
 def test_knee_cylinders_roll_without_slip(viewer, gait):
@@ -188,7 +188,7 @@ def test_export_html_is_self_contained_and_autoplays(gait, tmp_path):
         assert f"/meshcat/rollingknee/robot/{name}" in objects
     # the URDF colours reach the page
     trunk = objects["/meshcat/rollingknee/robot/trunk_0"]["object"]
-    r, g, b = (round(255 * c) for c in _COLORS["trunk"][:3])
+    r, g, b = (round(255 * c) for c in COLORS["trunk"][:3])
     assert trunk["materials"][0]["color"] == (r << 16) | (g << 8) | b
     spokes = [p for p in objects if p.endswith("/spoke")]
     assert len(spokes) == 4

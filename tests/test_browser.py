@@ -19,13 +19,13 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from rollingknee.animation import GaitViewer, export_html
 from rollingknee.gait import GaitProblem
-from rollingknee.gaitfile import load_gait, save_gait
-from rollingknee.model import Biped
-from rollingknee.optimize import optimize_gait
-from rollingknee.params import load_robot
-from rollingknee.urdf import _COLORS
+from rollingknee.gait.file import load_gait, save_gait
+from rollingknee.optim import optimize_gait
+from rollingknee.robot.biped import Biped
+from rollingknee.robot.params import load_robot
+from rollingknee.robot.urdf import COLORS
+from rollingknee.viz import GaitViewer, export_html
 
 CHROMIUM = Path("/usr/bin/chromium")
 pytestmark = [
@@ -74,7 +74,7 @@ def part_masks(rgb: np.ndarray) -> dict[str, np.ndarray]:
     h, s, v = hsv[..., 0] * 360 / 255, hsv[..., 1] / 255, hsv[..., 2] / 255
     masks = {}
     for part in ROBOT_PARTS:
-        ph, ps, _ = colorsys.rgb_to_hsv(*_COLORS[part][:3])
+        ph, ps, _ = colorsys.rgb_to_hsv(*COLORS[part][:3])
         dh = np.abs((h - 360 * ph + 180) % 360 - 180)
         masks[part] = (dh < 10) & (s > max(0.25, 0.5 * ps)) & (v > 0.2)
     return masks

@@ -16,9 +16,9 @@ from reference import (
 )
 from scipy.integrate import simpson
 
-from rollingknee import kinematics as kin
 from rollingknee.dynamics import friction_torque, motor_torque, single_support
-from rollingknee.model import Biped
+from rollingknee.dynamics import kinematics as kin
+from rollingknee.robot.biped import Biped
 
 
 def _states(biped, draw, rng, n, stance=None):

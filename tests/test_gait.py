@@ -9,6 +9,7 @@ import pinocchio as pin
 import pytest
 from scipy.interpolate import CubicSpline
 
+from rollingknee.dynamics.impact import plastic_impact, swap_legs
 from rollingknee.errors import ParameterError
 from rollingknee.gait import (
     CONSTRAINT_NAMES,
@@ -18,7 +19,6 @@ from rollingknee.gait import (
     initial_parameters,
     max_speed_mps,
 )
-from rollingknee.impact import plastic_impact, swap_legs
 
 
 def test_seventeen_parameters():

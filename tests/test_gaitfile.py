@@ -9,7 +9,7 @@ import pinocchio as pin
 import pytest
 
 from rollingknee.errors import GaitFileError
-from rollingknee.gaitfile import SCHEMA, load_gait
+from rollingknee.gait.file import SCHEMA, load_gait
 
 
 @pytest.fixture(scope="module")
@@ -43,12 +43,23 @@ def test_required_fields(doc):
 def test_criterion_recomputed_from_samples(doc):
     t, tau, w = _arr(doc, "t"), _arr(doc, "torque"), _arr(doc, "theta_dot")
     fr = doc["friction"]
-    power = (np.asarray(fr["kJ"]) * tau**2 + np.asarray(fr["cs"]) * np.abs(w)
-             + np.asarray(fr["fv"]) * w**2).sum(axis=1)
-    c = 2.0 / doc["step_length"] * np.trapezoid(power, t)
+    cs = np.asarray(fr["cs"])
+    power = (np.asarray(fr["kJ"]) * tau**2 + np.asarray(fr["fv"]) * w**2).sum(axis=1)
+    if doc["dry_friction_rule"] == "sampled":
+        dry = np.trapezoid((cs * np.abs(w)).sum(axis=1), t)
+    else:
+        dry = cs @ np.asarray(doc["theta_total_variation"])
+    c = 2.0 / doc["step_length"] * (np.trapezoid(power, t) + dry)
     assert c == pytest.approx(doc["criterion"], rel=1e-12)
     assert doc["energy_per_meter"] == pytest.approx(c / 2)
     assert t[-1] == pytest.approx(doc["step_duration"])
+
+
+def test_total_variation_is_the_integral_of_the_joint_speeds(doc):
+    """The file's exact ∫|θ̇| dt against the samples' trapezoid: equal up to sampling error."""
+    t, w = _arr(doc, "t"), _arr(doc, "theta_dot")
+    sampled = np.trapezoid(np.abs(w), t, axis=0)
+    np.testing.assert_allclose(doc["theta_total_variation"], sampled, rtol=2e-3, atol=1e-6)
 
 
 def test_motor_torque_is_eq8(doc):

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
+from rollingknee.studies.executors import single_thread
 
 GOLDEN = Path(__file__).parent / "golden"
 KNEES = ("rolling", "revolute")
@@ -38,7 +39,9 @@ def _close(actual, expected, what: str) -> None:
 def test_golden_evaluation(knee):
     g = _golden(knee)
     rec = g["evaluation"]
-    ev = GaitProblem(_biped(knee), g["speed_mps"]).evaluate(np.array(rec["params"]))
+    # the golden numbers are of the paper's sampled dry-friction term
+    problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled")
+    ev = problem.evaluate(np.array(rec["params"]))
     assert ev.ok
     _close(ev.criterion, rec["criterion"], "criterion")
     _close(ev.penalized, rec["penalized"], "penalized criterion")
@@ -55,11 +58,13 @@ def test_golden_evaluation(knee):
 
 @pytest.mark.parametrize("knee", KNEES)
 def test_golden_quick_optimize(knee):
-    """The quick optimize (SLSQP on finite differences, one start, 61 samples) finds the same gait."""
+    """The quick optimize (finite-difference SLSQP, one start, 61 samples) finds the same gait."""
     g = _golden(knee)
     s = g["optimize_quick_settings"]
-    problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=s["n_samples"])
-    result = optimize_gait(problem, optimizer="slsqp-fd", starts=s["starts"])
+    problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=s["n_samples"],
+                          dry_friction_rule="sampled")
+    with single_thread():  # as the golden file was made (tests/golden/make_golden.py)
+        result = optimize_gait(problem, optimizer="slsqp-fd", starts=s["starts"])
     np.testing.assert_allclose(result.evaluation.params, g["optimize_quick_params"], rtol=1e-7,
                                atol=1e-9)
 
@@ -69,6 +74,8 @@ def test_golden_quick_optimize(knee):
 def test_golden_default_optimize(knee):
     """``rollingknee optimize --speed 0.5`` as it was (finite-difference SLSQP, 3 starts)."""
     g = _golden(knee)
-    result = optimize_gait(GaitProblem(_biped(knee), g["speed_mps"]), optimizer="slsqp-fd")
+    with single_thread():
+        problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled")
+        result = optimize_gait(problem, optimizer="slsqp-fd")
     np.testing.assert_allclose(result.evaluation.params, g["optimize_default_params"], rtol=1e-7,
                                atol=1e-9)

@@ -15,7 +15,7 @@ from reference import (
     sole_jacobian,
 )
 
-from rollingknee.impact import plastic_impact, swap_legs
+from rollingknee.dynamics.impact import plastic_impact, swap_legs
 
 
 def _impacts(biped, draw, rng, n=8):

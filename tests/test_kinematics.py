@@ -18,7 +18,7 @@ from reference import (
     wrap,
 )
 
-from rollingknee import kinematics as kin
+from rollingknee.dynamics import kinematics as kin
 from rollingknee.errors import UnreachableError
 
 SIDES = ("left", "right")

@@ -13,7 +13,7 @@ from reference import (
     random_theta,
 )
 
-from rollingknee.model import Biped
+from rollingknee.robot.biped import Biped
 
 
 def _random_q(rng, biped: Biped) -> np.ndarray:

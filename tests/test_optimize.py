@@ -9,7 +9,8 @@ import pytest
 
 from rollingknee.errors import ParameterError
 from rollingknee.gait import CONSTRAINT_TOL, GaitProblem, initial_parameters
-from rollingknee.optimize import OPTIMIZERS, optimize_gait
+from rollingknee.optim import BACKENDS, DEFAULT_OPTIMIZER, OPTIMIZERS, get_backend, optimize_gait
+from rollingknee.optim.multistart import KKT_TOL
 
 
 def test_optimized_gait_is_feasible_and_optimal(optimized):
@@ -75,7 +76,45 @@ def test_slsqp_no_worse_than_nelder_mead(rolling):
     """The default optimizer reaches a criterion no worse than Nelder-Mead to its tolerance."""
     pr = GaitProblem(rolling, 0.5)
     nm = optimize_gait(pr, optimizer="nelder-mead", starts=1)
-    sq = optimize_gait(pr, optimizer="slsqp")
+    sq = optimize_gait(pr, optimizer=DEFAULT_OPTIMIZER)
     assert sq.feasible
     assert sq.evaluation.criterion <= nm.evaluation.criterion * (1 + 1e-6)
-    assert set(OPTIMIZERS) == {"slsqp", "nelder-mead"}
+
+
+# -- the registry and the exact-derivative backends ----------------------------------------------
+def test_registry_names_the_available_backends():
+    assert OPTIMIZERS[0] == DEFAULT_OPTIMIZER and set(OPTIMIZERS) == set(BACKENDS)
+    assert {"slsqp", "slsqp-fd", "nelder-mead", "ipopt"} <= set(OPTIMIZERS)  # casadi is a dep
+    with pytest.raises(ParameterError) as err:
+        get_backend("bfgs")
+    assert all(name in str(err.value) for name in OPTIMIZERS) and "\n" not in str(err.value)
+
+
+@pytest.fixture(scope="module")
+def exact_problem(request):
+    rolling = request.getfixturevalue("rolling")
+    return GaitProblem(rolling, 0.5, n_samples=61, dry_friction_rule="total-variation")
+
+
+def test_exact_slsqp_reports_its_first_order_optimality(exact_problem):
+    """SLSQP on exact derivatives: the result carries its KKT residual, and it is marked
+    converged only if that residual is within KKT_TOL (SciPy's "success" alone is not enough)."""
+    res = optimize_gait(exact_problem, optimizer="slsqp", starts=1)
+    assert res.kkt_residual is not None and np.isfinite(res.kkt_residual)
+    assert res.converged == (res.kkt_residual <= KKT_TOL and "KKT" not in res.message)
+    assert res.evaluation.ok and res.start_criteria and res.starts_agreeing >= 0
+    start = exact_problem.evaluate(exact_problem.initial_parameters())
+    assert res.evaluation.penalized < start.penalized
+
+
+def test_ipopt_failure_is_reported_never_optimal(exact_problem):
+    """An IPOPT run stopped by its iteration limit says so and is never called optimal."""
+    res = optimize_gait(exact_problem, optimizer="ipopt", starts=1, max_iterations=5)
+    assert "Maximum_Iterations_Exceeded" in res.message
+    assert not res.converged and not res.is_optimal()
+
+
+def test_ipopt_ctrl_c_returns_best_so_far(exact_problem, ctrl_c_after):
+    ctrl_c_after(8)
+    res = optimize_gait(exact_problem, optimizer="ipopt", starts=1)
+    assert res.interrupted and not res.is_optimal() and res.evaluation.ok

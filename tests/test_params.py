@@ -9,7 +9,7 @@ import re
 import pytest
 
 from rollingknee.errors import ParameterError
-from rollingknee.params import RobotParams, dump_robot_toml, load_robot
+from rollingknee.robot.params import RobotParams, dump_robot_toml, load_robot
 
 
 def test_hydroid_totals(params):

@@ -13,8 +13,8 @@ from PIL import Image
 
 from rollingknee import cli
 from rollingknee.errors import GaitFileError, ParameterError
-from rollingknee.gaitfile import GaitFile, load_gait
-from rollingknee.plots import (
+from rollingknee.gait.file import GaitFile, load_gait
+from rollingknee.viz.plots import (
     FIGURES,
     fig_stick_diagram,
     fig_zmp,

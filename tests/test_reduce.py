@@ -16,9 +16,9 @@ import pinocchio as pin
 import pytest
 
 from rollingknee.errors import RollingKneeError
-from rollingknee.model import Biped
-from rollingknee.params import load_robot, robot_from_dict
-from rollingknee.reduce import ReductionError, reduce_to_toml, write_reduced
+from rollingknee.robot.biped import Biped
+from rollingknee.robot.params import load_robot, robot_from_dict
+from rollingknee.robot.reduce import ReductionError, reduce_to_toml, write_reduced
 
 if sys.version_info >= (3, 11):
     import tomllib

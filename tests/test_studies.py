@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import signal
@@ -17,19 +18,29 @@ from rollingknee.errors import GaitFileError, ParameterError
 from rollingknee.studies import (
     TABLE_COLUMNS,
     Case,
+    StudyRow,
     StudySettings,
     cases_for,
     read_table,
     run_study,
 )
-from rollingknee.study_report import speed_gains, write_report
+from rollingknee.studies.report import speed_gains, write_report
 
 FAST = StudySettings(starts=1, samples=61)
 SPEEDS = (0.4, 0.8)
 
 
 def _without_time(rows):
-    return [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+    return [{k: v for k, v in dataclasses.asdict(r).items() if k != "wall_time"} for r in rows]
+
+
+def _row(feasible: bool, criterion: float) -> StudyRow:
+    """A table row with only what donors() reads set to something meaningful."""
+    return StudyRow(study="", speed=0.5, knee="rolling", r1=0.05, r2=0.05, friction="dry",
+                    criterion=criterion, energy_per_meter=None, criterion_joule=None,
+                    criterion_dry=None, criterion_viscous=None, feasible=feasible,
+                    optimal=feasible, step_length=0.3, evaluations=1, wall_time=0.0,
+                    gait_file="")
 
 
 @pytest.fixture(scope="module")
@@ -95,14 +106,14 @@ def test_rerun_reuses_finished_cases_and_recomputes_corrupt_ones(speed_study, tm
 
 
 def test_other_settings_are_not_reused(speed_study):
-    from rollingknee.studies import _row_from_file
+    from rollingknee.studies.cache import row_from_file
 
     out, _ = speed_study
     case = Case(0.4)
     path = out / "gaits" / f"{case.key}.json"
-    assert _row_from_file(path, case, FAST) is not None
-    assert _row_from_file(path, case, StudySettings(starts=2, samples=61)) is None
-    assert _row_from_file(path, Case(0.4, r1=0.06), FAST) is None
+    assert row_from_file(path, case, FAST) is not None
+    assert row_from_file(path, case, StudySettings(starts=2, samples=61)) is None
+    assert row_from_file(path, Case(0.4, r1=0.06), FAST) is None
 
 
 def test_killed_study_resumes_without_loss(tmp_path):
@@ -172,18 +183,18 @@ def test_bad_grid_is_refused(tmp_path):
         run_study("speed", tmp_path, speeds=(0.4,), settings=FAST, workers=0, progress=False)
 
 
-def _row(speed, r1, r2, c, feasible=True, friction="dry", knee="rolling"):
-    return {"speed": speed, "knee": knee, "r1": r1, "r2": r2, "friction": friction,
-            "criterion": c, "energy_per_meter": c / 2, "criterion_joule": 0.2 * c,
-            "criterion_dry": 0.7 * c, "criterion_viscous": 0.1 * c, "feasible": feasible,
-            "optimal": feasible, "step_length": 0.3, "evaluations": 10, "wall_time": 1.0,
-            "gait_file": "gaits/x.json"}
+def _table_row(speed, r1, r2, c, feasible=True, friction="dry", knee="rolling"):
+    return StudyRow(study="radii", speed=speed, knee=knee, r1=r1, r2=r2, friction=friction,
+                    criterion=c, energy_per_meter=c / 2, criterion_joule=0.2 * c,
+                    criterion_dry=0.7 * c, criterion_viscous=0.1 * c, feasible=feasible,
+                    optimal=feasible, step_length=0.3, evaluations=10, wall_time=1.0,
+                    gait_file="gaits/x.json")
 
 
 def test_radii_report_marks_infeasible_and_finds_optimum(tmp_path):
-    rows = [_row(0.5, a, b, 40 + 10 * b - 5 * a) for a in (0.02, 0.06, 0.1)
+    rows = [_table_row(0.5, a, b, 40 + 10 * b - 5 * a) for a in (0.02, 0.06, 0.1)
             for b in (0.02, 0.06, 0.1)]
-    rows[0] = _row(0.5, 0.02, 0.02, 1.0, feasible=False)  # cheapest, but infeasible
+    rows[0] = _table_row(0.5, 0.02, 0.02, 1.0, feasible=False)  # cheapest, but infeasible
     write_report("radii", rows, tmp_path)
     text = (tmp_path / "report.md").read_text()
     assert "**1 infeasible**" in text
@@ -235,9 +246,9 @@ def test_second_pass_is_warm_started_and_never_worse(speed_study):
 def test_donors_are_related_feasible_cases():
     from rollingknee.studies import donors
 
-    rows = {Case(0.5, r1=a, r2=b): {"feasible": a != 0.06, "criterion": 40 + a - b}
+    rows = {Case(0.5, r1=a, r2=b): _row(a != 0.06, 40 + a - b)
             for a in (0.02, 0.06, 0.1) for b in (0.02, 0.1)}
-    rows[Case(0.5, r1=0.02, r2=0.02, dry_friction=False)] = {"feasible": True, "criterion": 1.0}
+    rows[Case(0.5, r1=0.02, r2=0.02, dry_friction=False)] = _row(True, 1.0)
     chosen = donors(Case(0.5, r1=0.02, r2=0.02), rows)
     assert len(chosen) == 3
     assert all(c.dry_friction and c.r1 != 0.06 and c != Case(0.5, r1=0.02, r2=0.02)
@@ -245,12 +256,12 @@ def test_donors_are_related_feasible_cases():
     crit = [rows[c]["criterion"] for c in chosen]
     assert crit == sorted(crit)
     # a lone case at its speed borrows from the same knee at the nearest speeds
-    speed_rows = {Case(v): {"feasible": True, "criterion": 40.0} for v in (0.2, 0.4, 0.6, 0.9)}
+    speed_rows = {Case(v): _row(True, 40.0) for v in (0.2, 0.4, 0.6, 0.9)}
     assert donors(Case(0.4), speed_rows) == [Case(0.2), Case(0.6), Case(0.9)]
 
 
 def test_default_grids_scale_with_the_robot(tmp_path):
-    from rollingknee.params import dump_robot_toml, load_robot
+    from rollingknee.robot.params import dump_robot_toml, load_robot
     from rollingknee.studies import DEFAULT_RADII, default_grids
 
     ref, grid, flat = default_grids(None)

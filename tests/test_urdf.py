@@ -12,9 +12,9 @@ import pytest
 import yourdfpy
 from lxml import etree
 
-from rollingknee import urdf as rk_urdf
-from rollingknee.params import load_robot
-from rollingknee.urdf import urdf_xml
+from rollingknee.robot import urdf as rk_urdf
+from rollingknee.robot.params import load_robot
+from rollingknee.robot.urdf import urdf_xml
 
 URDF_DIR = Path(__file__).resolve().parents[1] / "urdf"
 SHIPPED = {True: URDF_DIR / "hydroid_rolling_knee.urdf",
@@ -34,7 +34,7 @@ def _shipped(rolling: bool) -> Path:
 def test_shipped_files_are_regenerated_text(rolling):
     path = _shipped(rolling)
     assert path.read_text(encoding="utf-8") == urdf_xml(load_robot(), rolling=rolling), (
-        f"{path.name} is stale: regenerate it with rollingknee.urdf.write_urdf")
+        f"{path.name} is stale: regenerate it with rollingknee.robot.urdf.write_urdf")
 
 
 @pytest.mark.parametrize("rolling", [True, False], ids=["rolling", "revolute"])
@@ -131,7 +131,7 @@ def test_yourdfpy_drops_mimic(params):
     """yourdfpy 0.0.60's writer loses <mimic>; urdf.py re-adds it.
 
     When this test fails, yourdfpy writes <mimic> itself: the workaround in
-    ``rollingknee.urdf.urdf_xml`` can go.
+    ``rollingknee.robot.urdf.urdf_xml`` can go.
     """
     robot = rk_urdf.build_robot(params.with_radii(0.03, 0.07), rolling=True)
     assert any(j.mimic is not None for j in robot.joints)  # the description has the mimic
@@ -141,7 +141,7 @@ def test_yourdfpy_drops_mimic(params):
     root = etree.fromstring(theirs.encode())
     assert root.xpath("joint[@name='left_knee_rolling']"), "yourdfpy output lacks the joint"
     assert not root.xpath("//mimic"), (
-        "yourdfpy now writes <mimic>: remove the workaround in rollingknee.urdf.urdf_xml")
+        "yourdfpy now writes <mimic>: remove the workaround in rollingknee.robot.urdf.urdf_xml")
     ours = etree.fromstring(urdf_xml(params.with_radii(0.03, 0.07), rolling=True).encode())
     assert len(ours.xpath("//joint/mimic")) == 2
 

@@ -20,8 +20,8 @@ import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
 
 from rollingknee import Biped, load_robot  # noqa: E402
-from rollingknee._io import atomic_write_bytes  # noqa: E402
-from rollingknee.kinematics import pinocchio_state, theta_from_task  # noqa: E402
+from rollingknee.io import atomic_write_bytes  # noqa: E402
+from rollingknee.dynamics.kinematics import pinocchio_state, theta_from_task  # noqa: E402
 
 
 def _xz(data, biped, frame):

@@ -4,7 +4,7 @@
                                          [--source auto|browser|stick]
 
 Writes ``docs/strip.png`` (``--frames`` poses over two steps of the gait, left to right) and
-copies the main figures of ``rollingknee.plots`` to ``docs/gait_<name>.png``.  Without
+copies the main figures of ``rollingknee.viz.plots`` to ``docs/gait_<name>.png``.  Without
 ``--gait`` it first optimizes HYDROïD's default gait at 0.5 m/s (~10 s).
 
 ``--source browser`` (the default when /usr/bin/chromium exists) renders each pose as meshcat's
@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rollingknee._io import atomic_write_bytes
-from rollingknee.gaitfile import GaitFile, load_gait
+from rollingknee.io import atomic_write_bytes
+from rollingknee.gait.file import GaitFile, load_gait
 
 CHROMIUM = Path("/usr/bin/chromium")
 MAIN_FIGURES = ("stick_diagram", "joint_angles", "torques", "zmp")
@@ -45,7 +45,7 @@ def _default_gait(tmp: Path) -> GaitFile:
 
 
 def _frames(gait: GaitFile, n: int, steps: int = 2) -> list[int]:
-    from rollingknee.animation import walk_trajectory
+    from rollingknee.viz import walk_trajectory
 
     walk = walk_trajectory(gait, steps=steps)
     return [int(i) for i in np.linspace(0, len(walk.t) - 1, n).round()]
@@ -85,7 +85,7 @@ def _robot_box(rgb: np.ndarray) -> tuple[int, int]:
 def strip_browser(gait: GaitFile, n: int, work: Path) -> bytes:
     from PIL import Image, ImageDraw
 
-    from rollingknee.animation import GaitViewer
+    from rollingknee.viz import GaitViewer
 
     viewer = GaitViewer(gait, steps=2)
     frames = _frames(gait, n)
@@ -111,7 +111,7 @@ def strip_stick(gait: GaitFile, n: int) -> bytes:
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle
 
-    from rollingknee.plots import stick_points
+    from rollingknee.viz.plots import stick_points
 
     frames = stick_points(gait, n)
     stance = gait["stance_side"]
@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
             strip_stick(gait, args.frames)
         path = atomic_write_bytes(out / "strip.png", data)
         print(f"wrote {path} ({args.frames} frames, {source})")
-        from rollingknee.plots import plot_gait
+        from rollingknee.viz.plots import plot_gait
 
         figures = work / "figures"
         plot_gait(gait, figures, formats=("png",))

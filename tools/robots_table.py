@@ -14,9 +14,9 @@ import argparse
 import sys
 from pathlib import Path
 
-from rollingknee._io import atomic_write_text
-from rollingknee.params import default_robot_path, load_robot
-from rollingknee.reduce import write_reduced
+from rollingknee.io import atomic_write_text
+from rollingknee.robot.params import default_robot_path, load_robot
+from rollingknee.robot.reduce import write_reduced
 from rollingknee.studies import StudySettings, run_study
 
 

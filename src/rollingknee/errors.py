@@ -7,9 +7,11 @@ from typing import Any
 __all__ = [
     "GaitFileError",
     "ParameterError",
+    "ReductionError",
     "RollingKneeError",
     "UnreachableError",
     "UrdfError",
+    "ViewerError",
 ]
 
 
@@ -51,3 +53,11 @@ class UrdfError(RollingKneeError):
 
 class GaitFileError(RollingKneeError):
     """A gait or study result file is missing, truncated, corrupt or of a foreign schema."""
+
+
+class ViewerError(RollingKneeError):
+    """The viewer cannot start (meshcat server failed) or the gait cannot be animated."""
+
+
+class ReductionError(RollingKneeError):
+    """A robot of example-robot-data cannot be reduced to the planar biped (one-line message)."""

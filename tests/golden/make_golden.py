@@ -7,14 +7,15 @@ Stores, for HYDROïD at 0.5 m/s with the rolling and the revolute knee: the para
 gives (criterion, every sample, the impact), plus the parameters of a quick one-start optimize at
 61 samples.  Never regenerate to make a failing test pass: these numbers are what a refactor must
 not change.
+
+Everything runs with BLAS on one thread (SciPy's LAPACK included): the finite-difference SLSQP
+path is sensitive to the last bit of a reduction, and the thread count changes those bits.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
-
-import numpy as np
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
 
@@ -59,5 +60,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    np.set_printoptions(precision=17)
-    main()
+    import scipy.linalg  # noqa: F401  (SciPy's BLAS is loaded before the limit is set)
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(1):
+        main()

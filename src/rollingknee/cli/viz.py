@@ -16,8 +16,8 @@ __all__ = ["add_animate_command", "add_plot_command", "cmd_animate", "cmd_plot"]
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from .gaitfile import load_gait
-    from .plots import plot_gait
+    from ..gait.file import load_gait
+    from ..viz.plots import plot_gait
 
     gait = load_gait(args.gait)
     out = Path(args.out) if args.out else Path(args.gait).with_name(
@@ -30,8 +30,8 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
-    from .animation import GaitViewer
-    from .gaitfile import load_gait
+    from ..gait.file import load_gait
+    from ..viz import GaitViewer
 
     viewer = GaitViewer(load_gait(args.gait), steps=args.steps, fps=args.fps)
     if args.html:

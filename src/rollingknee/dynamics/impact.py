@@ -19,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from .model import Biped, other_side
+from ..robot.biped import Biped
+from ..robot.layout import other_side, swap_sides
 
 __all__ = ["ImpactResult", "plastic_impact", "swap_legs"]
 
@@ -86,9 +87,6 @@ def plastic_impact(
 
 def swap_legs(q: np.ndarray, v: np.ndarray, shift_x_m: float) -> tuple[np.ndarray, np.ndarray]:
     """Relabel the legs (left <-> right) and shift x by ``-shift_x_m``: the next step's start."""
-    q = np.array(q, dtype=float)
-    v = np.array(v, dtype=float)
-    for x in (q, v):
-        x[3:6], x[6:9] = x[6:9].copy(), x[3:6].copy()
-    q[0] -= shift_x_m
+    q, v = swap_sides(q), swap_sides(v)
+    q[..., 0] -= shift_x_m
     return q, v

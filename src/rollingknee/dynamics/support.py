@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from ..robot.biped import Biped
 from . import kinematics as kin
-from .model import Biped
 
 __all__ = ["SupportDynamics", "friction_torque", "motor_torque", "single_support"]
 
@@ -108,13 +108,9 @@ def single_support(
     grf[:, 2] = tau[:, 2] - _moment_about(grf, pts["sole"], pts["hip"])
     torque = tau[:, idx].copy()
     torque[:, 0] -= _moment_about(grf, pts["sole"], pts["ankle"])
-    if biped.rolling:
-        p = biped.params
-        torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"]) + (
-            p.r2_m / p.r1_m
-        ) * _moment_about(grf, pts["sole"], pts["C1"])
-    else:
-        torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"])
+    # the knee motor also drives the passive joint at C1 (if any) at passive_ratio times its speed
+    torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"]) + biped.knee.passive_ratio * (
+        _moment_about(grf, pts["sole"], pts["C1"]))
     torque[:, 2] -= _moment_about(grf, pts["sole"], pts["hip"])
     return SupportDynamics(torque=torque, grf=grf, sole_xz=pts["sole"], tau=tau)
 
@@ -142,9 +138,7 @@ def friction_torque(biped: Biped, theta_dot: np.ndarray, dry: bool = True) -> np
     sign(0) = 0: at exactly zero speed dry friction is indeterminate in [-cs, cs]; we take the
     choice that costs no motor torque, consistent with the criterion's cs |θ̇| = 0 there.
     """
-    acts = biped.params.actuators()
-    fv = np.array([a.fv_Nms_per_rad for a in acts])
-    cs = np.array([a.cs_Nm for a in acts]) if dry else np.zeros(6)
+    _, cs, fv = biped.params.loss_coefficients(dry=dry)
     return fv * theta_dot + cs * np.sign(theta_dot)
 
 

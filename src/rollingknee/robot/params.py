@@ -14,7 +14,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import ParameterError
+import numpy as np
+
+from ..errors import ParameterError
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -137,6 +139,15 @@ class RobotParams:
         """The six actuators in the paper's θ order (support ankle, knee, hip, swing hip, knee,
         ankle)."""
         return (self.ankle, self.knee, self.hip, self.hip, self.knee, self.ankle)
+
+    def loss_coefficients(self, dry: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kJ [W/(N·m)²], cs [N·m], fv [N·m·s/rad]), six values each in the paper's θ order;
+        cs = 0 with ``dry=False``."""
+        acts = self.actuators()
+        kj = np.array([a.kj_W_per_Nm2 for a in acts])
+        cs = np.array([a.cs_Nm for a in acts]) if dry else np.zeros(6)
+        fv = np.array([a.fv_Nms_per_rad for a in acts])
+        return kj, cs, fv
 
     def with_radii(self, r1_m: float, r2_m: float) -> RobotParams:
         """The same robot with other knee radii (validated)."""

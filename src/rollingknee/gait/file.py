@@ -11,21 +11,27 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import __version__
-from ._io import atomic_write_text
-from .errors import GaitFileError
-from .gait import CONSTRAINT_NAMES, CONSTRAINT_TOL, PARAM_NAMES, GaitEvaluation
-from .model import GRAVITY, Biped
-from .optimize import OptimizationResult
-from .params import RobotParams, robot_from_dict
+from .. import __version__
+from ..errors import GaitFileError, ParameterError
+from ..io import atomic_write_text
+from ..knee import KneeProfile, knee_from_dict, parse_knee
+from ..robot.biped import GRAVITY, Biped
+from ..robot.layout import BASE_NAMES, LEG_JOINTS, SIDES
+from ..robot.params import RobotParams, robot_from_dict
+from .constraints import CONSTRAINT_NAMES, CONSTRAINT_TOL
+from .evaluation import GaitEvaluation
 
-__all__ = ["SCHEMA", "GaitFile", "gait_to_dict", "load_gait", "save_gait"]
+if TYPE_CHECKING:
+    from ..optim.result import OptimizationResult
+
+__all__ = ["SCHEMA", "GaitFile", "as_gait", "file_knee", "gait_to_dict", "load_gait", "save_gait"]
 
 SCHEMA = "rollingknee.gait/1"
 
@@ -90,15 +96,17 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         "schema": SCHEMA,
         "created_by": f"rollingknee {__version__}",
         "robot": biped.params.to_dict(),
-        "knee": "rolling" if biped.rolling else "revolute",
+        "knee": biped.knee.legacy_name,
+        "knee_profile": biped.knee.to_dict(),
         "urdf_xml": biped.urdf,
-        "r1": biped.params.r1_m if biped.rolling else 0.0,
-        "r2": biped.params.r2_m if biped.rolling else 0.0,
+        "r1": biped.knee.radii[0],
+        "r2": biped.knee.radii[1],
         "speed": pr.speed_mps,
         "step_length": ev.step_length_m,
         "step_duration": ev.step_duration_s,
         "stance_side": pr.stance,
         "dry_friction": pr.dry_friction,
+        "dry_friction_rule": pr.dry_friction_rule,
         "gravity": GRAVITY,
         "foot": {
             "heel": f.heel_m,
@@ -108,19 +116,9 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         },
         "friction": {"fv": fv.tolist(), "cs": cs.tolist(), "kJ": kj.tolist()},
         "joint_names": list(biped.actuated_names(pr.stance)),
-        "configuration_names": ["base_x", "base_z", "base_pitch"]
-        + [
-            n
-            for n in (
-                "left_hip",
-                "left_knee",
-                "left_ankle",
-                "right_hip",
-                "right_knee",
-                "right_ankle",
-            )
-        ],
-        "param_names": list(PARAM_NAMES),
+        "configuration_names": [*BASE_NAMES, *(f"{s}_{j}" for s in SIDES for j in LEG_JOINTS)],
+        "trajectory": pr.family.name,
+        "param_names": list(pr.param_names),
         "params": ev.params.tolist(),
         "criterion": _finite_or_none(ev.criterion),
         "criterion_penalized": _finite_or_none(ev.penalized),
@@ -145,6 +143,9 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "starts": result.starts,
             "converged": result.converged,
             "message": result.message,
+            "kkt_residual": result.kkt_residual,
+            "start_criteria": list(result.start_criteria),
+            "starts_agreeing_0.1%": result.starts_agreeing,
         },
         "units": {
             "t": "s",
@@ -156,6 +157,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "theta_dot": "rad/s",
             "grf": "N, N, N·m (F1x, F1z, Cy about +y at the stance sole)",
             "zmp_x": "m",
+            "theta_total_variation": "rad (∫|θ̇| dt over the step, per joint)",
             "criterion": "J/m (twice the energy lost per metre)",
             "impulse": "N·s, N·s, N·m·s",
             "friction": "fv N·m·s/rad, cs N·m, kJ W/(N·m)^2",
@@ -176,6 +178,9 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "swing_heel_z": ev.swing_heel_z.tolist(),
             "swing_toe_z": ev.swing_toe_z.tolist(),
         }
+        # ∫ |θ̇| dt per joint, exact: with dry_friction_rule "total-variation" the criterion's
+        # dry term is (2/d) Σ cs · this
+        doc["theta_total_variation"] = ev.total_variation.tolist()
         imp = ev.impact
         doc["impact"] = {
             "q": imp.q.tolist(),
@@ -210,11 +215,15 @@ class GaitFile:
     def robot(self) -> RobotParams:
         return robot_from_dict(self.doc["robot"], source=f"{self.path}:robot")
 
+    @property
+    def knee(self) -> KneeProfile:
+        """The knee profile the gait was computed with (``knee_profile``; files written before
+        it existed: the legacy ``knee``, ``r1``, ``r2`` fields)."""
+        return file_knee(self.doc)
+
     def biped(self) -> Biped:
         """The model rebuilt from the file's own URDF text."""
-        return Biped.from_urdf_xml(
-            self.doc["urdf_xml"], self.robot, rolling=self.doc["knee"] == "rolling"
-        )
+        return Biped.from_urdf_xml(self.doc["urdf_xml"], self.robot, knee=self.knee)
 
     def __getitem__(self, key: str) -> Any:
         return self.doc[key]
@@ -241,8 +250,10 @@ def load_gait(path: str | Path) -> GaitFile:
     missing = [k for k in _REQUIRED if k not in doc]
     if missing:
         raise GaitFileError(f"{p}: missing field(s) {', '.join(missing)}")
-    if doc["knee"] not in ("rolling", "revolute"):
-        raise GaitFileError(f"{p}: knee = {doc['knee']!r}, expected 'rolling' or 'revolute'")
+    try:
+        file_knee(doc)
+    except ParameterError as exc:
+        raise GaitFileError(f"{p}: {exc}") from None
     samples: dict[str, np.ndarray] = {}
     n = None
     for key, shape in _SAMPLE_SHAPES.items():
@@ -262,12 +273,37 @@ def load_gait(path: str | Path) -> GaitFile:
         if key in doc["impact"]:
             impact[key] = doc["impact"][key]
     params = doc["params"]
-    if not (isinstance(params, list) and len(params) == len(PARAM_NAMES)):
-        raise GaitFileError(f"{p}: params must be a list of {len(PARAM_NAMES)} numbers")
+    names = doc.get("param_names")
+    if not (isinstance(params, list) and isinstance(names, list) and len(params) == len(names)):
+        raise GaitFileError(f"{p}: params must be a list of numbers, one per param_names entry")
     for key in ("speed", "step_length", "step_duration"):
         if not isinstance(doc[key], (int, float)) or not doc[key] > 0:
             raise GaitFileError(f"{p}: {key} = {doc[key]!r}, expected a number > 0")
     return GaitFile(path=str(p), doc=doc, samples=samples, impact=impact)
+
+
+def as_gait(gait: GaitFile | str | os.PathLike, purpose: str = "use") -> GaitFile:
+    """A loaded gait file with samples: ``gait`` itself or the file at that path."""
+    if isinstance(gait, GaitFile):
+        g = gait
+    elif isinstance(gait, (str, os.PathLike)):
+        g = load_gait(Path(gait))
+    else:
+        raise ParameterError("gait", type(gait).__name__, "a GaitFile or the path of a gait file")
+    if g.samples["t"].shape[0] < 2:
+        raise GaitFileError(f"{g.path}: the gait has no samples (infeasible optimization?); "
+                            f"nothing to {purpose}")
+    return g
+
+
+def file_knee(doc: dict[str, Any]) -> KneeProfile:
+    """The knee of a gait document: ``knee_profile``, else the legacy ``knee``/``r1``/``r2``."""
+    if "knee_profile" in doc:
+        return knee_from_dict(doc["knee_profile"])
+    legacy = doc.get("knee")
+    if legacy not in ("rolling", "revolute"):
+        raise ParameterError("knee", legacy, "'rolling' or 'revolute'")
+    return parse_knee(legacy, default_radii=(float(doc.get("r1", 0.0)), float(doc.get("r2", 0.0))))
 
 
 def _array(p: Path, parent: Any, section: str, key: str) -> np.ndarray:

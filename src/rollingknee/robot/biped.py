@@ -1,15 +1,12 @@
 """The Pinocchio model of the biped: URDF with mimic joints, reduced to nq = nv = 9.
 
-Configuration layout (Pinocchio ``q``, the same for the rolling and the revolute knee)::
-
-    q = [x_H, z_H, pitch, left_hip, left_knee, left_ankle, right_hip, right_knee, right_ankle]
-
-``x_H, z_H`` [m] is the hip point H (trunk frame origin) in the world frame of the step (origin
-at the stance ankle's projection on the ground O0, x forward, z up); ``pitch`` [rad] is the trunk
-rotation about +y (positive leans forward).  Joint angles [rad] are about +y and equal the paper's
-theta (eq. 8): proximal minus distal absolute angle.  For the rolling knee, ``*_knee`` is the
-actuated angle at C2, theta = r1/(r1+r2) * (total knee flexion); the passive joint at C1 is a
-Pinocchio mimic joint and has no coordinate.
+Configuration layout: :mod:`rollingknee.robot.layout` (the same for every knee).  ``x_H, z_H``
+[m] is the hip point H (trunk frame origin) in the world frame of the step (origin at the stance
+ankle's projection on the ground O0, x forward, z up); ``pitch`` [rad] is the trunk rotation about
++y (positive leans forward).  Joint angles [rad] are about +y and equal the paper's theta (eq. 8):
+proximal minus distal absolute angle.  ``*_knee`` is the knee motor's angle θ = ρ φ (φ the total
+knee flexion, ρ the knee profile's ratio); a passive joint of the knee (the circular knee's at
+C1) is a Pinocchio mimic joint and has no coordinate.
 """
 
 from __future__ import annotations
@@ -20,26 +17,14 @@ from functools import cached_property
 import numpy as np
 import pinocchio as pin
 
-from .errors import ParameterError, UrdfError
+from ..errors import ParameterError, UrdfError
+from ..knee import KneeProfile, LegGeometry, resolve_knee
+from .layout import BASE_NAMES, LEG_JOINTS, SIDES, check_side, other_side
 from .params import RobotParams
-from .urdf import SIDES, urdf_xml
 
 __all__ = ["BASE_NAMES", "GRAVITY", "Biped", "other_side"]
 
 GRAVITY = 9.81  #: [m/s²], Pinocchio's default gravity norm
-BASE_NAMES = ("base_x", "base_z", "base_pitch")
-_LEG_JOINTS = ("hip", "knee", "ankle")
-
-
-def other_side(side: str) -> str:
-    """'left' <-> 'right'."""
-    _check_side(side)
-    return "right" if side == "left" else "left"
-
-
-def _check_side(side: str) -> None:
-    if side not in SIDES:
-        raise ParameterError("stance_side", side, "'left' or 'right'")
 
 
 @dataclass(frozen=True, eq=False)
@@ -50,25 +35,38 @@ class Biped:
     """
 
     params: RobotParams
-    rolling: bool
+    knee: KneeProfile
     urdf: str
     model: pin.Model = field(repr=False)
 
     # -- construction -----------------------------------------------------------------------------
     @classmethod
-    def from_params(cls, params: RobotParams, rolling: bool = True) -> Biped:
-        """Generate the URDF from ``params`` and load it with mimic joints."""
-        return cls.from_urdf_xml(urdf_xml(params, rolling=rolling), params, rolling=rolling)
+    def from_params(cls, params: RobotParams, rolling: bool | None = None,
+                    knee: KneeProfile | str | None = None) -> Biped:
+        """Generate the URDF from ``params`` and load it with mimic joints.
+
+        ``knee``: a :class:`~rollingknee.knee.KneeProfile` or its spelling (``"revolute"``,
+        ``"circle:r1=0.05,r2=0.05"``); default the robot file's circles.  ``rolling=False`` is
+        the older spelling of ``knee="revolute"``.
+        """
+        from .urdf import urdf_xml
+
+        profile = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
+        params = profile.robot_params(params)
+        return cls.from_urdf_xml(urdf_xml(params, knee=profile), params, knee=profile)
 
     @classmethod
-    def from_urdf_xml(cls, xml: str, params: RobotParams, rolling: bool = True) -> Biped:
-        """Load URDF text (e.g. a gait file's ``urdf_xml``); check it has the expected structure."""
+    def from_urdf_xml(cls, xml: str, params: RobotParams, rolling: bool | None = None,
+                      knee: KneeProfile | str | None = None) -> Biped:
+        """Load URDF text (e.g. a gait file's ``urdf_xml``); check it has the expected structure
+        and the joints of ``knee`` (see :meth:`from_params`)."""
+        profile = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
         try:
             model = pin.buildModelFromXML(xml, mimic=True)
         except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
             raise UrdfError(f"URDF cannot be parsed by Pinocchio: {exc}") from None
         names = list(model.names)
-        expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in _LEG_JOINTS]
+        expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in LEG_JOINTS]
         missing = [n for n in expected if n not in names]
         if missing:
             raise UrdfError(f"URDF lacks joint(s) {', '.join(missing)} of the planar biped")
@@ -80,16 +78,14 @@ class Biped:
             for frame in ("sole", "heel", "toe"):
                 if not model.existFrame(f"{s}_{frame}"):
                     raise UrdfError(f"URDF lacks frame {s}_{frame}")
-        has_rod = all(f"{s}_knee_rolling" in names for s in SIDES)
-        if has_rod != rolling:
+        knee_joints = {f"{s}_{j.suffix}" for s in SIDES for j in profile.urdf_joints(0.0, 0.0)}
+        found = {n for n in names if any(n.startswith(f"{s}_knee") for s in SIDES)}
+        if found != knee_joints:
             raise UrdfError(
-                "URDF has "
-                + ("a rolling" if has_rod else "a revolute")
-                + " knee but a "
-                + ("rolling" if rolling else "revolute")
-                + " one was asked for"
+                f"URDF has knee joints {sorted(found)} but a {profile.label} needs "
+                f"{sorted(knee_joints)}"
             )
-        return cls(params=params, rolling=rolling, urdf=xml, model=model)
+        return cls(params=params, knee=profile, urdf=xml, model=model)
 
     # -- indices ----------------------------------------------------------------------------------
     @cached_property
@@ -105,7 +101,6 @@ class Biped:
     def actuated_names(self, stance: str) -> tuple[str, ...]:
         """The six actuated joints in the paper's θ order: stance ankle, knee, hip, swing hip,
         knee, ankle."""
-        _check_side(stance)
         sw = other_side(stance)
         return (
             f"{stance}_ankle",
@@ -146,7 +141,7 @@ class Biped:
         return self.model.createData()
 
     @cached_property
-    def _full_model(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray]:
+    def full_model(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray]:
         """The URDF without mimic (passive joint as a coordinate), its Data, and the coupling
         q_full = G q + offset."""
         full = pin.buildModelFromXML(self.urdf, mimic=False)
@@ -164,25 +159,35 @@ class Biped:
         return full, full.createData(), G, offset
 
     # -- geometry shortcuts ----------------------------------------------------------------------
+    @cached_property
+    def leg(self) -> LegGeometry:
+        """The H → C2 → C1 → A chain of either leg and its IGM (from the knee profile)."""
+        return self.knee.leg(self.params.thigh_length_m, self.params.tibia_length_m)
+
+    @property
+    def rolling(self) -> bool:
+        """Legacy: True unless the knee is the hinge (the gait file's ``knee`` field)."""
+        return self.knee.legacy_name == "rolling"
+
     @property
     def knee_ratio(self) -> float:
-        """d(theta_knee)/d(total knee flexion): r1/(r1+r2) for the rolling knee, 1 for a hinge."""
-        return self.params.knee_ratio if self.rolling else 1.0
+        """ρ = d(theta_knee)/d(total knee flexion): r1/(r1+r2) for the circles, 1 for a hinge."""
+        return self.knee.ratio
 
     @property
     def r_sum_m(self) -> float:
-        """Distance C1C2 = r1 + r2 (0 for the revolute knee) [m]."""
-        return self.params.r1_m + self.params.r2_m if self.rolling else 0.0
+        """Distance C2C1 (r1 + r2 for the circles, 0 for the hinge) [m]."""
+        return self.leg.rod_m
 
     @property
     def femur_m(self) -> float:
-        """Hip to femur-cylinder centre, l2' = l2 - r2 (l2 for the revolute knee) [m]."""
-        return self.params.thigh_length_m - (self.params.r2_m if self.rolling else 0.0)
+        """Hip to C2, l2' (l2 - r2 for the circles) [m]."""
+        return self.leg.femur_m
 
     @property
     def tibia_m(self) -> float:
-        """Ankle to tibia-cylinder centre, l1' = l1 - r1 (l1 for the revolute knee) [m]."""
-        return self.params.tibia_length_m - (self.params.r1_m if self.rolling else 0.0)
+        """C1 to the ankle, l1' (l1 - r1 for the circles) [m]."""
+        return self.leg.tibia_m
 
     @property
     def total_mass_kg(self) -> float:
@@ -202,7 +207,7 @@ class Biped:
         here and nowhere else: CRBA on the same URDF without mimic joints, whose ``crba``
         repeats exactly, projected by the coupling G: M = Gᵀ M_full(G q) G.
         """
-        full, data, G, offset = self._full_model
+        full, data, G, offset = self.full_model
         M_full = pin.crba(full, data, G @ np.asarray(q, dtype=float) + offset)
         M_full = np.triu(M_full) + np.triu(M_full, 1).T
         return G.T @ M_full @ G
@@ -234,7 +239,7 @@ class Biped:
 
     def neutral_stance(self, stance: str = "right", height_margin_m: float = 0.0) -> np.ndarray:
         """Standing straight, both feet flat, stance ankle over O0 (q with x_H = 0)."""
-        _check_side(stance)
+        check_side(stance)
         q = np.zeros(9)
         q[1] = self.params.leg_length_m + self.params.foot.ankle_height_m + height_margin_m
         return q

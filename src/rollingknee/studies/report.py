@@ -13,11 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ._io import atomic_write_bytes, atomic_write_text
+from ..io import atomic_write_bytes, atomic_write_text
+from ..knee import Revolute
+from .cases import PAPER_GAIN
+from .table import StudyRow
 
 __all__ = ["speed_gains", "write_report"]
 
-_PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
 
 
 def _figure():
@@ -47,11 +49,11 @@ def _label(ax, xlabel: str, ylabel: str, title: str, **legend: Any) -> None:
     ax.legend(**legend)
 
 
-def _ok(r: dict[str, Any]) -> bool:
-    return bool(r["feasible"]) and r["criterion"] is not None
+def _ok(r: StudyRow | None) -> bool:
+    return r is not None and r.feasible and r.criterion is not None
 
 
-def _table_md(rows: Sequence[dict[str, Any]]) -> str:
+def _table_md(rows: Sequence[StudyRow]) -> str:
     head = "| speed [m/s] | knee | r1 [m] | r2 [m] | friction | C [J/m] | feasible | optimal |"
     lines = [head, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
@@ -64,7 +66,7 @@ def _table_md(rows: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def speed_gains(rows: Sequence[dict[str, Any]]) -> list[tuple[float, float | None]]:
+def speed_gains(rows: Sequence[StudyRow]) -> list[tuple[float, float | None]]:
     """(speed, (C_dry - C_nodry)/C_dry) per speed; None unless both cases are feasible."""
     by = {(r["speed"], r["friction"]): r for r in rows}
     out = []
@@ -77,7 +79,7 @@ def speed_gains(rows: Sequence[dict[str, Any]]) -> list[tuple[float, float | Non
     return out
 
 
-def _plot_lines(plt, ax, series: dict[str, list[dict[str, Any]]], x: str) -> None:
+def _plot_lines(plt, ax, series: dict[str, list[StudyRow]], x: str) -> None:
     for label, rs in series.items():
         rs = sorted(rs, key=lambda r: r[x])
         xs = [r[x] for r in rs if _ok(r)]
@@ -123,8 +125,8 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
     gy = [100 * g for v, g in gains if g is not None]
     ax.plot(gx, gy, "o-", label="this model")
     ax.plot(
-        list(_PAPER_GAIN),
-        [100 * g for g in _PAPER_GAIN.values()],
+        list(PAPER_GAIN),
+        [100 * g for g in PAPER_GAIN.values()],
         "kD",
         markersize=8,
         label="paper (text of fig. 3)",
@@ -144,7 +146,7 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
     by = {(r["speed"], r["friction"]): r for r in rows}
     for v, g in gains:
         cd, cn = by.get((v, "dry")), by.get((v, "no-dry"))
-        paper = _PAPER_GAIN.get(round(v, 3))
+        paper = PAPER_GAIN.get(round(v, 3))
         text.append(
             f"| {v:.2f} | {_c(cd)} | {_c(cn)} | {'n/a' if g is None else f'{100 * g:.1f}'} | "
             f"{'' if paper is None else f'~{100 * paper:.0f}'} |"
@@ -289,9 +291,9 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
     return files, text
 
 
-def _mechanism(rows: Sequence[dict[str, Any]]) -> str:
+def _mechanism(rows: Sequence[StudyRow]) -> str:
     """Why the radii matter, with this study's own loss shares."""
-    parts = [r for r in rows if r.get("criterion_dry") is not None]
+    parts = [r for r in rows if r["criterion_dry"] is not None]
     text = (
         "The knee is a transmission of ratio ρ = r1/(r1+r2) (eq. 1, 10-11): at the same leg "
         "motion a smaller ρ (larger r2) multiplies the knee motor's torque by 1/ρ, and its "
@@ -323,13 +325,13 @@ def _mean(xs: Sequence[float]) -> str:
 
 
 def _knee_label(r) -> str:
-    return "revolute" if r["knee"] == "revolute" else f"rolling r1={r['r1']:g}, r2={r['r2']:g}"
+    return r.profile.short_label
 
 
 def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
     plt = _figure()
     files, text = [], []
-    series: dict[str, list[dict[str, Any]]] = {}
+    series: dict[str, list[StudyRow]] = {}
     for r in rows:
         series.setdefault(_knee_label(r), []).append(r)
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -338,13 +340,13 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
     files += _save(fig, out, "criterion_knee")
     plt.close(fig)
 
-    rev = {r["speed"]: r for r in rows if r["knee"] == "revolute"}
+    rev = {r["speed"]: r for r in rows if r.profile == Revolute()}  # the baseline
     fig, ax = plt.subplots(figsize=(6, 4))
     text.append("| speed [m/s] | knee | C [J/m] | C revolute [J/m] | gain over revolute [%] |")
     text.append("| --- | --- | --- | --- | --- |")
     summary = []
     for label, rs in series.items():
-        if label == "revolute":
+        if label == Revolute().short_label:
             continue
         xs, ys = [], []
         for r in sorted(rs, key=lambda r: r["speed"]):
@@ -381,7 +383,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
 
 
 def write_report(
-    study: str, rows: Sequence[dict[str, Any]], out: Path, settings: dict[str, Any] | None = None
+    study: str, rows: Sequence[StudyRow], out: Path, settings: dict[str, Any] | None = None
 ) -> Path:
     """Figures and ``report.md`` of one study in ``out``."""
     out = Path(out)

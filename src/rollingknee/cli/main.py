@@ -17,8 +17,8 @@ __all__ = ["main"]
 def _robot(args: argparse.Namespace):
     import math
 
-    from .errors import ParameterError
-    from .params import load_robot
+    from ..errors import ParameterError
+    from ..robot.params import load_robot
 
     params = load_robot(args.robot)
     shortest = min(params.tibia_length_m, params.thigh_length_m)
@@ -36,10 +36,23 @@ def _robot(args: argparse.Namespace):
     return params
 
 
-def _biped(args: argparse.Namespace):
-    from .model import Biped
+def _knee(args: argparse.Namespace, params):
+    """The knee profile of ``--knee`` (or the older ``--revolute``; default the file's circles)."""
+    from ..errors import ParameterError
+    from ..knee import resolve_knee
 
-    return Biped.from_params(_robot(args), rolling=not getattr(args, "revolute", False))
+    spec = getattr(args, "knee", None)
+    revolute = getattr(args, "revolute", False)
+    if spec is not None and revolute:
+        raise ParameterError("--revolute", True, "not together with --knee (use --knee revolute)")
+    return resolve_knee(spec, False if revolute else None, (params.r1_m, params.r2_m))
+
+
+def _biped(args: argparse.Namespace):
+    from ..robot.biped import Biped
+
+    params = _robot(args)
+    return Biped.from_params(params, knee=_knee(args, params))
 
 
 def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
@@ -53,8 +66,24 @@ def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
         p.add_argument("--r1", type=float, default=None, help="tibia cylinder radius [m]")
         p.add_argument("--r2", type=float, default=None, help="femur cylinder radius [m]")
         p.add_argument(
-            "--revolute", action="store_true", help="plain hinge knee instead of the rolling knee"
+            "--revolute", action="store_true", help="plain hinge knee (= --knee revolute)"
         )
+        p.add_argument("--knee", default=None, metavar="SPEC", help=_knee_help())
+
+
+def _knee_help() -> str:
+    from ..knee import KNEE_KINDS
+
+    kinds = ", ".join(k + (":" + ",".join(f"{a}=R" for a in args) if args else "")
+                      for k, (_, args) in KNEE_KINDS.items())
+    return f"knee profile: {kinds} (radii R in m; default: the robot file's circles)"
+
+
+def _optimizer_help() -> str:
+    from ..optim import BACKENDS, DEFAULT_OPTIMIZER
+
+    return "; ".join(f"{n}: {BACKENDS[n].description}" + (" (default)" if n == DEFAULT_OPTIMIZER
+                                                          else "") for n in BACKENDS)
 
 
 # -- commands -------------------------------------------------------------------------------------
@@ -70,13 +99,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
         f"trunk l3 = {p.trunk_length_m:g} m",
         f"foot         heel lp = {p.foot.heel_m:g} m, length Lp = {p.foot.length_m:g} m, "
         f"ankle height hp = {p.foot.ankle_height_m:g} m",
-        "knee         "
-        + (
-            f"rolling, r1 = {p.r1_m:g} m (tibia), r2 = {p.r2_m:g} m (femur), "
-            f"ratio r1/(r1+r2) = {biped.knee_ratio:.4f}"
-            if biped.rolling
-            else "revolute"
-        ),
+        f"knee         {biped.knee.label} (--knee {biped.knee.spec}), transmission ratio "
+        f"ρ = dθ/dφ = {biped.knee_ratio:.4f}",
         f"segments     trunk {p.trunk.mass_kg:g} kg, thigh {p.thigh.mass_kg:g} kg, "
         f"shank {p.shank.mass_kg:g} kg, foot {p.foot.mass_kg:g} kg",
         f"model        nq = {biped.model.nq}, nv = {biped.model.nv}",
@@ -92,19 +116,19 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:
-    from .urdf import write_urdf
+    from ..robot.urdf import write_urdf
 
     params = _robot(args)
-    path = write_urdf(params, args.out, rolling=not args.revolute)
+    path = write_urdf(params, args.out, knee=_knee(args, params))
     print(f"wrote {path}")
     return 0
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    from .gait import GaitProblem
-    from .gaitfile import save_gait
-    from .optimize import optimize_gait
-    from .summary import gait_summary
+    from ..gait import GaitProblem
+    from ..gait.file import save_gait
+    from ..gait.summary import gait_summary
+    from ..optim import optimize_gait
 
     biped = _biped(args)
     problem = GaitProblem(
@@ -113,6 +137,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         stance=args.stance,
         dry_friction=not args.no_dry_friction,
         n_samples=args.samples,
+        dry_friction_rule=args.dry_friction_rule,
     )
     result = optimize_gait(
         problem,
@@ -122,7 +147,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     path = save_gait(result, args.out)
-    from .gaitfile import load_gait
+    from ..gait.file import load_gait
 
     print(gait_summary(load_gait(path)))
     print(f"wrote {path}")
@@ -134,10 +159,10 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: optimize HYDROïD's default gait, print it, write its figures and animation."""
-    from .gait import GaitProblem
-    from .gaitfile import load_gait, save_gait
-    from .optimize import optimize_gait
-    from .summary import gait_summary
+    from ..gait import GaitProblem
+    from ..gait.file import load_gait, save_gait
+    from ..gait.summary import gait_summary
+    from ..optim import optimize_gait
 
     out = Path(args.out)
     biped = _biped(args)
@@ -156,12 +181,12 @@ def _demo_outputs(gait, out: Path) -> list[str]:
     """Figures and animation of the demo gait (present once the viewer modules exist)."""
     lines: list[str] = []
     try:
-        from .plots import plot_gait
+        from ..viz.plots import plot_gait
     except ImportError:  # pragma: no cover - during development only
         return lines
     files = plot_gait(gait, out / "figures")
     lines.append(f"figures      {out / 'figures'} ({len(files)} files)")
-    from .animation import export_html
+    from ..viz import export_html
 
     html = export_html(gait, out / "animation.html", steps=4)
     lines.append(f"animation    {html} (open it in a browser; no server needed)")
@@ -177,14 +202,15 @@ def _floats(text: str) -> list[float]:
 
 
 def _cmd_study(args: argparse.Namespace) -> int:
-    from .studies import DEFAULT_SPEEDS, StudySettings, run_study
+    from ..studies import DEFAULT_SPEEDS, StudySettings, run_study
 
     if args.robot is not None:
-        from .params import load_robot
+        from ..robot.params import load_robot
 
         load_robot(args.robot)  # fail now, with one line, not in a worker
     settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
-                             starts=args.starts, samples=args.samples)
+                             starts=args.starts, samples=args.samples,
+                             dry_friction_rule=args.dry_friction_rule)
     out = Path(args.out)
     results = run_study(
         args.study, out,
@@ -193,13 +219,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
         progress=not args.quiet,
     )
     for name, rows in results.items():
-        n_ok = sum(1 for r in rows if r["feasible"])
+        n_ok = sum(1 for r in rows if r.feasible)
         print(f"{name:6s} {len(rows)} cases, {n_ok} feasible: {out / name / 'report.md'}")
     return 0
 
 
 def _cmd_reduce(args: argparse.Namespace) -> int:
-    from .reduce import write_reduced
+    from ..robot.reduce import write_reduced
 
     path = write_reduced(args.name, args.out)
     print(f"wrote {path}")
@@ -207,17 +233,28 @@ def _cmd_reduce(args: argparse.Namespace) -> int:
 
 
 def _cmd_show(args: argparse.Namespace) -> int:
-    from .gaitfile import load_gait
-    from .summary import gait_summary
+    from ..gait.file import load_gait
+    from ..gait.summary import gait_summary
 
     print(gait_summary(load_gait(args.gait)))
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from . import __version__
+class _Parser(argparse.ArgumentParser):
+    """argparse with the package's one-line errors (exit status 2, no usage dump)."""
 
-    parser = argparse.ArgumentParser(
+    def error(self, message: str):  # type: ignore[override]
+        print(f"rollingknee: error: {message} (see: {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    from ..gait.problem import DRY_FRICTION_RULES
+    from ..optim import DEFAULT_OPTIMIZER, OPTIMIZERS
+    from ..studies.cases import STUDIES
+
+    parser = _Parser(
         prog="rollingknee",
         description="Planar biped with rolling-contact knees: model, energy-optimal gaits, "
         "studies, animation.",
@@ -238,7 +275,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_options(p)
     p.add_argument("--speed", type=float, required=True, help="walking speed [m/s]")
     p.add_argument("--no-dry-friction", action="store_true", help="set cs = 0 at every joint")
-    p.add_argument("--optimizer", default="slsqp", help="slsqp (default) or nelder-mead")
+    p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
+                   help="∫cs|θ̇|dt: 'sampled' (the paper's trapezoid, default) or "
+                        "'total-variation' (exact; smooth for the exact-derivative optimizers)")
+    p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
+                   help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0, help="seed of the multi-start (default 0)")
     p.add_argument("--starts", type=int, default=3, help="number of starts (default 3)")
     p.add_argument("--samples", type=int, default=201, help="time samples per step (201)")
@@ -271,7 +312,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "(r1, r2) map at 0.5 m/s; knee: rolling (default and best radii) vs revolute "
                     "knee across speeds (runs the radii study first, for its best radii); all: "
                     "the three.  Resumable: rerun the same command after an interruption.")
-    p.add_argument("study", choices=("speed", "radii", "knee", "all"))
+    p.add_argument("study", choices=STUDIES)
     p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
     p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",
                    help="walking speeds [m/s] (default 0.2,0.3,...,1.0); the radii study runs "
@@ -282,10 +323,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flat-r1", type=_floats, default=None, metavar="R1,...",
                    help="larger r1 toward a flat tibia, with the robot's own r2 (default "
                         "0.14,0.2,0.26, scaled like --radii; empty string for none)")
-    p.add_argument("--optimizer", default="slsqp", help="slsqp (default) or nelder-mead")
+    p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
+                   help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--starts", type=int, default=3)
     p.add_argument("--samples", type=int, default=201)
+    p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
+                   help="∫cs|θ̇|dt: 'sampled' (default) or 'total-variation' (exact)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the cases on this Dask distributed scheduler")
@@ -299,7 +343,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="ROBOT.toml")
     p.set_defaults(func=_cmd_reduce)
 
-    from ._viz_cli import add_animate_command, add_plot_command
+    from .viz import add_animate_command, add_plot_command
 
     add_plot_command(sub)
     add_animate_command(sub)
@@ -308,10 +352,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
-    from .errors import RollingKneeError
+    from ..errors import RollingKneeError
 
     parser = build_parser()
-    args = parser.parse_args(list(argv) if argv is not None else None)
+    try:
+        args = parser.parse_args(list(argv) if argv is not None else None)
+    except SystemExit as exc:  # --help, --version, or a one-line usage error
+        return int(exc.code or 0)
     try:
         return int(args.func(args) or 0)
     except RollingKneeError as exc:

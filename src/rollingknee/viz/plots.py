@@ -6,7 +6,7 @@ window, no change of the global backend, so it is safe in scripts, tests and not
 figure is written as PNG and SVG, atomically (rendered to bytes first).
 
 >>> from rollingknee import load_gait
->>> from rollingknee.plots import plot_gait
+>>> from rollingknee.viz.plots import plot_gait
 >>> plot_gait(load_gait("gait.json"), "figures")               # doctest: +SKIP
 [PosixPath('figures/joint_angles.png'), PosixPath('figures/joint_angles.svg'), ...]
 """
@@ -20,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write_bytes
-from .errors import GaitFileError, ParameterError
-from .gaitfile import GaitFile, load_gait
+from ..errors import ParameterError
+from ..gait.file import GaitFile, as_gait
+from ..io import atomic_write_bytes
+from ..robot.layout import SIDES, other_side
 
 __all__ = ["FIGURES", "figure_data", "gait_figures", "plot_gait", "stick_points"]
 
@@ -51,8 +52,7 @@ def _figure(width: float = 9.0, height: float = 5.5):
 
 def _subtitle(gait: GaitFile) -> str:
     d = gait.doc
-    knee = (f"rolling knee r1 = {d['r1']:g} m, r2 = {d['r2']:g} m" if d["knee"] == "rolling"
-            else "revolute knee")
+    knee = gait.knee.label
     crit = d.get("criterion")
     crit_s = f"C = {crit:.2f} J/m" if isinstance(crit, (int, float)) else "C = n/a"
     return (f"{d['robot']['robot']['name']}, {knee}; v = {d['speed']:g} m/s, "
@@ -215,13 +215,10 @@ def stick_points(gait: GaitFile, instants: int = STICK_INSTANTS,
     for r in rows:
         pin.framesForwardKinematics(model, data, q[r])
         pts = {"t": np.array(float(t[r])), "H": xz("trunk"), "N": xz("trunk", (0, 0, trunk_len))}
-        for s in ("left", "right"):
+        for s in SIDES:
             pts[f"{s}_hip"] = xz(f"{s}_femur")
-            if biped.rolling:
-                pts[f"{s}_C2"] = xz(f"{s}_rod")
-                pts[f"{s}_C1"] = xz(f"{s}_tibia")
-            else:
-                pts[f"{s}_C2"] = pts[f"{s}_C1"] = xz(f"{s}_tibia")
+            for point, frame in biped.knee.point_frames(s).items():
+                pts[f"{s}_{point}"] = xz(frame)
             pts[f"{s}_A"] = xz(f"{s}_foot")
             pts[f"{s}_heel"] = xz(f"{s}_heel")
             pts[f"{s}_toe"] = xz(f"{s}_toe")
@@ -237,10 +234,9 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
 
     biped = gait.biped()
     frames = stick_points(gait, instants, biped)
-    r1 = float(gait.doc["r1"])
-    r2 = float(gait.doc["r2"])
+    surfaces = biped.knee.surfaces()
     stance = gait.doc["stance_side"]
-    swing = "left" if stance == "right" else "right"
+    swing = other_side(stance)
     t = gait.samples["t"]
     norm = Normalize(float(t[0]), float(t[-1]))
     cmap = colormaps["viridis"]
@@ -259,11 +255,9 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
             foot = np.array([pts[f"{side}_A"], pts[f"{side}_heel"], pts[f"{side}_toe"],
                              pts[f"{side}_A"]])
             ax.plot(*foot.T, color=c, lw=1.2, ls=style)
-            if r1 > 0 and r2 > 0:
-                ax.add_patch(Circle(tuple(pts[f"{side}_C2"]), r2, fill=False, ec=c, lw=0.9,
-                                    ls=style))
-                ax.add_patch(Circle(tuple(pts[f"{side}_C1"]), r1, fill=False, ec=c, lw=0.9,
-                                    ls=style))
+            for surface in surfaces:  # the knee's contact surfaces, at C2 / C1
+                ax.add_patch(Circle(tuple(pts[f"{side}_{surface.point}"]), surface.radius_m,
+                                    fill=False, ec=c, lw=0.9, ls=style))
     heel, toe = float(gait.doc["foot"]["heel"]), float(gait.doc["foot"]["toe"])
     d = float(gait.doc["step_length"])
     ax.axhline(0.0, color="0.3", lw=1.0)
@@ -282,8 +276,7 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
     fig.legend(fontsize=8, loc="outside lower center", ncols=3)
     sm = ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=ax, label="time t [s]", shrink=0.7)
-    legend = ("circles: knee cylinders, r2 on the femur at C2, r1 on the tibia at C1; thin "
-              "black: rod C2–C1" if r1 > 0 and r2 > 0 else "revolute knee: one hinge")
+    legend = biped.knee.drawing_legend
     ax.set_title(f"Stick diagram of one step, {len(frames)} instants\n({legend})", fontsize=9)
     fig.suptitle(_subtitle(gait).replace("; ", "\n", 1), fontsize=9)
     return fig
@@ -300,17 +293,9 @@ _BUILDERS: dict[str, Callable] = {
 }
 
 
-def _as_gait(gait: GaitFile | str | os.PathLike) -> GaitFile:
-    g = gait if isinstance(gait, GaitFile) else load_gait(Path(gait))
-    if g.samples["t"].shape[0] < 2:
-        raise GaitFileError(f"{g.path}: the gait has no samples (infeasible optimization?); "
-                            "nothing to plot")
-    return g
-
-
 def gait_figures(gait: GaitFile | str | os.PathLike) -> dict:
     """Every figure as a ``matplotlib.figure.Figure`` (Agg canvas), by name."""
-    g = _as_gait(gait)
+    g = as_gait(gait, "plot")
     return {name: build(g) for name, build in _BUILDERS.items()}
 
 
@@ -342,7 +327,7 @@ def _save(fig, buf: BytesIO, fmt: str) -> None:
 def plot_gait(gait: GaitFile | str | os.PathLike, out_dir: str | os.PathLike,
               formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Write every figure of :data:`FIGURES` to ``out_dir`` as PNG and SVG; returns the paths."""
-    g = _as_gait(gait)
+    g = as_gait(gait, "plot")
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ParameterError("out_dir", str(out), "a folder (it is a file)")

@@ -20,14 +20,13 @@ tested against Pinocchio's frame placements and Jacobians.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 
-from .errors import UnreachableError
-from .model import Biped
+from ..knee import MAX_KNEE_FLEXION_RAD
+from ..robot.biped import Biped
 
 __all__ = [
     "MAX_KNEE_FLEXION_RAD",
@@ -47,10 +46,6 @@ __all__ = [
     "theta_from_task",
     "to_paper",
 ]
-
-#: Upper bound of the total knee flexion q_femur - q_tibia searched by the IGM [rad] (143°).
-MAX_KNEE_FLEXION_RAD = 2.5
-
 
 # -- linear maps between coordinates -------------------------------------------------------------
 # Chains and matrices depend only on the (immutable) biped: cached, since the optimizer asks for
@@ -176,6 +171,47 @@ class Chain:
         jz = (s * self.lengths) @ self.coeffs
         return np.stack([jx, jz], axis=-2)
 
+    def hessian(self, theta: np.ndarray) -> np.ndarray:
+        """d²(position)/dθ² [m/rad²] at one θ, shape (2, n, n), n = coeffs.shape[1] (6 for θ;
+        the chain may as well be written in other coordinates)."""
+        C = self.coeffs
+        a = np.asarray(theta, dtype=float).reshape(-1) @ C.T + self.phases
+        w = np.empty((2, a.size))
+        w[0], w[1] = -np.sin(a), np.cos(a)
+        w *= self.lengths
+        return (w[:, None, :] * C.T) @ C
+
+    def motion_jacobian(
+        self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²], and its
+        Jacobian with respect to (θ, θ̇, θ̈) (N, 6, 18) (position depends on θ only)."""
+        C = self.coeffs
+        a = theta @ C.T + self.phases
+        da = dtheta @ C.T
+        dda = ddtheta @ C.T
+        s, c = np.sin(a) * self.lengths, np.cos(a) * self.lengths
+        s_da, c_da = s * da, c * da
+        acc_x, acc_z = c * dda - s_da * da, s * dda + c_da * da
+        n, k = a.shape
+        # three distinct blocks: ∂pos/∂θ (= ∂vel/∂θ̇ = ∂acc/∂θ̈), ∂vel/∂θ (= ∂acc/∂θ̇ / 2), ∂acc/∂θ
+        W = np.empty((n, 3, 2, k))
+        W[:, 0, 0], W[:, 0, 1] = c, s
+        W[:, 1, 0], W[:, 1, 1] = -s_da, c_da
+        W[:, 2, 0], W[:, 2, 1] = -acc_z, acc_x
+        blocks = (W.reshape(-1, k) @ C).reshape(n, 3, 2, C.shape[1])
+        J = np.zeros((n, 6, 3, C.shape[1]))
+        J[:, 0:2, 0] = J[:, 2:4, 1] = J[:, 4:6, 2] = blocks[:, 0]
+        J[:, 2:4, 0] = blocks[:, 1]
+        J[:, 4:6, 1] = 2.0 * blocks[:, 1]
+        J[:, 4:6, 0] = blocks[:, 2]
+        terms = np.empty((n, 6, k))  # sum over the chain's terms by a product: few numpy calls
+        terms[:, 0], terms[:, 1], terms[:, 2] = s, -c, c_da
+        terms[:, 3], terms[:, 4], terms[:, 5] = s_da, acc_x, acc_z
+        motion = (terms.reshape(-1, k) @ np.ones(k)).reshape(n, 6)
+        motion[:, 0:2] += self.origin
+        return motion, J.reshape(n, 6, 3 * C.shape[1])
+
 
 def _term(biped: Biped, length: float, angle_row: np.ndarray, phase: float = 0.0) -> Chain:
     return Chain(np.array([length]), angle_row[None, :], np.array([phase]), np.zeros(2))
@@ -216,7 +252,7 @@ def _swing_chains(biped: Biped) -> dict[str, Chain]:
     f = biped.params.foot
     hip = _stance_hip_chain(biped)
     c2 = hip.then(_term(biped, biped.femur_m, r["q3"]))
-    knee = c2.then(_term(biped, biped.r_sum_m * _r2_share(biped), r["g2"]))
+    knee = c2.then(_term(biped, biped.r_sum_m * biped.leg.contact_share, r["g2"]))
     c1 = c2.then(_term(biped, biped.r_sum_m, r["g2"]))
     ankle = c1.then(_term(biped, biped.tibia_m, r["q4"]))
     # heel/toe offsets from the ankle: hp u(q5) + x_sole (cos q5, sin q5), (cos, sin) = u(. + pi/2)
@@ -233,13 +269,6 @@ def _swing_chains(biped: Biped) -> dict[str, Chain]:
         "heel": heel,
         "toe": toe,
     }
-
-
-def _r2_share(biped: Biped) -> float:
-    """C2K / C2C1 = r2 / (r1 + r2) (0.5 for the revolute knee, where C1 = C2 = K)."""
-    if not biped.rolling:
-        return 0.5
-    return biped.params.r2_m / (biped.params.r1_m + biped.params.r2_m)
 
 
 def stance_hip(
@@ -308,58 +337,10 @@ def task_jacobian(biped: Biped, theta: np.ndarray) -> np.ndarray:
 def leg_ik(
     biped: Biped, hip_xz: np.ndarray, ankle_xz: np.ndarray, what: str = "leg"
 ) -> tuple[float, float]:
-    """Inverse geometric model of one rolling-knee leg: (q_femur, q_tibia) absolute [rad].
-
-    Solves ankle - hip = l2' u(q_f) + (r1+r2) u(q_f - ρ φ) + l1' u(q_f - φ) with the knee flexion
-    φ = q_f - q_t in [0, MAX_KNEE_FLEXION_RAD] (never hyper-extended).  The hip-to-ankle distance
-    D(φ) is strictly decreasing there (dD²/dφ is a sum of negative terms), so the solution is
-    unique; it is found by Newton steps kept inside a shrinking bracket.  Out of reach raises
-    :class:`~rollingknee.errors.UnreachableError`, never a wrong answer.
-    """
-    l2p, rs, l1p, rho = biped.femur_m, biped.r_sum_m, biped.tibia_m, biped.knee_ratio
-    dx = float(ankle_xz[0]) - float(hip_xz[0])
-    dz = float(ankle_xz[1]) - float(hip_xz[1])
-    dist2 = dx * dx + dz * dz
-    reach_max = l2p + rs + l1p
-    if not math.isfinite(dist2):
-        raise UnreachableError(what, float("nan"), 0.0, reach_max)
-
-    def w(phi: float) -> tuple[float, float]:
-        # hip-to-ankle vector with the femur vertical (q_f = 0)
-        return (
-            -rs * math.sin(rho * phi) - l1p * math.sin(phi),
-            -l2p - rs * math.cos(rho * phi) - l1p * math.cos(phi),
-        )
-
-    wx_m, wz_m = w(MAX_KNEE_FLEXION_RAD)
-    reach_min2 = wx_m * wx_m + wz_m * wz_m
-    if dist2 > reach_max * reach_max * (1 + 1e-12) or dist2 < reach_min2:
-        raise UnreachableError(what, math.sqrt(dist2), math.sqrt(reach_min2), reach_max)
-    lo, hi = 0.0, MAX_KNEE_FLEXION_RAD
-    # start from the hinge knee's law of cosines
-    c = (l1p * l1p + (l2p + rs) ** 2 - dist2) / (2.0 * l1p * (l2p + rs))
-    phi = math.acos(min(1.0, max(-1.0, c)))
-    for _ in range(60):
-        wx, wz = w(phi)
-        f = wx * wx + wz * wz - dist2
-        if f > 0.0:
-            lo = phi
-        else:
-            hi = phi
-        dwx = -rs * rho * math.cos(rho * phi) - l1p * math.cos(phi)
-        dwz = rs * rho * math.sin(rho * phi) + l1p * math.sin(phi)
-        df = 2.0 * (wx * dwx + wz * dwz)
-        step = phi - f / df if df < 0.0 else 0.5 * (lo + hi)
-        new = step if lo < step < hi else 0.5 * (lo + hi)
-        if abs(new - phi) < 1e-15 or hi - lo < 1e-15:
-            phi = new
-            break
-        phi = new
-    wx, wz = w(phi)
-    # angles measured counter-clockwise from the downward vertical: atan2(vx, -vz)
-    q_f = math.atan2(dx, -dz) - math.atan2(wx, -wz)
-    q_f = math.atan2(math.sin(q_f), math.cos(q_f))
-    return q_f, q_f - phi
+    """Inverse geometric model of one leg: (q_femur, q_tibia) absolute [rad]; the knee profile's
+    :meth:`~rollingknee.knee.LegGeometry.ik` (unique, never hyper-extended, or
+    :class:`~rollingknee.errors.UnreachableError`)."""
+    return biped.leg.ik(hip_xz, ankle_xz, what)
 
 
 def theta_from_task(biped: Biped, task: np.ndarray) -> np.ndarray:

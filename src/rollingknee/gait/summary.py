@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gaitfile import GaitFile
+from .file import GaitFile
 
 __all__ = ["gait_summary"]
 
@@ -13,11 +13,7 @@ def gait_summary(gait: GaitFile) -> str:
     """A few lines a person reads: what gait, how good, how sure, where the limits are."""
     d = gait.doc
     opt = d["optimizer"]
-    knee = (
-        f"rolling knee r1 = {d['r1']:g} m, r2 = {d['r2']:g} m"
-        if d["knee"] == "rolling"
-        else "revolute knee"
-    )
+    knee = gait.knee.label
     status = (
         "optimal"
         if d["optimal"]

@@ -23,18 +23,21 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import yourdfpy
 
-from .errors import UrdfError
+from ..errors import UrdfError
+from ..knee import KneeProfile, resolve_knee
+from .layout import SIDES
 from .params import RobotParams
 
-__all__ = ["SIDES", "urdf_xml", "write_urdf"]
+if TYPE_CHECKING:  # yourdfpy (and trimesh) cost 0.5 s to import: only when a URDF is written
+    import yourdfpy
 
-SIDES = ("left", "right")
+__all__ = ["COLORS", "SIDES", "urdf_xml", "write_urdf"]
 
-_COLORS = {
+COLORS = {
     "trunk": (0.20, 0.35, 0.70, 1.0),
     "femur": (0.85, 0.45, 0.10, 1.0),
     "rod": (0.15, 0.15, 0.15, 1.0),
@@ -47,27 +50,21 @@ _SEG_W = 0.04  # drawn thickness of the segments [m]
 
 
 def _origin(xyz=(0.0, 0.0, 0.0), rpy=(0.0, 0.0, 0.0)) -> np.ndarray:
-    """Homogeneous transform from xyz and roll-pitch-yaw (yourdfpy stores origins as 4x4)."""
-    r, p, y = rpy
-    cr, sr, cp, sp, cy, sy = (
-        math.cos(r),
-        math.sin(r),
-        math.cos(p),
-        math.sin(p),
-        math.cos(y),
-        math.sin(y),
-    )
-    T = np.eye(4)
-    T[:3, :3] = [
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ]
+    """Homogeneous transform from xyz and roll-pitch-yaw (yourdfpy stores origins as 4x4).
+
+    trimesh's ``euler_matrix``: the inverse of the ``euler_from_matrix`` yourdfpy writes rpy
+    with, so that the URDF text gives back the numbers put in."""
+    from trimesh import transformations as tra
+
+    roll, pitch, yaw = (float(a) for a in rpy)
+    T = tra.euler_matrix(roll, pitch, yaw, "sxyz")
     T[:3, 3] = xyz
     return T
 
 
 def _inertial(mass: float, com_xyz, iyy: float) -> yourdfpy.Inertial:
+    import yourdfpy
+
     # The planar model only uses the pitch inertia iyy; ixx = izz = iyy keeps the 3-D tensor
     # physical (triangle inequality) for tools that want one.
     return yourdfpy.Inertial(origin=_origin(com_xyz), mass=mass, inertia=np.diag([iyy, iyy, iyy]))
@@ -77,6 +74,8 @@ def _box_z(
     name: str, z_top: float, z_bottom: float, color: str, x_off: float = 0.0, width: float = _SEG_W
 ) -> yourdfpy.Visual:
     """A box drawn along the link's z axis between two heights [m]."""
+    import yourdfpy
+
     length = max(z_top - z_bottom, 1e-4)
     return yourdfpy.Visual(
         name=name,
@@ -88,6 +87,8 @@ def _box_z(
 
 def _cylinder_y(name: str, radius: float, color: str, z: float = 0.0) -> yourdfpy.Visual:
     """A knee cylinder, axis along y (URDF cylinders are along z: rotate by pi/2 about x)."""
+    import yourdfpy
+
     return yourdfpy.Visual(
         name=name,
         origin=_origin((0.0, 0.0, z), (math.pi / 2, 0.0, 0.0)),
@@ -96,7 +97,10 @@ def _cylinder_y(name: str, radius: float, color: str, z: float = 0.0) -> yourdfp
     )
 
 
-def _revolute(name, parent, child, xyz, mimic: yourdfpy.Mimic | None = None) -> yourdfpy.Joint:
+def _revolute(name, parent, child, xyz, mimic: tuple[str, float] | None = None) -> yourdfpy.Joint:
+    """A revolute joint about +y; ``mimic`` = (mimicked joint, multiplier) for a passive one."""
+    import yourdfpy
+
     return yourdfpy.Joint(
         name=name,
         type="revolute",
@@ -105,12 +109,15 @@ def _revolute(name, parent, child, xyz, mimic: yourdfpy.Mimic | None = None) -> 
         origin=_origin(xyz),
         axis=np.array([0.0, 1.0, 0.0]),
         limit=yourdfpy.Limit(effort=500.0, velocity=20.0, lower=-math.pi, upper=math.pi),
-        mimic=mimic,
+        mimic=None if mimic is None else yourdfpy.Mimic(joint=mimic[0], multiplier=mimic[1],
+                                                        offset=0.0),
     )
 
 
 def _base_joint(name, kind, parent, child, axis, bound) -> yourdfpy.Joint:
     """An unactuated joint of the planar base (effort 0), range [-bound, bound]."""
+    import yourdfpy
+
     return yourdfpy.Joint(
         name=name, type=kind, parent=parent, child=child, origin=_origin(),
         axis=np.array(axis, dtype=float),
@@ -119,13 +126,20 @@ def _base_joint(name, kind, parent, child, axis, bound) -> yourdfpy.Joint:
 
 
 def _fixed(name, parent, child, xyz) -> yourdfpy.Joint:
+    import yourdfpy
+
     return yourdfpy.Joint(name=name, type="fixed", parent=parent, child=child, origin=_origin(xyz))
 
 
-def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
-    """The yourdfpy ``Robot`` description of the biped."""
+def build_robot(params: RobotParams, rolling: bool = True,
+                knee: KneeProfile | None = None) -> yourdfpy.Robot:
+    """The yourdfpy ``Robot`` description of the biped with ``knee`` (default: the robot file's
+    circles; ``rolling=False``: the hinge)."""
+    import yourdfpy
+
+    knee = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
     p = params
-    l1, l2, r1, r2 = p.tibia_length_m, p.thigh_length_m, p.r1_m, p.r2_m
+    l1, l2 = p.tibia_length_m, p.thigh_length_m
     f = p.foot
     links = [
         yourdfpy.Link(name="world"),
@@ -150,26 +164,30 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
     for side in SIDES:
         y = (0.5 if side == "left" else -0.5) * p.hip_width_m
         femur, tibia, foot = f"{side}_femur", f"{side}_tibia", f"{side}_foot"
-        # the hinge knee is the rolling knee with r1 = r2 = 0: C2 = C1 = K, and no rod
-        femur_len = l2 - r2 if rolling else l2  # H to C2
-        tibia_top = l1 - r1 if rolling else l1  # A to C1
-        femur_visuals = [_box_z(f"{femur}_body", 0.0, -femur_len, "femur")]
+        leg = knee.leg(l2, l1)
+        tibia_top = leg.tibia_m  # A to C1
+        femur_visuals = [_box_z(f"{femur}_body", 0.0, -leg.femur_m, "femur")]
         tibia_visuals = [_box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia")]
-        if rolling:
-            femur_visuals.append(
-                _cylinder_y(f"{femur}_cylinder", r2, "femur_cylinder", -femur_len))
-            tibia_visuals.insert(0, _cylinder_y(f"{tibia}_cylinder", r1, "tibia_cylinder"))
+        for surface in knee.surfaces():  # drawn at C2 (end of the femur) or C1 (tibia frame)
+            if surface.body == "femur":
+                femur_visuals.append(_cylinder_y(f"{femur}_cylinder", surface.radius_m,
+                                                 "femur_cylinder", -leg.femur_m))
+            else:
+                tibia_visuals.insert(0, _cylinder_y(f"{tibia}_cylinder", surface.radius_m,
+                                                    "tibia_cylinder"))
         links.append(yourdfpy.Link(
             name=femur,
             inertial=_inertial(p.thigh.mass_kg, (p.thigh.com_forward_m, 0.0, -p.thigh.com_m),
                                p.thigh.inertia_kgm2),
             visuals=femur_visuals,
         ))
-        if rolling:
-            links.append(yourdfpy.Link(
-                name=f"{side}_rod",
-                visuals=[_box_z(f"{side}_rod_body", 0.0, -(r1 + r2), "rod", width=0.012)],
-            ))
+        knee_joints = knee.urdf_joints(leg.femur_m, leg.rod_m)
+        for link in dict.fromkeys(j.child for j in knee_joints):  # intermediate links (the rod)
+            if link != "tibia":
+                links.append(yourdfpy.Link(
+                    name=f"{side}_{link}",
+                    visuals=[_box_z(f"{side}_{link}_body", 0.0, -leg.rod_m, link, width=0.012)],
+                ))
         links.append(yourdfpy.Link(
             name=tibia,
             inertial=_inertial(p.shank.mass_kg,
@@ -178,13 +196,10 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
             visuals=tibia_visuals,
         ))
         joints.append(_revolute(f"{side}_hip", "trunk", femur, (0.0, y, 0.0)))
-        knee_child = f"{side}_rod" if rolling else tibia
-        joints.append(_revolute(f"{side}_knee", femur, knee_child, (0.0, 0.0, -femur_len)))
-        if rolling:
-            joints.append(_revolute(
-                f"{side}_knee_rolling", f"{side}_rod", tibia, (0.0, 0.0, -(r1 + r2)),
-                mimic=yourdfpy.Mimic(joint=f"{side}_knee", multiplier=r2 / r1, offset=0.0),
-            ))
+        for j in knee_joints:
+            mimic = None if j.mimic is None else (f"{side}_knee", j.mimic)
+            joints.append(_revolute(f"{side}_{j.suffix}", f"{side}_{j.parent}",
+                                    f"{side}_{j.child}", (0.0, 0.0, j.offset_z_m), mimic=mimic))
         joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -tibia_top)))
         links.append(
             yourdfpy.Link(
@@ -214,19 +229,21 @@ def build_robot(params: RobotParams, rolling: bool = True) -> yourdfpy.Robot:
             )
     materials = [
         yourdfpy.Material(name=n, color=yourdfpy.Color(rgba=np.array(c)))
-        for n, c in _COLORS.items()
+        for n, c in COLORS.items()
     ]
-    kind = "rolling_knee" if rolling else "revolute_knee"
+    kind = f"{knee.legacy_name}_knee"
     return yourdfpy.Robot(
         name=f"{p.name.lower()}_{kind}", links=links, joints=joints, materials=materials
     )
 
 
-def urdf_xml(params: RobotParams, rolling: bool = True) -> str:
-    """URDF text of the biped, validated by yourdfpy."""
+def urdf_xml(params: RobotParams, rolling: bool = True, knee: KneeProfile | None = None) -> str:
+    """URDF text of the biped (knee as in :func:`build_robot`), validated by yourdfpy."""
+    import yourdfpy
     from lxml import etree
 
-    robot = build_robot(params, rolling=rolling)
+    knee = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
+    robot = build_robot(params, knee=knee)
     urdf = yourdfpy.URDF(robot=robot, build_scene_graph=False, load_meshes=False)
     if not urdf.validate():
         raise UrdfError(f"generated URDF for {params.name} does not validate")  # pragma: no cover
@@ -248,18 +265,13 @@ def urdf_xml(params: RobotParams, rolling: bool = True) -> str:
                         "offset": repr(float(joint.mimic.offset or 0.0)),
                     },
                 )
-    knee = (
-        f"rolling knee r1 = {params.r1_m!r} m, r2 = {params.r2_m!r} m"
-        if rolling
-        else "revolute knee"
-    )
     # "--" may not appear inside an XML comment
     source = Path(params.source).name.replace("--", "- -")
     name = params.name.replace("--", "- -")
     root.insert(
         0,
         etree.Comment(
-            f" Generated by rollingknee from {source}: {name}, {knee}. "
+            f" Generated by rollingknee from {source}: {name}, {knee.exact_label}. "
             "Planar: world -> base_x -> base_z -> base_pitch -> trunk (trunk origin = hip point "
             "H). Axes: x forward, z up, revolute joints about +y. Only the pitch inertia iyy is "
             "physical; ixx = izz = iyy. "
@@ -270,8 +282,9 @@ def urdf_xml(params: RobotParams, rolling: bool = True) -> str:
     )
 
 
-def write_urdf(params: RobotParams, path: str | Path, rolling: bool = True) -> Path:
+def write_urdf(params: RobotParams, path: str | Path, rolling: bool = True,
+               knee: KneeProfile | None = None) -> Path:
     """Write the URDF atomically to ``path``."""
-    from ._io import atomic_write_text
+    from ..io import atomic_write_text
 
-    return atomic_write_text(Path(path), urdf_xml(params, rolling=rolling))
+    return atomic_write_text(Path(path), urdf_xml(params, rolling=rolling, knee=knee))

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError, RollingKneeError
+from ..errors import ParameterError, ReductionError, RollingKneeError
 from .params import Actuator, RobotParams, Segment, dump_robot_toml, load_robot, robot_from_dict
 
 if sys.version_info >= (3, 11):
@@ -87,10 +87,6 @@ _LEGGY = re.compile(r"leg|hip|knee|ankle|foot|thigh|shin|tibia|femur|hfe|kfe|afe
 _ARMY = re.compile(r"arm|shoulder|elbow|wrist|hand|gripper|finger|thumb|head|neck|torso|clavicle")
 _LEFT = {"left", "l", "lleg", "fl", "hl", "lf", "lh"}
 _RIGHT = {"right", "r", "rleg", "fr", "hr", "rf", "rh"}
-
-
-class ReductionError(RollingKneeError):
-    """A robot of example-robot-data cannot be reduced to the planar biped (one-line message)."""
 
 
 # -- planar mass properties -----------------------------------------------------------------------
@@ -698,6 +694,6 @@ def reduce_to_toml(name: str) -> str:
 
 def write_reduced(name: str, path: str | Path) -> Path:
     """Write :func:`reduce_to_toml` atomically to ``path``; returns the path."""
-    from ._io import atomic_write_text
+    from ..io import atomic_write_text
 
     return atomic_write_text(Path(path), reduce_to_toml(name))

@@ -1,0 +1,225 @@
+"""The paper's trajectory family: each joint angle is two cubic pieces, C2 at the junction.
+
+The 17 parameters (world frame of the step, origin at the stance ankle's projection O0)::
+
+     0    step_length_m               d: the swing foot lands flat with its ankle at (d, hp)
+     1-3  final_hip_{x,z}_m,          hip point H and trunk angle q6 just before impact; the
+          final_trunk_rad             swing leg reaches the landing foot through the IGM
+     4-9  mid_hip_{x,z}_m, mid_trunk, configuration at the junction t_m: hip, trunk angle, swing
+          mid_swing_ankle_{x,z}_m,    ankle and swing foot angle, through the IGM of both legs
+          mid_swing_foot_rad
+    10-15 final_*_{vx,vz}, *_radps    pre-impact velocities of the same six task coordinates
+     16   junction_fraction           t_m / T (the paper joins the pieces at T/2)
+
+Each spline has 8 coefficients less 3 continuity conditions = 5 free values: θ(0), θ̇(0), θ(t_m),
+θ(T), θ̇(T).  Cyclicity fixes θ(0) (the final configuration with legs swapped, shifted by -d) and
+θ̇(0) (the post-impact velocity, relabelled).  That leaves 6 × 3 = 18 values, less the 3 of the
+landing foot's pose, plus d and t_m: 6 + 3 + 6 + 1 + 1 = 17.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, ClassVar
+
+import numpy as np
+
+from ..dynamics import kinematics as kin
+from ..dynamics.impact import plastic_impact, swap_legs
+from ..robot.biped import Biped
+from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
+
+if TYPE_CHECKING:
+    from .problem import GaitProblem
+
+__all__ = [
+    "JUNCTION_BOUNDS",
+    "PAPER_PARAMS",
+    "CubicSplineStep",
+    "clamped_spline",
+    "spline_total_variation",
+]
+
+#: Range of the junction time t_m / T.
+JUNCTION_BOUNDS = (0.2, 0.8)
+
+
+def _p(name, unit, meaning, scale, bounds) -> ParamSpec:
+    return ParamSpec(name, unit, meaning, scale, bounds)
+
+
+#: The 17 parameters: name, unit, meaning, typical scale, box (from leg l, ankle height hp,
+#: speed v of :class:`WalkScale`).
+PAPER_PARAMS: tuple[ParamSpec, ...] = (
+    _p("step_length_m", "m", "d: landing ankle at (d, hp)",
+       lambda w: 0.1 * w.leg_m, lambda w: (0.15 * w.leg_m, 1.3 * w.leg_m)),
+    _p("final_hip_x_m", "m", "hip x before impact",
+       lambda w: 0.05 * w.leg_m, lambda w: (-0.2 * w.leg_m, 1.2 * w.leg_m)),
+    _p("final_hip_z_m", "m", "hip z before impact",
+       lambda w: 0.02 * w.leg_m,
+       lambda w: (w.ankle_height_m + 0.6 * w.leg_m, w.ankle_height_m + w.leg_m)),
+    _p("final_trunk_rad", "rad", "trunk angle q6 before impact",
+       lambda w: 0.1, lambda w: (-0.6, 0.6)),
+    _p("mid_hip_x_m", "m", "hip x at the junction",
+       lambda w: 0.05 * w.leg_m, lambda w: (-0.6 * w.leg_m, 0.6 * w.leg_m)),
+    _p("mid_hip_z_m", "m", "hip z at the junction",
+       lambda w: 0.02 * w.leg_m,
+       lambda w: (w.ankle_height_m + 0.6 * w.leg_m, w.ankle_height_m + w.leg_m)),
+    _p("mid_trunk_rad", "rad", "trunk angle q6 at the junction",
+       lambda w: 0.1, lambda w: (-0.6, 0.6)),
+    _p("mid_swing_ankle_x_m", "m", "swing ankle x at the junction",
+       lambda w: 0.1 * w.leg_m, lambda w: (-1.3 * w.leg_m, 1.3 * w.leg_m)),
+    _p("mid_swing_ankle_z_m", "m", "swing ankle z at the junction",
+       lambda w: 0.03 * w.leg_m, lambda w: (w.ankle_height_m, w.ankle_height_m + 0.6 * w.leg_m)),
+    _p("mid_swing_foot_rad", "rad", "swing foot angle q5 at the junction",
+       lambda w: 0.1, lambda w: (-1.0, 1.0)),
+    _p("final_hip_vx_mps", "m/s", "hip x velocity before impact",
+       lambda w: 0.3 * max(w.speed_mps, 0.2), lambda w: (-1.0, 4.0)),
+    _p("final_hip_vz_mps", "m/s", "hip z velocity before impact",
+       lambda w: 0.1, lambda w: (-2.0, 2.0)),
+    _p("final_trunk_radps", "rad/s", "trunk angular velocity before impact",
+       lambda w: 0.5, lambda w: (-5.0, 5.0)),
+    _p("final_swing_ankle_vx_mps", "m/s", "swing ankle x velocity before impact",
+       lambda w: 0.3, lambda w: (-4.0, 4.0)),
+    _p("final_swing_ankle_vz_mps", "m/s", "swing ankle z velocity before impact",
+       lambda w: 0.3, lambda w: (-4.0, 4.0)),
+    _p("final_swing_foot_radps", "rad/s", "swing foot angular velocity before impact",
+       lambda w: 1.0, lambda w: (-10.0, 10.0)),
+    _p("junction_fraction", "-", "t_m / T", lambda w: 0.05, lambda w: JUNCTION_BOUNDS),
+)
+
+
+def _pieces(knots, values, slope_start, slope_end):
+    """The two cubics c0 + c1 τ + c2 τ² + c3 τ³ (τ = t − ta on [ta, ta + h]) of the clamped C2
+    spline through (0, t_m, T): tuples (ta, h, c0, c1, c2, c3), coefficients per joint."""
+    t0, tm, tf = (float(k) for k in knots)
+    h1, h2 = tm - t0, tf - tm
+    y0, ym, yf = values
+    # C2 at the junction fixes its slope (clamped cubic spline with one interior knot)
+    sm = (3.0 * (ym - y0) / h1**2 + 3.0 * (yf - ym) / h2**2 - slope_start / h1 - slope_end / h2) / (
+        2.0 * (1.0 / h1 + 1.0 / h2)
+    )
+    out = []
+    pieces = ((t0, h1, y0, ym, slope_start, sm), (tm, h2, ym, yf, sm, slope_end))
+    for ta, h, ya, yb, sa, sb in pieces:
+        c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
+        c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
+        out.append((ta, h, ya, sa, c2, c3))
+    return out
+
+
+def clamped_spline(
+    knots: np.ndarray,
+    values: np.ndarray,
+    slope_start: np.ndarray,
+    slope_end: np.ndarray,
+    t: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Two cubic pieces on knots (0, t_m, T), C2 at t_m, clamped slopes at both ends.
+
+    ``values`` (3, n) at the knots; ``t`` sorted; returns (position, velocity, acceleration),
+    each (len(t), n).
+    Same spline as ``scipy.interpolate.CubicSpline(knots, values, bc_type=((1, s0), (1, sT)))``
+    (a test checks), written out because the optimizer evaluates it ~10⁵ times and SciPy's
+    constructor costs as much as the dynamics of a whole step.
+    """
+    t = np.asarray(t, dtype=float)
+    n, m = t.size, values.shape[1]
+    pos, vel, acc = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
+    k = int(np.searchsorted(t, float(knots[1]), side="right"))  # [0, k) left piece, [k, n) right
+    for sl, (ta, _h, ya, sa, c2, c3) in zip((slice(0, k), slice(k, n)),
+                                             _pieces(knots, values, slope_start, slope_end)):
+        tau = (t[sl] - ta)[:, None]
+        pos[sl] = ya + tau * (sa + tau * (c2 + tau * c3))
+        vel[sl] = sa + tau * (2.0 * c2 + 3.0 * tau * c3)
+        acc[sl] = 2.0 * c2 + 6.0 * tau * c3
+    return pos, vel, acc
+
+
+def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
+    """∫₀ᵀ |θ̇ᵢ| dt of each joint (n,) [rad]: on each piece θ̇ is a quadratic, so the total
+    variation is Σ |θ(b) − θ(a)| over the intervals between its roots (exact)."""
+    total = np.zeros(values.shape[1])
+    for _ta, h, c0, c1, c2, c3 in _pieces(knots, values, slope_start, slope_end):
+        a, b = 3.0 * c3, 2.0 * c2  # θ̇ = a τ² + b τ + c1
+        disc = b * b - 4.0 * a * c1
+        sq = np.sqrt(np.where(disc > 0.0, disc, 0.0))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            quad = a != 0.0
+            r1 = np.where(quad, (-b - sq) / (2.0 * a), -c1 / b)  # a = 0: θ̇ is linear
+            r2 = np.where(quad, (-b + sq) / (2.0 * a), np.nan)
+        # a root strictly inside the piece where θ̇ changes sign; others collapse onto τ = h
+        r1, r2 = (np.where((r > 0.0) & (r < h) & (disc > 0.0), r, h) for r in (r1, r2))
+        tau = np.stack([np.zeros_like(r1), np.minimum(r1, r2), np.maximum(r1, r2),
+                        np.full_like(r1, h)])
+        theta = c0 + tau * (c1 + tau * (c2 + tau * c3))
+        total += np.abs(np.diff(theta, axis=0)).sum(axis=0)
+    return total
+
+
+class CubicSplineStep(TrajectoryFamily):
+    """The paper's family: two C2 cubic pieces per joint, 17 parameters (:data:`PAPER_PARAMS`)."""
+
+    name: ClassVar[str] = "spline"
+
+    @property
+    def params(self) -> tuple[ParamSpec, ...]:
+        return PAPER_PARAMS
+
+    def step_length_m(self, params: np.ndarray) -> float:
+        return float(params[0])
+
+    def domain_error(self, params: np.ndarray) -> str:
+        d, frac = float(params[0]), float(params[16])
+        if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:
+            return f"step length {d:g} m or junction {frac:g} out of range"
+        return ""
+
+    def initial(self, biped: Biped, speed_mps: float) -> np.ndarray:
+        """Step length grows with speed (d = l (0.42 + 0.28 v / sqrt(g l))), the hip is midway
+        between the feet at impact with the knees slightly bent, passes over the stance ankle at
+        mid-step with the swing foot lifted by 10 % of the leg length, and moves forward at the
+        walking speed."""
+        w = WalkScale.of(biped, speed_mps)
+        leg, hp, v = w.leg_m, w.ankle_height_m, w.speed_mps
+        d = leg * (0.42 + 0.28 * w.froude_speed)
+        reach = 0.99 * leg
+        z_final = hp + math.sqrt(reach**2 - (0.5 * d) ** 2)
+        z_mid = hp + 0.99 * reach
+        return np.array([
+            d, 0.5 * d, z_final, 0.0,
+            0.02 * d, z_mid, 0.0, 0.0, hp + 0.10 * leg, 0.0,
+            v, -0.15 * v, 0.0, 0.5 * v, -0.3 * v, 0.0,
+            0.5,
+        ])
+
+    def knots(self, problem: GaitProblem, p: np.ndarray):
+        """θ at the knots and the end slopes (IGM, impact, swap), and the impact."""
+        biped = problem.biped
+        hp = biped.params.foot.ankle_height_m
+        d = p[0]
+        final_task = np.array([p[1], p[2], p[3], d, hp, 0.0])
+        theta_f = kin.theta_from_task(biped, final_task)
+        theta_m = kin.theta_from_task(biped, p[4:10])
+        omega_f = np.linalg.solve(kin.task_jacobian(biped, theta_f), p[10:16])
+        idx = problem.actuated_index
+        # the final Pinocchio state straight from its task coordinates: base = (hip, -trunk angle)
+        qf, vf = np.empty(9), np.empty(9)
+        qf[:3] = (p[1], p[2], -p[3])
+        vf[:3] = (p[10], p[11], -p[12])
+        qf[idx], vf[idx] = theta_f, omega_f
+        impact = plastic_impact(biped, qf, vf, landing_side=problem.swing)
+        q0, v0 = swap_legs(qf, impact.v_plus, d)
+        return q0[idx], v0[idx], theta_m, theta_f, omega_f, impact
+
+    def motion(self, problem: GaitProblem, params: np.ndarray, unit_grid: np.ndarray) -> StepMotion:
+        p = params
+        theta_0, omega_0, theta_m, theta_f, omega_f, impact = self.knots(problem, p)
+        T = float(p[0]) / problem.speed_mps
+        t = T * unit_grid
+        knots, values = np.array([0.0, float(p[16]) * T, T]), np.vstack([theta_0, theta_m, theta_f])
+        th, dth, ddth = clamped_spline(knots, values, omega_0, omega_f, t)
+        return StepMotion(
+            t=t, theta=th, theta_dot=dth, theta_ddot=ddth, impact=impact,
+            total_variation_of=lambda: spline_total_variation(knots, values, omega_0, omega_f),
+        )

@@ -1,0 +1,685 @@
+"""Exact first derivatives of a step's criterion and constraints w.r.t. its 17 parameters.
+
+The chain rule through every stage of :meth:`GaitProblem.evaluate <rollingknee.gait.GaitProblem>`
+(no finite differences):
+
+1. knots: θ_f and θ_m come from the IGM, whose derivative is inv(task_jacobian(θ)) (implicit
+   function theorem); ω_f = J(θ_f)⁻¹ ṗ also moves with J, differentiated by
+   :meth:`~rollingknee.dynamics.kinematics.Chain.hessian`;
+2. impact: the KKT system K [v⁺; I] = [M v⁻; 0], K = [[M, -Jᵀ], [J, 0]], differentiated as
+   K d[v⁺; I] = d rhs - dK [v⁺; I].  d(M x)/dq comes from Pinocchio's RNEA derivatives at zero
+   velocity (less gravity's) on the non-mimic model projected by G (``Biped.full_model``);
+   d(J x)/dq from closed-form chains of the feet in the 9 coordinates q, whose Jacobians equal
+   Pinocchio's (a test checks; Pinocchio 4.1's LOCAL_WORLD_ALIGNED frame velocity derivatives
+   are not d(J v)/dq, another test shows it).  The leg swap is a permutation;
+3. spline: linear in the knot values and the end slopes; in normalized time u = t/T the samples
+   stay put, the slopes scale with T and only the junction u_m = t_m/T moves (the cubic
+   coefficients are differentiated in closed form);
+4. per sample, everything depends on x = (θ, θ̇, θ̈) (18 values), whose Jacobian X = dx/dp
+   (18 x 17) the spline gives.  Local Jacobians d(·)/dx: the Pinocchio state through the stance
+   hip chain (:meth:`~rollingknee.dynamics.kinematics.Chain.motion_jacobian`); the generalized
+   forces
+   τ by ``pin.computeRNEADerivatives`` on the non-mimic model (Pinocchio 4.1 refuses mimic
+   models), dτ/dq = Gᵀ ∂τ_full/∂q_full G and likewise for v and a; the ground reaction, ZMP,
+   knee flexion and swing-foot heights by the closed form of
+   :func:`~rollingknee.dynamics.support.single_support`.  Path constraints: (local Jacobian) @ X;
+5. criterion: its gradient by the adjoint (reverse) method per sample, Σ_n x̄_n X_n, so that only
+   the three base rows of τ need forward derivatives.
+
+A sample exactly at the junction belongs to the left piece, as in ``clamped_spline``; its θ̈ has
+then the one-sided derivative for a later junction (θ̈ is not differentiable there in t_m/T).
+
+Dry friction, ``dry_friction_rule``:
+
+* ``"total-variation"``: ∫₀ᵀ cs |θ̇| dt exactly, cs times the total variation of θ over the
+  step, summed over the intervals between the roots of each piece's quadratic θ̇.  Smooth where
+  the sampled trapezoid has kinks (the roots' motion does not count to first order: θ̇ = 0 there);
+* ``"sampled"``: the trapezoid of |θ̇| on the samples, the value of
+  :attr:`GaitEvaluation.criterion <rollingknee.gait.GaitEvaluation>`; derivative
+  cs sign(θ̇) dθ̇/dp.
+
+The Joule and viscous terms use the trapezoid on the samples under both rules.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+
+from ..dynamics import kinematics as kin
+from ..dynamics.impact import ImpactResult, plastic_impact, swap_legs
+from ..errors import ParameterError, UnreachableError
+from ..robot.biped import Biped
+from .cubic_spline import JUNCTION_BOUNDS
+from .evaluation import N_PATH
+
+if TYPE_CHECKING:
+    from .problem import GaitProblem
+
+__all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
+
+DRY_FRICTION_RULES = ("total-variation", "sampled")
+NP = 17  #: number of gait parameters
+_SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
+
+
+@dataclass(frozen=True, eq=False)
+class GaitDerivatives:
+    """Criterion and constraints of one step with their Jacobians w.r.t. the 17 parameters.
+
+    ``ok`` is False when the IGM (or a linear solve) failed or d, t_m/T are out of range; then
+    only ``error`` is meaningful.
+    """
+
+    problem: GaitProblem
+    params: np.ndarray
+    ok: bool
+    error: str = ""
+    dry_friction_rule: str = "total-variation"
+    criterion: float = math.inf  #: C [J/m] (eq. 15), dry friction by ``dry_friction_rule``
+    #: dC/dp (17,) [J/m per unit of each parameter, in PARAM_NAMES order]
+    criterion_grad: np.ndarray = field(default_factory=lambda: np.zeros(NP))
+    dry_friction_term: float = math.inf  #: the dry-friction part of C [J/m]
+    path: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))  #: Ψ1..Ψ7 (7, N)
+    #: dΨ/dp (7, N, 17) on the samples
+    path_jac: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0, NP)))
+    #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s]) right after the impact
+    impact: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((3, NP)))  #: d(impact)/dp
+
+    @property
+    def impact_constraints(self) -> np.ndarray:
+        """(Ψ8, Ψ9) = (I_F1z, min of heel and toe vz), as ``GaitEvaluation.impact_constraints``."""
+        return np.array([self.impact[0], min(self.impact[1], self.impact[2])])
+
+    @property
+    def impact_constraints_jac(self) -> np.ndarray:
+        """(2, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
+        corner = 1 if self.impact[1] <= self.impact[2] else 2
+        return self.impact_jac[[0, corner]]
+
+
+def evaluate_derivatives(
+    problem: GaitProblem,
+    params: np.ndarray,
+    n_samples: int | None = None,
+    dry_friction_rule: str = "total-variation",
+) -> GaitDerivatives:
+    """Criterion C [J/m], path constraints (7, N), impact values (3,) and their exact Jacobians
+    w.r.t. the 17 gait parameters, on the samples of ``problem.evaluate(params, n_samples)``."""
+    p = np.asarray(params, dtype=float)
+    if p.shape != (NP,) or not np.all(np.isfinite(p)):
+        raise ParameterError("params", p.tolist(), "17 finite numbers")
+    if dry_friction_rule not in DRY_FRICTION_RULES:
+        raise ParameterError(
+            "dry_friction_rule", dry_friction_rule, " or ".join(DRY_FRICTION_RULES)
+        )
+    d, frac = float(p[0]), float(p[16])
+    if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:
+        msg = f"step length {d:g} m or junction {frac:g} out of range"
+        return GaitDerivatives(problem, p, ok=False, error=msg, dry_friction_rule=dry_friction_rule)
+    try:
+        knots = _knot_derivatives(problem, p)
+    except (UnreachableError, np.linalg.LinAlgError) as exc:
+        return GaitDerivatives(
+            problem, p, ok=False, error=str(exc), dry_friction_rule=dry_friction_rule
+        )
+    smp = _samples(problem, p, knots, n_samples or problem.n_samples)
+    dyn = _dynamics(problem.biped, problem.stance, smp)
+    path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
+    criterion, grad, dry = _criterion(problem, p, smp, dyn, dry_friction_rule)
+    return GaitDerivatives(
+        problem,
+        p,
+        ok=True,
+        dry_friction_rule=dry_friction_rule,
+        criterion=criterion,
+        criterion_grad=grad,
+        dry_friction_term=dry,
+        path=path,
+        path_jac=path_jac,
+        impact=knots.impact,
+        impact_jac=knots.impact_jac,
+    )
+
+
+# -- 1-2. parameters -> knots, through the IGM and the impact -------------------------------------
+@dataclass(frozen=True)
+class _Knots:
+    values: np.ndarray  #: (5, 6): θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T) [rad, rad/s]
+    jac: np.ndarray  #: (5, 6, 17)
+    impact: np.ndarray  #: (3,) see GaitDerivatives.impact
+    impact_jac: np.ndarray  #: (3, 17)
+
+
+def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
+    """The spline's knot data as ``CubicSplineStep.knots`` computes them, with their Jacobians."""
+    biped = problem.biped
+    d, hp = p[0], biped.params.foot.ankle_height_m
+    theta_f = kin.theta_from_task(biped, np.array([p[1], p[2], p[3], d, hp, 0.0]))
+    theta_m = kin.theta_from_task(biped, p[4:10])
+    J = kin.task_jacobian(biped, theta_f)
+    omega_f = np.linalg.solve(J, p[10:16])  # as gait._knots does
+    # implicit function theorem: J dθ = d(task); the landing ankle is at (d, hp), foot flat
+    J_inv = np.linalg.inv(J)
+    dtheta_f = np.zeros((6, NP))
+    dtheta_f[:, [1, 2, 3, 0]] = J_inv[:, :4]
+    dtheta_m = np.zeros((6, NP))
+    dtheta_m[:, 4:10] = np.linalg.inv(kin.task_jacobian(biped, theta_m))
+    # ω_f = J⁻¹ ṗ: dω = J⁻¹ (dṗ - (∂J/∂θ ω) dθ); the trunk and foot rows of J are constant
+    dJ_omega = np.zeros((6, 6))
+    dJ_omega[0:2] = kin.swing_chain(biped, "hip").hessian(theta_f) @ omega_f
+    dJ_omega[3:5] = kin.swing_chain(biped, "ankle").hessian(theta_f) @ omega_f
+    domega_f = -J_inv @ (dJ_omega @ dtheta_f)
+    domega_f[:, 10:16] += J_inv
+    idx = problem.actuated_index
+    qf, vf = np.empty(9), np.empty(9)
+    qf[:3] = (p[1], p[2], -p[3])
+    vf[:3] = (p[10], p[11], -p[12])
+    qf[idx], vf[idx] = theta_f, omega_f
+    dqf, dvf = np.zeros((9, NP)), np.zeros((9, NP))
+    dqf[0, 1] = dqf[1, 2] = dvf[0, 10] = dvf[1, 11] = 1.0
+    dqf[2, 3] = dvf[2, 12] = -1.0
+    dqf[idx], dvf[idx] = dtheta_f, domega_f
+    impact = plastic_impact(biped, qf, vf, landing_side=problem.swing)
+    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, dqf, dvf)
+    q0, v0 = swap_legs(qf, impact.v_plus, d)
+    # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
+    values = np.stack([q0[idx], theta_m, theta_f, v0[idx], omega_f])
+    jac = np.stack([dqf[_SWAP][idx], dtheta_m, dtheta_f, dv_plus[_SWAP][idx], domega_f])
+    return _Knots(values, jac, imp, imp_jac)
+
+
+@lru_cache(maxsize=64)
+def _full_data(biped: Biped) -> pin.Data:
+    """One Data of the non-mimic model for the RNEA derivatives, reused: they overwrite what
+    they read (tests compare with fresh computations)."""
+    return biped.full_model[0].createData()
+
+
+@lru_cache(maxsize=128)
+def _foot_chains(biped: Biped, stance: str) -> tuple[kin.Chain, kin.Chain, kin.Chain]:
+    """Landing (swing) sole, leaving (stance) heel and toe as ``q[0:2] + chain(q)`` in the 9
+    Pinocchio coordinates: the legs walked down from the hip (eq. 3-6) with the paper's angles
+    X = T q (:func:`kinematics.paper_matrix`)."""
+    T = kin.paper_matrix(biped, stance)
+    rho, f = biped.knee_ratio, biped.params.foot
+    lengths = [biped.femur_m, biped.r_sum_m, biped.tibia_m, f.ankle_height_m]
+    swing = [T[3], rho * T[4] + (1 - rho) * T[3], T[4], T[5]]  # femur, rod γ2, tibia, foot
+    stance_leg = [T[2], rho * T[1] + (1 - rho) * T[2], T[1], T[0]]
+
+    def chain(rows, extra=()):
+        terms = [(length, row, 0.0) for length, row in zip(lengths, rows)] + list(extra)
+        return kin.Chain(
+            np.array([t[0] for t in terms]),
+            np.array([t[1] for t in terms]),
+            np.array([t[2] for t in terms]),
+            np.zeros(2),
+        )
+
+    # heel and toe from the sole along the foot: ±x (cos q, sin q) = ±x u(q + π/2)
+    heel = chain(stance_leg, [(-f.heel_m, T[0], np.pi / 2)])
+    toe = chain(stance_leg, [(f.toe_m, T[0], np.pi / 2)])
+    return chain(swing), heel, toe
+
+
+def _mass_product_dq(biped: Biped, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """∂(M(q) x)/∂q (9, 9) for a fixed x: rnea(q, 0, x) = M(q) x + g(q), less gravity's."""
+    full, _, G, offset = biped.full_model
+    data = _full_data(biped)
+    qF, zero = G @ q + offset, np.zeros(full.nv)
+    with_x = pin.computeRNEADerivatives(full, data, qF, zero, G @ x)[0].copy()
+    gravity = pin.computeRNEADerivatives(full, data, qF, zero, zero)[0]
+    return G.T @ (with_x - gravity) @ G
+
+
+def _impact_jacobians(biped: Biped, impact: ImpactResult, leaving: str) -> np.ndarray:
+    """(vx, vz, ωy) Jacobians (3, 3, 9) of the landing sole and the leaving heel and toe at the
+    impact, computed as :func:`plastic_impact` does (so the lift-off values are its own)."""
+    model, data = biped.model, biped.work_data
+    pin.computeJointJacobians(model, data, impact.q)
+    pin.updateFramePlacements(model, data)
+    frames = [f"{impact.landing_side}_sole", f"{leaving}_heel", f"{leaving}_toe"]
+    return np.stack(
+        [
+            pin.getFrameJacobian(model, data, biped.frame_id(f), pin.LOCAL_WORLD_ALIGNED)[
+                [0, 2, 4], :
+            ]
+            for f in frames
+        ]
+    )
+
+
+def _impact_derivatives(
+    biped: Biped, leaving: str, impact: ImpactResult, dq: np.ndarray, dv_minus: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """dv⁺/dp (9, 17), and (I_F1z, heel vz, toe vz) with their Jacobian (3, 17), from the
+    derivative of the KKT system: K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺]."""
+    q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
+    J = _impact_jacobians(biped, impact, leaving)
+    # d(J x)/dq: the Hessian of the point's (x, z); ωy is linear in q
+    H = np.stack([c.hessian(q) for c in _foot_chains(biped, leaving)])
+    M = biped.mass_matrix(q)
+    kkt = np.zeros((12, 12))
+    kkt[:9, :9] = M
+    kkt[:9, 9:] = -J[0].T
+    kkt[9:, :9] = J[0]
+    dMx = _mass_product_dq(biped, q, impact.v_minus - v_plus)
+    dJt_impulse = impulse[0] * H[0, 0] + impulse[1] * H[0, 1]
+    dJv = H @ v_plus  # (3 points, 2, 9): ∂(J v⁺)/∂q at fixed v⁺ (H is symmetric)
+    rhs = np.vstack([(dMx + dJt_impulse) @ dq + M @ dv_minus, -dJv[0] @ dq, np.zeros((1, NP))])
+    dsol = np.linalg.solve(kkt, rhs)
+    dv_plus = dsol[:9]
+    d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
+    lift = [float(J[k][1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
+    return dv_plus, np.array([impulse[1], *lift]), np.vstack([dsol[10], d_lift])
+
+
+# -- 3. the spline, in normalized time u = t / T --------------------------------------------------
+_POW = np.arange(4)  #: powers of τ of a cubic's coefficients
+_D_TAU = np.diag([1.0, 2.0, 3.0], 1)  #: d/dτ on the coefficients of (1, τ, τ², τ³)
+_E5 = np.eye(5)  #: the knot data (y0, ym, yf, s0, sf) as a basis
+_PIECE_START = np.broadcast_to(_E5[[0, 1]][:, None, None, :], (2, 6, 1, 5))  #: y0, ym
+_PIECE_END = np.broadcast_to(_E5[[1, 2]][:, None, None, :], (2, 6, 1, 5))  #: ym, yf
+
+
+def _piece_coefficients(frac: float) -> tuple[np.ndarray, np.ndarray]:
+    """Cubic coefficients C (2 pieces, 4 powers of τ, 5) of the spline with knots (0, frac, 1)
+    on its knot data (y0, ym, yf, s0, sf) (slopes per unit of u; τ = u - piece start), and
+    ∂C/∂frac: ``clamped_spline``'s formulas differentiated, both pieces at once."""
+    h1, h2 = frac, 1.0 - frac
+    den, d_den = 2.0 * (1.0 / h1 + 1.0 / h2), 2.0 * (1.0 / h2**2 - 1.0 / h1**2)
+    # the junction's slope (C2 condition) and its derivative, on the knot data
+    num = np.array([-3.0 / h1**2, 3.0 / h1**2 - 3.0 / h2**2, 3.0 / h2**2, -1.0 / h1, -1.0 / h2])
+    d_num = np.array([6.0 / h1**3, -6.0 / h1**3 - 6.0 / h2**3, 6.0 / h2**3, 1 / h1**2, -1 / h2**2])
+    sm = num / den
+    d_sm = (d_num - sm * d_den) / den
+    h, dh = np.array([[h1], [h2]]), np.array([[1.0], [-1.0]])
+    ya, yb = _E5[[0, 1]], _E5[[1, 2]]
+    sa, sb = np.vstack([_E5[3], sm]), np.vstack([sm, _E5[4]])
+    d_sa, d_sb = np.vstack([np.zeros(5), d_sm]), np.vstack([d_sm, np.zeros(5)])
+    C, dC = np.zeros((2, 4, 5)), np.zeros((2, 4, 5))
+    C[:, 0], C[:, 1], dC[:, 1] = ya, sa, d_sa
+    C[:, 2] = c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
+    C[:, 3] = c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
+    dC[:, 2] = (-3.0 * (yb - ya) / h**2 * dh - 2.0 * d_sa - d_sb) / h - c2 * dh / h
+    dC[:, 3] = (-2.0 * (ya - yb) / h**2 * dh + d_sa + d_sb) / h**2 - 2.0 * c3 * dh / h
+    return C, dC
+
+
+def _sample_basis(C: np.ndarray, dC: np.ndarray, frac: float, u: np.ndarray, k: int):
+    """Basis (N, 30) of the spline at the samples u, in column blocks of 5 (knot data):
+    P, ∂P/∂frac, P', ∂P'/∂frac, P'', ∂P''/∂frac (' = d/du, ∂/∂frac at fixed u); samples
+    [0, k) on the left piece, as ``clamped_spline`` splits them."""
+    d1 = _D_TAU @ C
+    d2 = _D_TAU @ d1
+    dd1 = _D_TAU @ dC
+    right = np.array([0.0, 1.0])[:, None, None]  # there τ = u - frac: ∂/∂frac gains -d/dτ
+    M = np.concatenate(
+        [C, dC - right * d1, d1, dd1 - right * d2, d2, _D_TAU @ (dd1 - right * d2)], axis=2
+    )
+    B = np.empty((u.size, 30))
+    B[:k] = u[:k, None] ** _POW @ M[0]
+    B[k:] = (u[k:, None] - frac) ** _POW @ M[1]
+    return B
+
+
+def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The two roots of a x² + b x + c where it changes sign (NaN or ±inf elsewhere)."""
+    disc = b * b - 4.0 * a * c
+    sq = np.sqrt(np.where(disc > 0.0, disc, np.nan))  # a double root is no sign change
+    big = -0.5 * (b + np.copysign(sq, b))  # no cancellation (Numerical Recipes 5.6)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return big / a, c / big
+
+
+def _total_variation(
+    C: np.ndarray, dC: np.ndarray, frac: float, Y: np.ndarray, dY: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Total variation of each θᵢ over the step (6,) [rad], Σ |θ(b) - θ(a)| between the roots of
+    θ̇ on each piece, and its Jacobian (6, 17).  At a root θ̇ = 0, so its motion does not count;
+    at a piece's ends θ is a knot datum whatever the junction."""
+    h = np.array([[frac], [1.0 - frac]])
+    coef = np.einsum("kpb,bj->kjp", C, Y)  # (piece, joint, power)
+    r1, r2 = _quadratic_roots(3.0 * coef[..., 3], 2.0 * coef[..., 2], coef[..., 1])
+    r1, r2 = (np.where((r > 0.0) & (r < h), r, h) for r in (r1, r2))  # none: a void interval
+    tau = np.stack([np.minimum(r1, r2), np.maximum(r1, r2)], axis=-1)
+    P = np.einsum("kjrp,kpb->kjrb", tau[..., None] ** _POW, np.concatenate([C, dC], axis=2))
+    at_end = (tau == h[..., None])[..., None]
+    B = np.concatenate([_PIECE_START, np.where(at_end, _PIECE_END, P[..., :5]), _PIECE_END], 2)
+    dB = np.where(at_end, 0.0, P[..., 5:])  # the ends' data do not move with the junction
+    steps = np.diff(B, axis=2)  # (piece, joint, interval, knot datum)
+    d_steps = np.concatenate([dB[:, :, :1], np.diff(dB, axis=2), -dB[:, :, 1:]], axis=2)
+    values = np.einsum("kjmb,bj->kjm", steps, Y)
+    sign = np.sign(values)
+    jac = np.einsum("kjm,kjmb,bjq->jq", sign, steps, dY)
+    jac[:, 16] += np.einsum("kjm,kjmb,bj->j", sign, d_steps, Y)
+    return np.abs(values).sum(axis=(0, 2)), jac
+
+
+# -- 4. the samples: x = (θ, θ̇, θ̈) and X = dx/dp ------------------------------------------------
+@lru_cache(maxsize=16)
+def _unit_grid(n: int) -> np.ndarray:
+    grid = np.linspace(0.0, 1.0, n)
+    grid.flags.writeable = False
+    return grid
+
+
+@dataclass(frozen=True)
+class _Samples:
+    t: np.ndarray  #: (N,) [s]
+    x: np.ndarray  #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
+    X: np.ndarray  #: dx/dp (N, 18, 17) [per parameter unit]
+    state: np.ndarray  #: Pinocchio (q, v, a) of the non-mimic model (N, 3 nv)
+    hip: np.ndarray  #: hip (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²]
+    hip_jac: np.ndarray  #: its Jacobian w.r.t. x (N, 6, 18)
+    spline: tuple  #: (C, dC, frac, Y, dY) for the total variation
+    basis: np.ndarray  #: spline basis B (N, 30) with X[:, 6m:6m+6] = B[:, 10m:10m+10] @ A[m]
+    A: np.ndarray  #: (3, 10, 6, 17)
+
+    def pull_back(self, x_bar: np.ndarray) -> np.ndarray:
+        """Σ_n x̄_n · X_n (17,) for x̄ (N, 18), summed through the basis (X is not re-read)."""
+        out = np.zeros(NP)
+        for m in range(3):
+            weights = self.basis[:, 10 * m : 10 * m + 10].T @ x_bar[:, 6 * m : 6 * m + 6]
+            out += weights.reshape(-1) @ self.A[m].reshape(60, NP)
+        return out
+
+    @property
+    def theta(self) -> np.ndarray:
+        return self.x[:, 0:6]
+
+    @property
+    def theta_dot(self) -> np.ndarray:
+        return self.x[:, 6:12]
+
+
+def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Samples:
+    """The samples of ``gait.evaluation.evaluate`` (same values up to rounding) and the
+    Jacobian X."""
+    biped = problem.biped
+    d, frac = float(p[0]), float(p[16])
+    T = d / problem.speed_mps
+    u = _unit_grid(n)
+    t = T * u
+    k = int(np.searchsorted(t, frac * T, side="right"))  # as clamped_spline splits them
+    # knot data per unit of u: slopes T θ̇, with ∂T/∂d = T/d
+    Y, dY = knots.values.copy(), knots.jac.copy()
+    Y[3:] *= T
+    dY[3:] *= T
+    dY[3:, :, 0] += Y[3:] / d
+    C, dC = _piece_coefficients(frac)
+    B = _sample_basis(C, dC, frac, u, k)
+    # θ^(m)(t) = P^(m)(u) / T^m, and ∂T^-m/∂d = -m T^-m / d
+    scale = T ** -np.arange(3.0)
+    A = np.zeros((3, 10, 6, NP))  # per order: knot data, then their ∂/∂frac
+    A[:, :5] = dY
+    A[:, :5, :, 0] -= (np.arange(3.0) / d)[:, None, None] * Y
+    A[:, 5:, :, 16] = Y
+    A *= scale[:, None, None, None]
+    x, X = np.empty((n, 18)), np.empty((n, 18, NP))
+    for m in range(3):
+        X[:, 6 * m : 6 * m + 6] = (B[:, 10 * m : 10 * m + 10] @ A[m].reshape(10, -1)).reshape(
+            n, 6, NP
+        )
+        x[:, 6 * m : 6 * m + 6] = B[:, 10 * m : 10 * m + 5] @ (scale[m] * Y)
+    hip, hip_jac = kin.swing_chain(biped, "hip").motion_jacobian(x[:, 0:6], x[:, 6:12], x[:, 12:])
+    state = x @ _state_map(biped, problem.stance).T  # as kinematics.pinocchio_state, then G
+    offset = biped.full_model[3]
+    state[:, _hip_columns(offset.size)] += hip
+    state[:, 0 : offset.size] += offset
+    return _Samples(t, x, X, state, hip, hip_jac, (C, dC, frac, Y, dY), B, A)
+
+
+# -- 5. inverse dynamics, ground reaction, torques -------------------------------------------------
+def _hip_columns(nv: int) -> list[int]:
+    """Hip x, z in the (q, v, a) of the non-mimic model (nv coordinates each, base first)."""
+    return [0, 1, nv, nv + 1, 2 * nv, 2 * nv + 1]
+
+
+_TRI = np.tril(np.ones((4, 4)))  #: r_k = Σ_{l >= k} link_l is link @ _TRI
+
+
+@lru_cache(maxsize=128)
+def _state_map(biped: Biped, stance: str) -> np.ndarray:
+    """K (3 nv, 18): (q, v, a) of the non-mimic model = K (θ, θ̇, θ̈) + the hip chain's motion
+    in _hip_columns + offset (as :func:`kinematics.pinocchio_state`, then q_full = G q + offset)."""
+    G = biped.full_model[2]
+    base = np.zeros((G.shape[0], 3))
+    base[:3] = np.eye(3)
+    if not np.array_equal(G[:, :3], base):  # so that the base rows of τ are those of τ_full
+        raise ValueError("the base joints of the biped's model must not be coupled")
+    row6 = _angles_matrix(biped)[6]
+    Kq = G[:, biped.actuated_index(stance)] - np.outer(G[:, 2], row6)  # pitch = -q6
+    K = np.zeros((3 * G.shape[0], 18))
+    for b in range(3):
+        K[b * G.shape[0] : (b + 1) * G.shape[0], 6 * b : 6 * b + 6] = Kq
+    K.flags.writeable = False
+    return K
+
+
+@lru_cache(maxsize=64)
+def _angles_matrix(biped: Biped) -> np.ndarray:
+    """A (7, 6) with (q0..q6) = A θ (:func:`kinematics.angles_from_theta` is linear)."""
+    A = kin.angles_from_theta(biped, np.eye(6)).T.copy()
+    A.flags.writeable = False
+    return A
+
+
+@lru_cache(maxsize=64)
+def _lever_rows(biped: Biped) -> tuple[np.ndarray, np.ndarray]:
+    """The stance leg's links from the hip down (femur, rod, tibia, foot): their angle rows
+    (4, 6) in θ and their lengths (4,) [m], as ``single_support`` walks them."""
+    A, rho = _angles_matrix(biped), biped.knee_ratio
+    rows = np.stack([A[2], rho * A[1] + (1 - rho) * A[2], A[1], A[0]])
+    L = np.array([biped.femur_m, biped.r_sum_m, biped.tibia_m, biped.params.foot.ankle_height_m])
+    return rows, L
+
+
+@lru_cache(maxsize=4)
+def _lower_triangle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.tril_indices(n, -1)
+
+
+def _rnea_derivatives(biped: Biped, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """τ (N, 9) of the mimic model and the non-mimic model's RNEA derivatives per sample,
+    D (3, N, nv, nv) = (∂τ/∂q, ∂τ/∂v, M) in its nv coordinates (11 for the rolling knee, 9 for
+    the hinge; Pinocchio 4.1 refuses mimic models), M symmetrized."""
+    full, _, G, _ = biped.full_model
+    data = _full_data(biped)
+    n, nv = state.shape[0], full.nv
+    D = np.empty((3, n, nv, nv))
+    tauF = np.empty((n, nv))
+    rnea_derivatives = pin.computeRNEADerivatives
+    tau_view = data.tau  # the same buffer on every call: saves an attribute lookup per sample
+    for i in range(n):
+        row = state[i]
+        D[0, i], D[1, i], D[2, i] = rnea_derivatives(
+            full, data, row[0:nv], row[nv : 2 * nv], row[2 * nv :]
+        )
+        tauF[i] = tau_view
+    rows, cols = _lower_triangle(nv)
+    D[2][:, rows, cols] = D[2][:, cols, rows]  # Pinocchio fills the upper half only
+
+    return tauF @ G, D
+
+
+@dataclass(frozen=True)
+class _Dynamics:
+    tau: np.ndarray  #: generalized forces (N, 9)
+    D: np.ndarray  #: RNEA derivatives (3, N, nv, nv), see _rnea_derivatives
+    lever: np.ndarray  #: sole - (hip, C2, C1, ankle), (N, 2, 4) [m]
+    link_rate: np.ndarray  #: ∂(link vector)/∂(its angle) (N, 2, 4) [m/rad]
+    torque: np.ndarray  #: Γ (N, 6) [N·m]
+    cy: np.ndarray  #: ground moment Cy at the sole (N,) [N·m]
+
+
+def _knee_ratio(biped: Biped) -> float:
+    """Weight of the moment about C1 in the knee torque (r2/r1; none for a hinge)."""
+    return biped.knee.passive_ratio
+
+
+def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
+    """τ, Γ and the ground moment at the samples: the closed form of ``single_support``."""
+    tau, D = _rnea_derivatives(biped, smp.state)
+    rows, L = _lever_rows(biped)
+    angle = smp.theta @ rows.T
+    s, c = np.sin(angle) * L, np.cos(angle) * L
+    links = np.stack([s, -c], axis=1)  # L u(a), u(a) = (sin a, -cos a)
+    lever = (links.reshape(-1, 4) @ _TRI).reshape(links.shape)
+    fx, fz = tau[:, 0], tau[:, 1]
+    arm = lever[:, 1] * fx[:, None] - lever[:, 0] * fz[:, None]  # force's moment, (N, 4)
+    cy = tau[:, 2] - arm[:, 0]  # τ_pitch = Cy + moment about H of the force at O
+    moment = cy[:, None] + arm
+    torque = tau[:, biped.actuated_index(stance)]
+    torque[:, 0] -= moment[:, 3]
+    torque[:, 1] -= moment[:, 1] + _knee_ratio(biped) * moment[:, 2]
+    torque[:, 2] -= moment[:, 0]
+    return _Dynamics(tau, D, lever, np.stack([c, s], axis=1), torque, cy)
+
+
+def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
+    """∂(τ_x, τ_z, τ_pitch)/∂x (N, 3, 18), the base rows of ∂τ/∂q dq + ∂τ/∂v dv + M da."""
+    K = _state_map(biped, stance)
+    nv = dyn.D.shape[-1]
+    n = smp.x.shape[0]
+    L = np.empty((n, 3, 18))
+    hip_columns = np.empty((n, 3, 6))
+    for b in range(3):
+        rows = dyn.D[b, :, 0:3, :]
+        Kb = K[b * nv : (b + 1) * nv, 6 * b : 6 * b + 6]
+        L[:, :, 6 * b : 6 * b + 6] = (rows.reshape(-1, nv) @ Kb).reshape(n, 3, 6)
+        hip_columns[:, :, 2 * b : 2 * b + 2] = rows[:, :, 0:2]
+    return L + hip_columns @ smp.hip_jac
+
+
+def _sole_height(biped: Biped, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Swing sole height (N,) [m] and its θ-gradient (N, 6): ``Chain.position`` and
+    ``Chain.jacobian`` of ``swing_chain(biped, "sole")`` with one evaluation of the sines."""
+    chain = kin.swing_chain(biped, "sole")
+    a = theta @ chain.coeffs.T + chain.phases
+    return chain.origin[1] - np.cos(a) @ chain.lengths, (np.sin(a) * chain.lengths) @ chain.coeffs
+
+
+def _path(
+    biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ψ1..Ψ7 (7, N) as ``gait.evaluation.evaluate`` computes them, and their Jacobian
+    (7, N, 17)."""
+    f = biped.params.foot
+    theta, n = smp.theta, smp.x.shape[0]
+    A = _angles_matrix(biped)
+    angles = theta @ A.T
+    L3 = _base_force_jacobian(biped, stance, smp, dyn)
+    fx, fz, cy = dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy
+    r = dyn.lever[:, :, 0]  # sole - hip, and its θ-derivative (N, 2, 6)
+    dr = (dyn.link_rate.reshape(-1, 4) @ _lever_rows(biped)[0]).reshape(n, 2, 6)
+    L_cy = L3[:, 2] - r[:, 1, None] * L3[:, 0] + r[:, 0, None] * L3[:, 1]  # Cy = τ_pitch - arm
+    L_cy[:, :6] -= dr[:, 1] * fx[:, None] - dr[:, 0] * fz[:, None]
+    zmp = smp.hip[:, 0] + r[:, 0] - cy / fz  # sole x - Cy / F1z
+    sole_z, J_sole_z = _sole_height(biped, theta)
+    sin_q5, cos_q5 = np.sin(angles[:, 5]), np.cos(angles[:, 5])[:, None]
+    L_out = np.zeros((n, N_PATH, 18))
+    L_out[:, 0] = L3[:, 1]
+    L_out[:, 1] = smp.hip_jac[:, 0] - L_cy / fz[:, None] + (cy / fz**2)[:, None] * L3[:, 1]
+    L_out[:, 1, :6] += dr[:, 0]
+    L_out[:, 2] = -L_out[:, 1]
+    L_out[:, 3, :6], L_out[:, 4, :6] = A[2] - A[1], A[3] - A[4]
+    L_out[:, 5, :6] = J_sole_z - f.heel_m * cos_q5 * A[5]
+    L_out[:, 6, :6] = J_sole_z + f.toe_m * cos_q5 * A[5]
+    jac = np.ascontiguousarray((L_out @ smp.X).transpose(1, 0, 2))
+    path = np.empty((N_PATH, n))
+    path[0] = fz
+    path[1] = zmp + f.heel_m
+    path[2] = f.toe_m - zmp
+    path[3] = angles[:, 2] - angles[:, 1]
+    path[4] = angles[:, 3] - angles[:, 4]
+    path[5] = sole_z - f.heel_m * sin_q5
+    path[6] = sole_z + f.toe_m * sin_q5
+    return path, jac
+
+
+# -- 6. the criterion, by the adjoint method -------------------------------------------------------
+def _torque_adjoint(
+    biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics, torque_bar: np.ndarray
+) -> np.ndarray:
+    """x̄ (N, 18) with x̄_n · dx_n = Γ̄_n · dΓ_n for every sample: the adjoint of the closed
+    form of Γ, of the stance levers and of the RNEA."""
+    n = torque_bar.shape[0]
+    tau_bar = np.zeros((n, 9))
+    tau_bar[:, biped.actuated_index(stance)] = torque_bar
+    arm_bar = np.empty((n, 4))  # of the moments about hip, C2, C1, ankle (moment = Cy + arm)
+    arm_bar[:, 0] = -torque_bar[:, 2]
+    arm_bar[:, 1] = -torque_bar[:, 1]
+    arm_bar[:, 2] = -_knee_ratio(biped) * torque_bar[:, 1]
+    arm_bar[:, 3] = -torque_bar[:, 0]
+    cy_bar = arm_bar.sum(axis=1)
+    arm_bar[:, 0] -= cy_bar  # Cy = τ_pitch - arm_hip
+    tau_bar[:, 2] += cy_bar
+    # numpy's sums over short axes are slow here: einsum and matmul instead
+    r, fx, fz = dyn.lever, dyn.tau[:, 0], dyn.tau[:, 1]
+    arm_r = np.einsum("nk,nik->ni", arm_bar, r)  # arm = r_z Fx - r_x Fz
+    tau_bar[:, 0] += arm_r[:, 1]
+    tau_bar[:, 1] -= arm_r[:, 0]
+    lever_bar = arm_bar[:, None, :] * np.stack([-fz, fx], axis=1)[:, :, None]
+    link_bar = (lever_bar.reshape(-1, 4) @ _TRI.T).reshape(n, 2, 4)
+    x_bar = np.empty((n, 18))
+    x_bar[:, :6] = np.einsum("nil,nil->nl", link_bar, dyn.link_rate) @ _lever_rows(biped)[0]
+    x_bar[:, 6:] = 0.0
+    # τ = Gᵀ τ_full: τ̄ᵀ dτ = (G τ̄)ᵀ Σ_b D_b d(q, v, a)_full
+    g = tau_bar @ biped.full_model[2].T
+    nv = g.shape[1]
+    y = np.empty((n, 3 * nv))
+    for b in range(3):
+        y[:, b * nv : (b + 1) * nv] = np.einsum("nij,ni->nj", dyn.D[b], g)
+    x_bar += y @ _state_map(biped, stance)
+    x_bar += np.einsum("nh,nhj->nj", y[:, _hip_columns(nv)], smp.hip_jac)
+    return x_bar
+
+
+def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    """∫ y dt on the samples, summed as ``gait.evaluation.trapezoid`` does."""
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
+    """w with w @ y = the trapezoid of y on the samples t [s]."""
+    half = 0.5 * np.diff(t)
+    w = np.zeros(t.size)
+    w[:-1] += half
+    w[1:] += half
+    return w
+
+
+def _criterion(
+    problem: GaitProblem, p: np.ndarray, smp: _Samples, dyn: _Dynamics, rule: str
+) -> tuple[float, np.ndarray, float]:
+    """C [J/m], its gradient (17,) and its dry-friction part [J/m].
+
+    2/d times a trapezoid in t = T u is 2/v times one in u, so the trapezoid's terms have no
+    explicit d; the total variation's has."""
+    kj, cs, fv = problem.loss_coefficients
+    d, t = float(p[0]), smp.t
+    torque, dth = dyn.torque, smp.theta_dot
+    w = (2.0 / d * _trapezoid_weights(t))[:, None]
+    x_bar = _torque_adjoint(problem.biped, problem.stance, smp, dyn, w * (2.0 * kj) * torque)
+    x_bar[:, 6:12] += w * (2.0 * fv) * dth
+    if rule == "sampled":
+        x_bar[:, 6:12] += w * cs * np.sign(dth)
+    grad = smp.pull_back(x_bar)
+    if rule == "sampled":
+        # the sum of gait._evaluate, term for term, for the same rounding
+        power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
+        dry = 2.0 / d * _trapezoid(np.abs(dth) @ cs, t)
+        return 2.0 / d * _trapezoid(power, t), grad, dry
+    tv, d_tv = _total_variation(*smp.spline)
+    dry = 2.0 / d * float(cs @ tv)
+    grad += 2.0 / d * (cs @ d_tv)
+    grad[0] -= dry / d
+    joule_viscous = (torque**2) @ kj + (dth**2) @ fv
+    return 2.0 / d * _trapezoid(joule_viscous, t) + dry, grad, dry

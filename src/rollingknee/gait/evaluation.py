@@ -1,0 +1,249 @@
+"""One step evaluated: trajectory, dynamics, the energy criterion (eq. 15) and the constraints.
+
+One step (paper section 3): a single support phase on the flat stance foot, duration T = d / v,
+then an instantaneous plastic flat-foot impact of the swing foot (eq. 12-13), then the legs swap.
+The trajectory family (:mod:`rollingknee.gait.trajectory`) gives θ(t); this module adds the
+dynamics and scores it.
+
+Criterion (eq. 15), in J/m::
+
+    C = (2/d) ∫₀ᵀ Σᵢ kJᵢ Γᵢ² + csᵢ |θ̇ᵢ| + fvᵢ θ̇ᵢ²  dt
+
+with Γ the joint torques of eq. 7 (what the dynamics require; the motor torque Γm of eq. 8 adds the
+friction torques, whose losses the cs and fv terms count).  Note the paper's factor 2: C is twice
+the energy lost per metre walked (``energy_per_meter`` is the loss itself).
+
+Constraints Ψ ≥ 0: :mod:`rollingknee.gait.constraints`.  The penalized criterion of eq. 17 is
+C_E = C + (2/d) ∫ K Σ (e^(|Ψ|-Ψ) - 1) dt + K Σ_impact (e^(|Ψ|-Ψ) - 1) + Err, K = 1e6, Err = 1e6
+when the IGM fails.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from ..dynamics import kinematics as kin
+from ..dynamics.impact import ImpactResult
+from ..dynamics.support import SupportDynamics, motor_torque, single_support
+from ..errors import ParameterError, UnreachableError
+from ..robot.biped import GRAVITY
+from .constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS, CONSTRAINT_TOL, Constraint
+from .trajectory import StepMotion
+
+if TYPE_CHECKING:
+    from .problem import GaitProblem
+
+__all__ = ["IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate", "trapezoid"]
+
+N_PATH = 7  #: Ψ1..Ψ7 are sampled along the step; Ψ8, Ψ9 are the impact's
+PENALTY_K = 1e6
+IGM_ERROR = 1e6
+
+
+def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
+    """∫ y dt by the trapezoid rule on samples (t sorted); y of shape (N,)."""
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def constraint_sizes(n_samples: int) -> tuple[int, ...]:
+    """Number of values of each block of :attr:`GaitEvaluation.constraints` at ``n_samples``."""
+    n = n_samples
+    return (n, n, n, n, n, n - 2, n - 2, 1, 1)
+
+
+@dataclass(frozen=True, eq=False)
+class GaitEvaluation:
+    """Everything about one step; ``ok`` is False when the IGM failed (then only ``error``)."""
+
+    problem: GaitProblem
+    params: np.ndarray
+    ok: bool
+    error: str = ""
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    theta: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    theta_dot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    theta_ddot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 9)))
+    v: np.ndarray = field(default_factory=lambda: np.zeros((0, 9)))
+    a: np.ndarray = field(default_factory=lambda: np.zeros((0, 9)))
+    dynamics: SupportDynamics | None = None
+    impact: ImpactResult | None = None
+    swing_heel_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    swing_toe_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    path_constraints: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
+    impact_constraints: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    criterion: float = math.inf
+    penalized: float = math.inf
+    criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
+    path_jac: np.ndarray | None = None  #: dΨ1..7/dp on the samples (7, N, n)
+    impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9)/dp (2, n)
+    motion: StepMotion | None = field(default=None, repr=False)  #: the family's step
+
+    @property
+    def step_length_m(self) -> float:
+        return self.problem.family.step_length_m(self.params)
+
+    @property
+    def step_duration_s(self) -> float:
+        return self.step_length_m / self.problem.speed_mps
+
+    @property
+    def energy_per_meter(self) -> float:
+        """Energy lost per metre walked, C/2 [J/m]."""
+        return 0.5 * self.criterion
+
+    @property
+    def total_variation(self) -> np.ndarray:
+        """(6,) ∫₀ᵀ |θ̇ᵢ| dt [rad] per joint, exact (NaN if the step is not valid)."""
+        return self.motion.total_variation if self.motion is not None else np.full(6, np.nan)
+
+    @property
+    def dry_friction_loss(self) -> float:
+        """The exact dry-friction term (2/d) Σ csᵢ ∫|θ̇ᵢ| dt [J/m] (whatever the rule)."""
+        _, cs, _ = self.problem.loss_coefficients
+        return 2.0 / self.step_length_m * float(cs @ self.total_variation)
+
+    @property
+    def torque(self) -> np.ndarray:
+        """Γ (N, 6) [N·m], paper order."""
+        assert self.dynamics is not None
+        return self.dynamics.torque
+
+    @property
+    def motor_torque(self) -> np.ndarray:
+        """Γm (N, 6) [N·m] (eq. 8)."""
+        return motor_torque(
+            self.problem.biped, self.torque, self.theta_dot, dry=self.problem.dry_friction
+        )
+
+    @cached_property
+    def constraints(self) -> tuple[Constraint, ...]:
+        """Ψ1..Ψ9 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok);
+        Ψ6-7 over the interior samples only (the swing foot touches the ground at t = 0 and T by
+        construction)."""
+        if not self.ok:
+            return ()
+        biped = self.problem.biped
+        sizes = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
+                 "mass": biped.total_mass_kg}
+        path = self.path_constraints
+        rows = (slice(None),) * 5 + (slice(1, -1),) * 2  # Ψ6-7: interior samples
+        values = [path[i, r] for i, r in enumerate(rows)]
+        values += [self.impact_constraints[:1], self.impact_constraints[1:]]
+        jacs: list[np.ndarray | None] = [None] * len(values)
+        if self.path_jac is not None and self.impact_jac is not None:
+            jacs = [self.path_jac[i, r] for i, r in enumerate(rows)]
+            jacs += [self.impact_jac[:1], self.impact_jac[1:]]
+        return tuple(
+            Constraint(spec, vals, float(sizes.get(spec.scale, spec.scale)),  # type: ignore
+                       jac=jac)
+            for spec, vals, jac in zip(CONSTRAINT_SPECS, values, jacs)
+        )
+
+    @cached_property
+    def constraints_min(self) -> np.ndarray:
+        """Minimum of each Ψ over the step (9,); −inf for all when the IGM failed."""
+        if not self.ok:
+            return np.full(len(CONSTRAINT_NAMES), -math.inf)
+        return np.array([c.minimum for c in self.constraints])
+
+    def is_feasible(self) -> bool:
+        """Every Ψi >= -CONSTRAINT_TOL[i] on the samples and the IGM succeeded (Err = 0)."""
+        return self.ok and bool(np.all(self.constraints_min >= -CONSTRAINT_TOL))
+
+
+def _penalty(violation: np.ndarray) -> np.ndarray:
+    """e^x - 1 for x = |Ψ| - Ψ, continued linearly beyond x = 50 (no overflow)."""
+    x = np.asarray(violation)
+    cap = 50.0
+    return np.expm1(np.minimum(x, cap)) + math.exp(cap) * np.maximum(x - cap, 0.0)
+
+
+@lru_cache(maxsize=16)
+def _unit_grid(n: int) -> np.ndarray:
+    grid = np.linspace(0.0, 1.0, n)
+    grid.flags.writeable = False
+    return grid
+
+
+def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
+    """Ψ1..Ψ7 on the samples (7, N) and the swing heel and toe heights [m]."""
+    biped = problem.biped
+    angles = kin.angles_from_theta(biped, th)
+    f = biped.params.foot
+    # heel and toe from the sole point and the foot angle q5 (eq. 4 and 6)
+    sole_z = kin.swing_chain(biped, "sole").position(th)[:, 1]
+    sin_q5 = np.sin(angles[:, 5])
+    heel_z = sole_z - f.heel_m * sin_q5
+    toe_z = sole_z + f.toe_m * sin_q5
+    zmp = dyn.zmp_x
+    path = np.vstack([
+        dyn.grf[:, 1],
+        zmp + f.heel_m,
+        f.toe_m - zmp,
+        angles[:, 2] - angles[:, 1],
+        angles[:, 3] - angles[:, 4],
+        heel_z,
+        toe_z,
+    ])
+    return path, heel_z, toe_z
+
+
+def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
+             derivatives: bool = False) -> GaitEvaluation:
+    """The step of parameters ``p`` at ``n`` samples (see :meth:`GaitProblem.evaluate`)."""
+    family = problem.family
+    if p.shape != (family.size,) or not np.all(np.isfinite(p)):
+        raise ParameterError("params", p.tolist(), f"{family.size} finite numbers")
+    biped = problem.biped
+    error = family.domain_error(p)
+    if error:
+        return GaitEvaluation(problem, p, ok=False, error=error, penalized=IGM_ERROR)
+    try:
+        m = family.motion(problem, p, _unit_grid(n))
+    except (UnreachableError, np.linalg.LinAlgError) as exc:
+        return GaitEvaluation(problem, p, ok=False, error=str(exc), penalized=IGM_ERROR)
+    t, th, dth, ddth, impact = m.t, m.theta, m.theta_dot, m.theta_ddot, m.impact
+    q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
+    dyn = single_support(biped, problem.stance, q, v, a)
+    path, heel_z, toe_z = _path_values(problem, th, dyn)
+    impact_c = np.array([impact.impulse[1], impact.lift_off_velocity_mps])
+    d = family.step_length_m(p)
+    kj, cs, fv = problem.loss_coefficients
+    if problem.dry_friction_rule == "sampled":  # the paper's: the trapezoid of |θ̇| too
+        power = (dyn.torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
+        criterion = 2.0 / d * trapezoid(power, t)
+    else:  # exact: ∫ cs |θ̇| dt = cs · (total variation of θ)
+        power = (dyn.torque**2) @ kj + (dth**2) @ fv
+        criterion = 2.0 / d * (trapezoid(power, t) + float(cs @ m.total_variation))
+    viol_path = np.abs(path) - path
+    viol_path[5:7, [0, -1]] = 0.0  # touchdown samples: the foot is on the ground by construction
+    pen_path = PENALTY_K * _penalty(viol_path).sum(axis=0)
+    pen_impact = PENALTY_K * float(_penalty(np.abs(impact_c) - impact_c).sum())
+    penalized = criterion + 2.0 / d * trapezoid(pen_path, t) + pen_impact
+    ev = GaitEvaluation(
+        problem=problem, params=p, ok=True, t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
+        q=q, v=v, a=a, dynamics=dyn, impact=impact, swing_heel_z=heel_z, swing_toe_z=toe_z,
+        path_constraints=path, impact_constraints=impact_c, criterion=criterion,
+        penalized=penalized, motion=m,
+    )
+    return _with_derivatives(ev, n) if derivatives else ev
+
+
+def _with_derivatives(ev: GaitEvaluation, n: int) -> GaitEvaluation:
+    """``ev`` with the exact gradient of C and the Jacobians of Ψ
+    (:mod:`rollingknee.gait.derivatives`)."""
+    from .derivatives import evaluate_derivatives
+
+    pr = ev.problem
+    der = evaluate_derivatives(pr, ev.params, n, pr.dry_friction_rule)
+    if not der.ok:  # cannot happen where the plain evaluation succeeded: same IGM, same checks
+        raise RuntimeError(f"derivatives failed where the evaluation did not: {der.error}")
+    return dataclasses.replace(ev, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
+                               impact_jac=der.impact_constraints_jac)

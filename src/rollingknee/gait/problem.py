@@ -1,0 +1,96 @@
+"""What to optimize: a biped, a walking speed, the stance side, friction, sampling, a family."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..robot.biped import GRAVITY, Biped
+from ..robot.layout import check_side, other_side
+from .cubic_spline import CubicSplineStep
+from .evaluation import GaitEvaluation, evaluate
+from .trajectory import TrajectoryFamily
+
+__all__ = ["DEFAULT_SAMPLES", "DRY_FRICTION_RULES", "GaitProblem", "max_speed_mps"]
+
+DEFAULT_SAMPLES = 201
+#: How ∫ cs |θ̇| dt is computed: the paper's trapezoid of |θ̇| on the samples (the default, that
+#: of every published number here; kinks whenever a sample's θ̇ changes sign), or exactly, cs
+#: times the total variation of θ over the step (smooth in the parameters wherever no root of
+#: θ̇ is double: what the exact-derivative optimizers want).
+DRY_FRICTION_RULES = ("sampled", "total-variation")
+
+
+def max_speed_mps(biped: Biped) -> float:
+    """Fastest walk accepted: Froude number v²/(g l) = 0.5 with l the ankle-height leg [m/s]."""
+    leg = biped.params.leg_length_m + biped.params.foot.ankle_height_m
+    return math.sqrt(0.5 * GRAVITY * leg)
+
+
+@dataclass(frozen=True, eq=False)
+class GaitProblem:
+    """A biped walking at ``speed_mps`` [m/s] on ``stance`` ('left'/'right'), with or without
+    dry friction (integrated by ``dry_friction_rule``), sampled at ``n_samples`` instants, its
+    steps from ``family``."""
+
+    biped: Biped
+    speed_mps: float
+    stance: str = "right"
+    dry_friction: bool = True
+    n_samples: int = DEFAULT_SAMPLES
+    family: TrajectoryFamily = field(default_factory=CubicSplineStep)
+    dry_friction_rule: str = DRY_FRICTION_RULES[0]
+
+    def __post_init__(self) -> None:
+        v = self.speed_mps
+        vmax = max_speed_mps(self.biped)
+        if not isinstance(v, (int, float)) or not math.isfinite(v) or not 0.0 < v <= vmax:
+            raise ParameterError(
+                "speed", v, f"a walking speed in (0, {vmax:.2f}] m/s (Froude number <= 0.5)"
+            )
+        check_side(self.stance)
+        if not isinstance(self.n_samples, int) or self.n_samples < 21:
+            raise ParameterError("n_samples", self.n_samples, "an integer >= 21")
+        if self.dry_friction_rule not in DRY_FRICTION_RULES:
+            raise ParameterError("dry_friction_rule", self.dry_friction_rule,
+                                 " or ".join(DRY_FRICTION_RULES))
+
+    @property
+    def swing(self) -> str:
+        return other_side(self.stance)
+
+    @cached_property
+    def actuated_index(self) -> np.ndarray:
+        return self.biped.actuated_index(self.stance)
+
+    @cached_property
+    def loss_coefficients(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kJ, cs, fv), six values each in the paper's θ order (cs = 0 without dry friction)."""
+        return self.biped.params.loss_coefficients(dry=self.dry_friction)
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.family.param_names
+
+    def initial_parameters(self) -> np.ndarray:
+        """The family's starting step at this speed."""
+        return self.family.initial(self.biped, self.speed_mps)
+
+    def parameter_bounds(self) -> np.ndarray:
+        """(n, 2) box of the family's parameters."""
+        return self.family.bounds(self.biped, self.speed_mps)
+
+    def parameter_scales(self) -> np.ndarray:
+        """Typical size of each parameter [its unit]."""
+        return self.family.scales(self.biped, self.speed_mps)
+
+    def evaluate(self, params: np.ndarray, n_samples: int | None = None,
+                 derivatives: bool = False) -> GaitEvaluation:
+        """The step given by the parameters: trajectory, dynamics, criterion, constraints; with
+        ``derivatives``, also their exact derivatives w.r.t. the parameters."""
+        return evaluate(self, np.asarray(params, dtype=float), n_samples or self.n_samples,
+                        derivatives=derivatives)

@@ -1,0 +1,222 @@
+"""The knee abstraction: what a knee contact profile must tell the rest of the package.
+
+A knee sits between the femur and the tibia of each leg.  In the sagittal plane it is described,
+for any profile, by the chain hip H → C2 → C1 → ankle A (paper eq. 1-6):
+
+* H to C2 along the femur (``femur_m`` = l2 minus the femur profile's inset),
+* C2 to C1 along the *rod* at angle γ = q_femur − (1 − ρ) φ (``rod_m``; 0 for a hinge),
+* C1 to A along the tibia (``tibia_m`` = l1 minus the tibia profile's inset),
+
+with φ = q_femur − q_tibia the total knee flexion [rad] and ρ = dθ/dφ the transmission ratio
+between the knee motor's angle θ (the Pinocchio coordinate ``{side}_knee``) and the flexion.
+Angles are the paper's: counter-clockwise about −y, a segment at angle q points along
+u(q) = (sin q, −cos q).  An implementation also says how its URDF is built
+(:meth:`KneeProfile.urdf_joints`), which frames carry C2 and C1, and what a drawing shows
+(:meth:`KneeProfile.surfaces`).  No module outside :mod:`rollingknee.knee` asks which kind a
+knee is.
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from ..errors import UnreachableError
+
+__all__ = ["MAX_KNEE_FLEXION_RAD", "KneeJoint", "KneeProfile", "KneeSurface", "LegGeometry"]
+
+#: Upper bound of the total knee flexion φ = q_femur − q_tibia searched by the IGM [rad] (143°).
+MAX_KNEE_FLEXION_RAD = 2.5
+
+
+@dataclass(frozen=True)
+class KneeSurface:
+    """A contact surface to draw: a circle of ``radius_m`` [m] centred on a body's point."""
+
+    body: str  #: "femur" or "tibia"
+    point: str  #: "C2" (femur centre) or "C1" (tibia centre)
+    radius_m: float
+
+
+@dataclass(frozen=True)
+class KneeJoint:
+    """One URDF joint of the femur-to-tibia chain (revolute about +y).
+
+    ``parent`` and ``child`` are link roles ("femur", "rod", "tibia"); the joint origin is
+    ``offset_z_m`` [m] along the parent's z axis from the parent's frame ("femur": from the hip,
+    so the femur's own length is implied by the leg geometry, see :meth:`KneeProfile.urdf_joints`);
+    ``mimic`` is the multiplier of a passive joint that mimics ``{side}_knee`` (None: actuated).
+    """
+
+    suffix: str  #: joint name is ``{side}_{suffix}``
+    parent: str
+    child: str
+    offset_z_m: float
+    mimic: float | None = None
+
+
+@dataclass(frozen=True)
+class LegGeometry:
+    """One leg's hip-to-ankle chain for a knee and segment lengths [m]; the IGM of the leg."""
+
+    femur_m: float  #: H to C2
+    rod_m: float  #: C2 to C1
+    tibia_m: float  #: C1 to the ankle A
+    ratio: float  #: ρ = dθ/dφ
+    contact_share: float  #: C2K / C2C1 (where the contact point K lies on the rod)
+
+    @property
+    def reach_max_m(self) -> float:
+        """Hip-to-ankle distance with the knee straight [m]."""
+        return self.femur_m + self.rod_m + self.tibia_m
+
+    def hip_to_ankle(self, phi: float) -> tuple[float, float]:
+        """A − H (x, z) [m] with the femur vertical (q_femur = 0) at flexion φ [rad]."""
+        rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
+        return (
+            -rs * math.sin(rho * phi) - l1p * math.sin(phi),
+            -self.femur_m - rs * math.cos(rho * phi) - l1p * math.cos(phi),
+        )
+
+    def ik(self, hip_xz, ankle_xz, what: str = "leg") -> tuple[float, float]:
+        """Inverse geometric model: (q_femur, q_tibia) absolute [rad] putting the ankle at
+        ``ankle_xz`` from the hip at ``hip_xz`` (world x, z [m]).
+
+        The hip-to-ankle distance D(φ) is strictly decreasing on φ ∈ [0, MAX_KNEE_FLEXION_RAD]
+        (dD²/dφ is a sum of negative terms), so the solution is unique and never hyper-extended;
+        Newton steps kept inside a shrinking bracket find it.  Out of reach raises
+        :class:`~rollingknee.errors.UnreachableError`, never a wrong answer.
+        """
+        dx = float(ankle_xz[0]) - float(hip_xz[0])
+        dz = float(ankle_xz[1]) - float(hip_xz[1])
+        dist2 = dx * dx + dz * dz
+        reach_max = self.reach_max_m
+        if not math.isfinite(dist2):
+            raise UnreachableError(what, float("nan"), 0.0, reach_max)
+        wx_m, wz_m = self.hip_to_ankle(MAX_KNEE_FLEXION_RAD)
+        reach_min2 = wx_m * wx_m + wz_m * wz_m
+        if dist2 > reach_max * reach_max * (1 + 1e-12) or dist2 < reach_min2:
+            raise UnreachableError(what, math.sqrt(dist2), math.sqrt(reach_min2), reach_max)
+        phi = self._flexion(dist2)
+        wx, wz = self.hip_to_ankle(phi)
+        # angles measured counter-clockwise from the downward vertical: atan2(vx, -vz)
+        q_f = math.atan2(dx, -dz) - math.atan2(wx, -wz)
+        q_f = math.atan2(math.sin(q_f), math.cos(q_f))
+        return q_f, q_f - phi
+
+    def _flexion(self, dist2: float) -> float:
+        """The φ with |A − H|² = dist2 (inside the reach, checked by the caller)."""
+        rs, l1p, rho, l2p = self.rod_m, self.tibia_m, self.ratio, self.femur_m
+        lo, hi = 0.0, MAX_KNEE_FLEXION_RAD
+        # start from the hinge knee's law of cosines
+        c = (l1p * l1p + (l2p + rs) ** 2 - dist2) / (2.0 * l1p * (l2p + rs))
+        phi = math.acos(min(1.0, max(-1.0, c)))
+        for _ in range(60):
+            wx, wz = self.hip_to_ankle(phi)
+            f = wx * wx + wz * wz - dist2
+            if f > 0.0:
+                lo = phi
+            else:
+                hi = phi
+            dwx = -rs * rho * math.cos(rho * phi) - l1p * math.cos(phi)
+            dwz = rs * rho * math.sin(rho * phi) + l1p * math.sin(phi)
+            df = 2.0 * (wx * dwx + wz * dwz)
+            step = phi - f / df if df < 0.0 else 0.5 * (lo + hi)
+            new = step if lo < step < hi else 0.5 * (lo + hi)
+            if abs(new - phi) < 1e-15 or hi - lo < 1e-15:
+                return new
+            phi = new
+        return phi
+
+
+class KneeProfile(ABC):
+    """A knee: its coupling, its leg geometry and IGM, its URDF joints and its drawing.
+
+    Implementations are frozen dataclasses, one module each, registered in
+    :data:`rollingknee.knee.KNEE_KINDS`.
+    """
+
+    kind: ClassVar[str]  #: registry name, e.g. "circle"
+    legacy_name: ClassVar[str]  #: the gait file's ``knee`` field ("rolling" / "revolute")
+
+    # -- coupling -----------------------------------------------------------------------------
+    @property
+    @abstractmethod
+    def ratio(self) -> float:
+        """ρ = dθ/dφ: knee motor angle per unit of total knee flexion [-]."""
+
+    @property
+    @abstractmethod
+    def passive_ratio(self) -> float:
+        """d(angle of the passive joint at C1)/dθ (0 without a passive joint) [-].
+
+        The knee motor's torque row of the stance leg then carries the ground wrench's moment
+        about C2 plus this ratio times its moment about C1 (virtual power)."""
+
+    # -- geometry ----------------------------------------------------------------------------
+    @abstractmethod
+    def leg(self, thigh_length_m: float, tibia_length_m: float) -> LegGeometry:
+        """The H → C2 → C1 → A chain of a leg with these segment lengths (hip-knee l2 and
+        knee-ankle l1 [m])."""
+
+    @property
+    @abstractmethod
+    def radii(self) -> tuple[float, float]:
+        """(r1, r2) [m] as the gait file's legacy ``r1``, ``r2`` fields write them (0 for none)."""
+
+    @abstractmethod
+    def surfaces(self) -> tuple[KneeSurface, ...]:
+        """The contact surfaces a drawing shows (none for a hinge)."""
+
+    @abstractmethod
+    def urdf_joints(self, femur_m: float, rod_m: float) -> tuple[KneeJoint, ...]:
+        """The femur-to-tibia joints of the URDF, from the femur frame (at H) down to the tibia
+        frame (at C1).  The first one is the actuated ``{side}_knee``; an intermediate "rod"
+        link appears if a joint names it."""
+
+    def point_frames(self, side: str) -> dict[str, str]:
+        """The Pinocchio frames whose origins are C2 and C1 on ``side``."""
+        joints = self.urdf_joints(0.0, 0.0)
+        c2 = joints[0].child
+        return {"C2": f"{side}_{c2}", "C1": f"{side}_tibia"}
+
+    def robot_params(self, params: Any) -> Any:
+        """``params`` (a :class:`~rollingknee.robot.params.RobotParams`) made consistent with this
+        knee, so that a file's robot section describes the robot it was computed with."""
+        return params
+
+    # -- description -------------------------------------------------------------------------
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """``{"kind": ..., <parameters in SI with unit suffixes>}``: the gait file's
+        ``knee_profile`` and the input of :func:`rollingknee.knee.knee_from_dict`."""
+
+    @property
+    def spec(self) -> str:
+        """The CLI spelling, e.g. ``circle:r1=0.05,r2=0.05`` or ``revolute``."""
+        args = {k.removesuffix("_m"): v for k, v in self.to_dict().items() if k != "kind"}
+        if not args:
+            return self.kind
+        return self.kind + ":" + ",".join(f"{k}={v:g}" for k, v in args.items())
+
+    @property
+    @abstractmethod
+    def label(self) -> str:
+        """Human-readable one-liner, e.g. ``rolling knee r1 = 0.05 m, r2 = 0.05 m``."""
+
+    @property
+    def exact_label(self) -> str:
+        """:attr:`label` with every number written exactly (``repr``), for generated files."""
+        return self.label
+
+    @property
+    @abstractmethod
+    def drawing_legend(self) -> str:
+        """What a stick diagram of this knee shows, in a few words."""
+
+    @property
+    @abstractmethod
+    def short_label(self) -> str:
+        """A table cell's name, e.g. ``rolling r1=0.05, r2=0.05``."""

@@ -1,0 +1,31 @@
+"""First-order optimality of a point, measured the same way for every backend.
+
+For min f(z) subject to c(z) ≥ 0 (constraints and box bounds alike), the KKT residual is
+min over multipliers λ ≥ 0 of ‖∇f − Σ λᵢ ∇cᵢ‖∞, the multipliers restricted to the constraints
+active at z (cᵢ ≤ ``active_tol``; an inactive constraint must have λᵢ = 0 by complementarity).
+It is solved as a non-negative least-squares problem (SciPy's ``nnls``) in the 2-norm, and
+reported in the ∞-norm, in the units of the scaled problem the optimizer saw.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["kkt_residual"]
+
+
+def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
+                 active_tol: float = 1e-6) -> float:
+    """‖∇f − Jₐᵀ λ‖∞ at the best λ ≥ 0, over the constraints with value ≤ ``active_tol``.
+
+    ``grad`` (n,), ``values`` (m,) of c(z) ≥ 0 and ``jac`` (m, n) = ∂c/∂z.
+    """
+    from scipy.optimize import nnls
+
+    grad = np.asarray(grad, dtype=float)
+    active = np.asarray(values) <= active_tol
+    if not np.any(active):
+        return float(np.max(np.abs(grad)))
+    A = np.asarray(jac, dtype=float)[active].T  # (n, k)
+    lam, _ = nnls(A, grad, maxiter=50 * A.shape[1] + 100)
+    return float(np.max(np.abs(grad - A @ lam)))

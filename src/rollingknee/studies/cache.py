@@ -1,0 +1,79 @@
+"""Reuse of finished cases: a case's gait file is its result, trusted only if it matches.
+
+A file is reused when it is valid, not interrupted, of this package version, and of the same
+case and settings (optimizer, seed, starts, samples; for a pass-2 file, the same warm starts);
+anything else — absent, corrupt, foreign, other settings — is recomputed and replaced
+atomically, never trusted.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GaitFileError
+from ..gait.evaluation import trapezoid
+from ..gait.file import GaitFile, file_knee, load_gait
+from .cases import Case, StudySettings
+from .table import StudyRow
+
+__all__ = ["criterion_parts", "row_from_file"]
+
+
+def criterion_parts(g: GaitFile) -> tuple[float | None, float | None, float | None]:
+    """The criterion's Joule, dry-friction and viscous terms [J/m], from the file's samples."""
+    s, fr = g.samples, g.doc["friction"]
+    if s["t"].size == 0:
+        return None, None, None
+    w, t = s["theta_dot"], s["t"]
+    scale = 2.0 / g.doc["step_length"]
+    return (
+        scale * trapezoid((s["torque"] ** 2) @ np.asarray(fr["kJ"]), t),
+        scale * trapezoid(np.abs(w) @ np.asarray(fr["cs"]), t),
+        scale * trapezoid((w**2) @ np.asarray(fr["fv"]), t),
+    )
+
+
+def _matches(g: GaitFile, case: Case, settings: StudySettings,
+             warm_starts: list[str] | None) -> bool:
+    from .. import __version__
+
+    d = g.doc
+    opt = d["optimizer"]
+    return not (
+        d.get("created_by") != f"rollingknee {__version__}" or d["interrupted"]
+        or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
+        or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
+        or d.get("dry_friction_rule", "sampled") != settings.dry_friction_rule
+        or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
+        or not math.isclose(d["speed"], case.speed)
+        or (warm_starts is not None and opt.get("warm_starts") != warm_starts)
+    )
+
+
+def row_from_file(path: Path, case: Case, settings: StudySettings,
+                  warm_starts: list[str] | None = None,
+                  prefix: str = "gaits") -> StudyRow | None:
+    """The row of a finished case's file, or None if absent, invalid or of other settings
+    (for a pass-2 file: other warm starts)."""
+    if not path.exists():
+        return None
+    try:
+        g = load_gait(path)
+    except GaitFileError:
+        return None  # a corrupt file is recomputed (and replaced atomically), never trusted
+    if not _matches(g, case, settings, warm_starts):
+        return None
+    d, opt = g.doc, g.doc["optimizer"]
+    joule, dry, viscous = criterion_parts(g)
+    return StudyRow(
+        study="", speed=d["speed"], knee=d["knee"], r1=d["r1"], r2=d["r2"],
+        friction="dry" if d["dry_friction"] else "no-dry",
+        criterion=d["criterion"], energy_per_meter=d["energy_per_meter"],
+        criterion_joule=joule, criterion_dry=dry, criterion_viscous=viscous,
+        feasible=d["feasible"], optimal=d["optimal"], step_length=d["step_length"],
+        evaluations=opt["evaluations"], wall_time=opt["wall_time_s"],
+        gait_file=f"{prefix}/{path.name}", knee_profile=g.knee.spec,
+    )

@@ -1,0 +1,138 @@
+"""The cases of the studies: one gait optimization each, and the settings shared by all."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from ..errors import ParameterError
+from ..knee import CircularRolling, KneeProfile, Revolute
+
+__all__ = [
+    "DEFAULT_FLAT_R1",
+    "DEFAULT_RADII",
+    "DEFAULT_SPEEDS",
+    "PAPER_GAIN",
+    "RADII_SPEED",
+    "REFERENCE_RADII",
+    "STUDIES",
+    "Case",
+    "StudySettings",
+    "cases_for",
+    "check_grid",
+    "default_grids",
+    "gait_problem",
+]
+
+STUDIES = ("speed", "radii", "knee", "all")
+DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
+DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
+#: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
+DEFAULT_FLAT_R1 = (0.14, 0.20, 0.26)
+RADII_SPEED = 0.5
+REFERENCE_RADII = (0.05, 0.05)
+#: The paper's figure 3 (left): energy gain of removing dry friction, read from its text.
+PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One gait optimization of a study: speed [m/s], knee ("rolling" circles of radii r1, r2
+    [m], or "revolute"), dry friction on or off."""
+
+    speed: float
+    knee: str = "rolling"  # the gait file's legacy knee name; see :attr:`profile`
+    r1: float = 0.05
+    r2: float = 0.05
+    dry_friction: bool = True
+
+    @property
+    def profile(self) -> KneeProfile:
+        """The case's knee profile."""
+        if self.knee == Revolute.legacy_name:
+            return Revolute()
+        return CircularRolling(self.r1, self.r2)
+
+    @property
+    def key(self) -> str:
+        """File-name key, unique per case (radii in 0.1 mm, speed in mm/s)."""
+        r1, r2 = self.profile.radii
+        geom = (self.profile.kind if (r1, r2) == (0.0, 0.0)
+                else f"r1-{round(r1 * 1e4):04d}_r2-{round(r2 * 1e4):04d}")
+        return (f"v{round(self.speed * 1000):04d}_{geom}_"
+                f"{'dry' if self.dry_friction else 'nodry'}")
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """How every case is optimized (part of a case's identity for reuse)."""
+
+    robot: str | None = None
+    optimizer: str = "slsqp-fd"
+    seed: int = 0
+    starts: int = 3
+    samples: int = 201
+    dry_friction_rule: str = "sampled"
+
+
+def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
+              radii: Sequence[float] = DEFAULT_RADII,
+              flat_r1: Sequence[float] = DEFAULT_FLAT_R1,
+              best_radii: tuple[float, float] | None = None,
+              reference: tuple[float, float] = REFERENCE_RADII) -> list[Case]:
+    """The cases of one study, in table order; ``reference`` = the robot file's own radii."""
+    r1, r2 = reference
+    if study == "speed":
+        return [Case(v, "rolling", r1, r2, dry) for dry in (True, False) for v in speeds]
+    if study == "radii":
+        grid = [Case(RADII_SPEED, "rolling", a, b) for a in radii for b in radii]
+        # toward the flat tibia: larger r1 at the reference r2 (with the reference itself)
+        line = [Case(RADII_SPEED, "rolling", a, r2) for a in (r1, *flat_r1)]
+        return grid + [c for c in line if c not in grid]
+    if study == "knee":
+        out = [Case(v, "rolling", r1, r2) for v in speeds]
+        if best_radii is not None and tuple(best_radii) != (r1, r2):
+            out += [Case(v, "rolling", *best_radii) for v in speeds]
+        return out + [Case(v, "revolute", 0.0, 0.0) for v in speeds]
+    raise ParameterError("study", study, " or ".join(STUDIES))
+
+
+def check_grid(speeds: Sequence[float], radii: Sequence[float]) -> None:
+    """Speeds and radii must be positive finite floats (else the CLI's one-line error)."""
+    for v in speeds:
+        if not (isinstance(v, float) and math.isfinite(v) and v > 0):
+            raise ParameterError("--speeds", v, "positive walking speeds [m/s]")
+    for r in radii:
+        if not (isinstance(r, float) and math.isfinite(r) and r > 0):
+            raise ParameterError("--radii", r, "positive radii [m]")
+
+
+def default_grids(robot: str | None) -> tuple[tuple[float, float], list[float], list[float]]:
+    """(reference radii, radius grid, flat-tibia r1) for a robot file.
+
+    HYDROïD's grids (the paper's 0.02-0.10 m) scaled by the robot's shortest leg segment
+    min(l1, l2) relative to HYDROïD's, rounded to 0.1 mm, so that r1 + r2 < min(l1, l2) holds
+    on every robot; the reference radii are the file's own r1, r2.
+    """
+    from ..robot.params import load_robot
+
+    p = load_robot(robot)
+    h = load_robot()
+    scale = min(p.tibia_length_m, p.thigh_length_m) / min(h.tibia_length_m, h.thigh_length_m)
+
+    def sc(xs: Sequence[float]) -> list[float]:
+        return [round(x * scale, 4) for x in xs]
+
+    return (p.r1_m, p.r2_m), sc(DEFAULT_RADII), sc(DEFAULT_FLAT_R1)
+
+
+def gait_problem(case: Case, settings: StudySettings):
+    """The :class:`~rollingknee.gait.GaitProblem` of a case."""
+    from ..gait.problem import GaitProblem
+    from ..robot.biped import Biped
+    from ..robot.params import load_robot
+
+    biped = Biped.from_params(load_robot(settings.robot), knee=case.profile)
+    return GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
+                       n_samples=settings.samples, dry_friction_rule=settings.dry_friction_rule)

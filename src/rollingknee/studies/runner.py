@@ -1,0 +1,229 @@
+"""The studies' runner: pass 1 (each case on its own), pass 2 (continuation from related
+cases' optima), and :func:`run_study` (table, figures, report).
+
+Each case is one gait optimization, written as a gait file in ``OUT/gaits/`` (named after the
+case, shared by the studies, written atomically).  A rerun reuses every valid file whose case
+matches (:mod:`rollingknee.studies.cache`), so an interrupted or killed study loses at most the
+cases in flight.  Cases run in worker processes (as many as cores) or on a Dask cluster
+(:mod:`rollingknee.studies.executors`); each case is deterministic, so results do not depend on
+the number of workers.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..io import atomic_write_text
+from .cache import row_from_file
+from .cases import (
+    DEFAULT_SPEEDS,
+    RADII_SPEED,
+    STUDIES,
+    Case,
+    StudySettings,
+    cases_for,
+    check_grid,
+    default_grids,
+    gait_problem,
+)
+from .executors import execute, progress_bar
+from .table import StudyRow, best_radii, write_table
+
+__all__ = ["N_DONORS", "donors", "polish_case", "run_case", "run_cases", "run_study"]
+
+
+def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> StudyRow:
+    """Optimize one case and return its table row (reuse of finished files is decided once,
+    by :func:`run_cases`, before the case is submitted)."""
+    path = Path(gaits_dir) / f"{case.key}.json"
+    from ..gait.file import save_gait
+    from ..optim import optimize_gait
+
+    problem = gait_problem(case, settings)
+    result = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
+                           starts=settings.starts)
+    if result.interrupted:  # Ctrl-C reached the worker: do not store a partial case
+        raise KeyboardInterrupt
+    save_gait(result, path)
+    row = row_from_file(path, case, settings)
+    assert row is not None  # we just wrote it
+    return row
+
+
+
+def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers: int | None = None,
+              scheduler: str | None = None, progress: bool = True,
+              study: str | None = None) -> list[StudyRow]:
+    """Run ``cases`` (reusing finished ones) and return their rows in the order given.
+
+    Pass 1 optimizes every case on its own (files in ``out/gaits``, shared by the studies).
+    With ``study`` set, pass 2 re-optimizes each case from the pass-1 optima of up to
+    :data:`N_DONORS` related cases (:func:`donors`) and keeps the best (files in
+    ``out/<study>/gaits``).  The optimizer is local; continuation from the neighbours' optima
+    removes much of the case-to-case scatter of independent runs.  Both passes depend only on
+    pass-1 results, so the numbers do not depend on the workers or on interruptions.
+    """
+    gaits = out / "gaits"
+    gaits.mkdir(parents=True, exist_ok=True)
+    for stale in gaits.glob(".*.tmp"):  # left by a killed run; never read
+        stale.unlink(missing_ok=True)
+    unique = list(dict.fromkeys(cases))
+    first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
+                      lambda c: row_from_file(gaits / f"{c.key}.json", c, settings),
+                      workers, scheduler, progress, "pass 1")
+    if study is None:
+        return [first[c] for c in cases]
+    polished_dir = out / study / "gaits"
+    polished_dir.mkdir(parents=True, exist_ok=True)
+    for stale in polished_dir.glob(".*.tmp"):
+        stale.unlink(missing_ok=True)
+    plan = {c: donors(c, first) for c in unique}
+    second = _run_pass(
+        [(c, polish_case, (c, plan[c], settings, str(gaits), str(polished_dir)))
+         for c in unique],
+        lambda c: row_from_file(polished_dir / f"{c.key}.json", c, settings,
+                                 warm_starts=[d.key for d in plan[c]], prefix=f"{study}/gaits"),
+        workers, scheduler, progress, "pass 2")
+    return [second[c] for c in cases]
+
+
+
+#: Pass-2 warm starts per case.
+N_DONORS = 3
+
+
+def donors(case: Case, rows: dict[Case, StudyRow], k: int = N_DONORS) -> list[Case]:
+    """Related cases whose pass-1 optima seed ``case``'s second pass, in a fixed order: the
+    cheapest feasible ones at the same speed and friction, then the same knee at the nearest
+    other speeds."""
+    def ok(c: Case) -> bool:
+        r = rows[c]
+        return c != case and r.feasible and r.criterion is not None
+
+    same = sorted((c for c in rows if ok(c) and c.speed == case.speed
+                   and c.dry_friction == case.dry_friction),
+                  key=lambda c: (rows[c].criterion, c.key))
+    chosen = same[:k]
+    if len(chosen) < k:
+        near = sorted((c for c in rows if ok(c) and c.speed != case.speed
+                       and c.dry_friction == case.dry_friction and c.knee == case.knee
+                       and (c.r1, c.r2) == (case.r1, case.r2)),
+                      key=lambda c: (round(abs(c.speed - case.speed), 9), c.speed))
+        chosen += near[: k - len(chosen)]
+    return chosen
+
+
+
+def polish_case(case: Case, donor_cases: Sequence[Case], settings: StudySettings,
+                gaits_dir: str, polished_dir: str) -> StudyRow:
+    """Pass 2 of one case: SLSQP from each donor's optimum; keep the best (pass 1 included)."""
+    from ..gait.file import gait_to_dict, load_gait
+    from ..optim import optimize_gait
+
+    first = load_gait(Path(gaits_dir) / f"{case.key}.json")
+    best_doc = dict(first.doc)
+    problem = gait_problem(case, settings)
+    evaluations, wall = first.doc["optimizer"]["evaluations"], first.doc["optimizer"]["wall_time_s"]
+    for d in donor_cases:
+        donor = load_gait(Path(gaits_dir) / f"{d.key}.json")
+        result = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
+                               starts=1, initial=np.asarray(donor.doc["params"]))
+        if result.interrupted:
+            raise KeyboardInterrupt
+        evaluations += result.evaluations
+        wall += result.wall_time_s
+        if _better(result.feasible, result.evaluation.criterion, best_doc):
+            best_doc = gait_to_dict(result)
+    best_doc["optimizer"] = {
+        **best_doc["optimizer"],
+        "evaluations": evaluations, "wall_time_s": wall, "seed": settings.seed,
+        "starts": settings.starts, "warm_starts": [d.key for d in donor_cases],
+        "pass1_criterion": first.doc["criterion"],
+    }
+    path = Path(polished_dir) / f"{case.key}.json"
+    atomic_write_text(path, json.dumps(best_doc, allow_nan=False, separators=(",", ":")) + "\n")
+    row = row_from_file(path, case, settings, warm_starts=[d.key for d in donor_cases],
+                         prefix=Path(polished_dir).parent.name + "/gaits")
+    assert row is not None
+    return row
+
+
+
+def _better(feasible: bool, criterion: float, than: dict[str, Any]) -> bool:
+    """Is (feasible, criterion) better than the gait document ``than``?"""
+    if feasible != bool(than["feasible"]):
+        return feasible
+    c = than["criterion"]
+    return c is None or (criterion is not None and criterion < c - 1e-12)
+
+
+
+def _run_pass(tasks, reuse, workers, scheduler, progress, label) -> dict[Case, StudyRow]:
+    rows: dict[Case, StudyRow] = {}
+    todo = []
+    for task in tasks:
+        row = reuse(task[0])
+        if row is None:
+            todo.append(task)
+        else:
+            rows[task[0]] = row
+    bar = progress_bar(progress, len(tasks), len(rows), label)
+    try:
+        for case, row in execute(todo, workers, scheduler):
+            rows[case] = row
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+
+def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPEEDS,
+              radii: Sequence[float] | None = None, flat_r1: Sequence[float] | None = None,
+              settings: StudySettings | None = None,
+              workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, figures: bool = True) -> dict[str, list[StudyRow]]:
+    """Run a study (or ``"all"``) into ``out``; returns the rows of each study run.
+
+    ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot.
+    """
+    if study not in STUDIES:
+        raise ParameterError("study", study, " or ".join(STUDIES))
+    settings = settings or StudySettings()
+    reference, grid, flat = default_grids(settings.robot)
+    speeds = [float(v) for v in speeds]
+    radii = grid if radii is None else [float(r) for r in radii]
+    flat_r1 = flat if flat_r1 is None else [float(r) for r in flat_r1]
+    check_grid(speeds, radii + flat_r1)
+    if workers is not None and (not isinstance(workers, int) or workers < 1):
+        raise ParameterError("--workers", workers, "an integer >= 1")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    order = ["speed", "radii", "knee"] if study == "all" else [study]
+    if study == "knee":
+        order = ["radii", "knee"]  # the knee study compares with the best radii found
+    results: dict[str, list[StudyRow]] = {}
+    for name in order:
+        best = best_radii(results["radii"]) if name == "knee" and "radii" in results else None
+        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference)
+        if name == "radii":
+            cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
+                     for c in cases]
+        rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
+                         progress=progress, study=name)
+        results[name] = rows
+        write_table(out / name / "table.csv", name, rows)
+        if figures:
+            from .report import write_report
+
+            write_report(name, rows, out / name, settings=asdict(settings))
+    return results

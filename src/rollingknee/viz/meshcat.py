@@ -1,0 +1,386 @@
+"""Meshcat plumbing: the robot's URDF scene, an in-process window for static HTML, a local
+server bound to 127.0.0.1, the camera, the ground.  The gait viewer is built on it
+(:mod:`rollingknee.viz.viewer`).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import math
+import os
+import select
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ViewerError
+
+LOCALHOST = "127.0.0.1"
+
+ROOT = "rollingknee"  # meshcat path of everything this module draws
+GROUND_RGBA = (0.78, 0.78, 0.76, 1.0)
+ZMP_RGBA = (0.90, 0.05, 0.05, 1.0)
+GRF_RGBA = (0.90, 0.05, 0.05, 1.0)
+SPOKE_RGBA = (0.08, 0.08, 0.08, 1.0)
+HEAD_M = 0.05  # length of the arrow's cone [m]
+_SERVER_START_TIMEOUT_S = 30.0
+
+
+
+
+# -- transforms --------------------------------------------------------------------------------
+def rot_x(a: float) -> np.ndarray:
+    """Rotation by ``a`` [rad] about x."""
+    return pin.rpy.rpyToMatrix(float(a), 0.0, 0.0)
+
+
+def rot_y(a: float) -> np.ndarray:
+    """Rotation by ``a`` [rad] about y."""
+    return pin.rpy.rpyToMatrix(0.0, float(a), 0.0)
+
+
+def homogeneous(R: np.ndarray | None = None, p=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """4x4 transform of rotation ``R`` (default identity) and translation ``p`` [m]."""
+    R = np.eye(3) if R is None else np.asarray(R, dtype=float)
+    return pin.SE3(R, np.asarray(p, dtype=float)).homogeneous
+
+
+# meshcat (three.js) cylinders lie along their local y axis, URDF/hpp-fcl ones along z.
+_Y_TO_Z = homogeneous(rot_x(math.pi / 2))
+
+
+def hex_color(rgba) -> int:
+    r, g, b = (round(255 * min(max(float(c), 0.0), 1.0)) for c in rgba[:3])
+    return (r << 16) | (g << 8) | b
+
+
+def import_meshcat():
+    """Import meshcat; its server module warns about a pyzmq API it only uses for pyzmq < 17
+    (a DeprecationWarning at import): silenced here, the one place meshcat is first imported."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=r".*zmq\.eventloop\.ioloop.*")
+        import meshcat
+        import meshcat.servers.zmqserver
+    return meshcat
+
+
+def bridge_class():
+    """meshcat's ``ZMQWebSocketBridge``: the server's scene and command handling."""
+    return import_meshcat().servers.zmqserver.ZMQWebSocketBridge
+
+
+# -- an in-process meshcat "window": the server's scene tree without a server ------------------
+class OfflineWindow:
+    """Stands in for ``meshcat.visualizer.ViewerWindow``: runs the meshcat server's own command
+    handling (``ZMQWebSocketBridge.handle_zmq``) on an in-process scene tree, so that
+    ``Visualizer.static_html()`` works with no subprocess, socket or port."""
+
+    class _Reply:
+        def __init__(self) -> None:
+            self.last = b""
+
+        def send(self, data: bytes) -> None:
+            self.last = data
+
+    def __init__(self) -> None:
+        from meshcat.servers.tree import SceneTree
+
+        self.tree = SceneTree()
+        self.websocket_pool: set = set()
+        self.zmq_socket = self._Reply()
+        self.web_url = None
+        self.server_proc = None
+
+    def forward_to_websockets(self, frames) -> None:  # no browser attached
+        pass
+
+    def _handle(self, frames: list[bytes]) -> bytes:
+        ZMQWebSocketBridge = bridge_class()
+        ZMQWebSocketBridge.handle_zmq(self, frames)  # type: ignore[arg-type]
+        return self.zmq_socket.last
+
+    def send(self, command) -> None:
+        import umsgpack
+
+        data = command.lower()
+        reply = self._handle([data["type"].encode("utf-8"), data["path"].encode("utf-8"),
+                              umsgpack.packb(data)])
+        if reply != b"ok":  # pragma: no cover - meshcat refused its own command
+            raise ViewerError(f"meshcat scene refused {data['type']}: {reply!r}")
+
+    def get_scene(self) -> str:
+        return self._handle([b"get_scene"]).decode("utf-8")
+
+    def close(self) -> None:
+        pass
+
+
+# -- a meshcat server bound to 127.0.0.1 --------------------------------------------------------
+def run_local_meshcat_server() -> None:  # pragma: no cover - runs in the server subprocess
+    """Entry point of the server subprocess: meshcat's ZMQ/websocket bridge with its web server
+    listening on 127.0.0.1 only (meshcat's own ``app.listen(port)`` binds every interface)."""
+    import tornado.web
+
+    Bridge: Any = bridge_class()
+
+    class LocalBridge(Bridge):
+        def make_app(self) -> tornado.web.Application:
+            app = super().make_app()
+            listen = app.listen
+
+            def listen_local(port, **kwargs):
+                kwargs["address"] = LOCALHOST
+                return listen(port, **kwargs)
+
+            app.listen = listen_local  # type: ignore[method-assign]
+            return app
+
+    import tornado.ioloop
+
+    parent = os.getppid()
+    bridge = LocalBridge(host=LOCALHOST)
+
+    def orphaned() -> None:  # the viewer process died without stopping us: stop too
+        if os.getppid() != parent:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(orphaned, 1000).start()
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+    with contextlib.suppress(KeyboardInterrupt):
+        bridge.run()
+
+
+class LocalServer:
+    """The server subprocess and its URLs; ``stop()`` ends it (also at interpreter exit)."""
+
+    def __init__(self, timeout_s: float = _SERVER_START_TIMEOUT_S) -> None:
+        import atexit
+
+        code = "from rollingknee.viz.meshcat import run_local_meshcat_server as m; m()"
+        self.proc = subprocess.Popen(
+            [sys.executable, "-u", "-c", code], stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL, stdin=subprocess.DEVNULL, start_new_session=True,
+        )
+        atexit.register(self.stop)
+        urls: dict[str, str] = {}
+        deadline = time.monotonic() + timeout_s
+        assert self.proc.stdout is not None
+        buf = b""
+        while len(urls) < 2:
+            left = deadline - time.monotonic()
+            if left <= 0 or self.proc.poll() is not None:
+                self.stop()
+                raise ViewerError("the meshcat server did not start "
+                                  f"(exit status {self.proc.returncode}, waited "
+                                  f"{timeout_s:g} s)")
+            ready, _, _ = select.select([self.proc.stdout], [], [], min(left, 0.5))
+            if ready:
+                chunk = os.read(self.proc.stdout.fileno(), 4096)
+                buf += chunk
+                *lines, rest = buf.split(b"\n")
+                buf = rest
+                for line in lines:
+                    key, _, value = line.decode("utf-8", "replace").strip().partition("=")
+                    if key in ("zmq_url", "web_url"):
+                        urls[key] = value
+        self.zmq_url = urls["zmq_url"]
+        self.web_url = urls["web_url"]
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(timeout=5)
+            except subprocess.TimeoutExpired:  # pragma: no cover
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+
+
+def connect(zmq_url: str, timeout_ms: int = 20000):
+    """A ``meshcat.Visualizer`` talking to the server at ``zmq_url`` (REQ socket with time-outs,
+    so that a dead server raises instead of hanging)."""
+    import zmq
+
+    meshcat = import_meshcat()
+    from meshcat.visualizer import ViewerWindow
+
+    with contextlib.redirect_stdout(io.StringIO()):  # meshcat prints the URL itself
+        window = ViewerWindow(zmq_url=zmq_url, start_server=False, server_args=[])
+    for sock in (window.zmq_socket,):
+        sock.setsockopt(zmq.RCVTIMEO, timeout_ms)
+        sock.setsockopt(zmq.SNDTIMEO, timeout_ms)
+        sock.setsockopt(zmq.LINGER, 0)
+    return meshcat.Visualizer(window=window)
+
+
+# -- the robot's URDF visuals in meshcat ----------------------------------------------------------
+class RobotScene:
+    """The URDF visual geometry of a biped (boxes, knee cylinders, URDF colours) as meshcat
+    objects, placed with Pinocchio's ``updateGeometryPlacements`` for any configuration."""
+
+    def __init__(self, biped) -> None:
+        import pinocchio as pin
+
+        import_meshcat()
+        self.biped = biped
+        self.geom_model = pin.buildGeomFromUrdfString(biped.model, biped.urdf,
+                                                      pin.GeometryType.VISUAL)
+        self.names = [go.name for go in self.geom_model.geometryObjects]
+        self.kinds = [type(go.geometry).__name__ for go in self.geom_model.geometryObjects]
+        unsupported = sorted({k for k in self.kinds if k not in ("Box", "Cylinder")})
+        if unsupported:
+            raise ViewerError(f"URDF visuals of type {', '.join(unsupported)} are not drawn; "
+                              "expected boxes and cylinders")
+        # meshcat cylinders lie along local y, URDF ones along z
+        self._corrections = np.array([_Y_TO_Z if k == "Cylinder" else np.eye(4)
+                                      for k in self.kinds])
+
+    @property
+    def knee_cylinders(self) -> list[str]:
+        """Names of the cylinder visuals (the knees' rolling surfaces); each gets a spoke."""
+        return [n for n, k in zip(self.names, self.kinds) if k == "Cylinder"]
+
+    def color(self, name: str) -> tuple[float, float, float, float]:
+        """RGBA of a visual, as Pinocchio read it from the URDF material."""
+        go = self.geom_model.geometryObjects[self.names.index(name)]
+        return tuple(float(c) for c in go.meshColor)  # type: ignore[return-value]
+
+    def placements(self, qs: np.ndarray) -> np.ndarray:
+        """(F, G, 4, 4) meshcat transforms of the G visuals for each configuration of ``qs``."""
+        import pinocchio as pin
+
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        model = self.biped.model
+        data = model.createData()
+        gdata = pin.GeometryData(self.geom_model)
+        out = np.empty((len(qs), len(self.names), 4, 4))
+        for f, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, self.geom_model, gdata)
+            for g in range(len(self.names)):
+                out[f, g] = gdata.oMg[g].homogeneous
+        return out @ self._corrections[None]
+
+    def load(self, node) -> None:
+        """Create the objects below the meshcat path ``node`` (``node/<visual name>``)."""
+        import meshcat.geometry as mg
+
+        for go, kind in zip(self.geom_model.geometryObjects, self.kinds):
+            geom = go.geometry
+            material = mg.MeshLambertMaterial(color=hex_color(go.meshColor),
+                                              opacity=float(go.meshColor[3]))
+            child = node[go.name]
+            if kind == "Box":
+                child.set_object(mg.Box(list(2.0 * np.asarray(geom.halfSide))), material)
+            else:
+                r, h = float(geom.radius), float(2.0 * geom.halfLength)
+                child.set_object(mg.Cylinder(h, r), material)
+                # a dark diameter bar through the cylinder, sticking out of both faces: it turns
+                # with the cylinder, so that one sees the two knee cylinders roll on each other
+                child["spoke"].set_object(mg.Box([1.9 * r, h + 0.006, 0.012]),
+                                          mg.MeshLambertMaterial(color=hex_color(SPOKE_RGBA)))
+
+    def set_configuration(self, node, q: np.ndarray) -> None:
+        """Place every visual at configuration ``q``."""
+        for name, T in zip(self.names, self.placements(q)[0]):
+            node[name].set_transform(T)
+
+
+def scene_defaults(vis) -> None:
+    vis["/Grid"].set_property("visible", False)
+    vis["/Axes"].set_property("visible", False)
+    vis["/Background"].set_property("top_color", [1.0, 1.0, 1.0])
+    vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
+
+
+def set_camera(vis, x0: float, x1: float, height: float) -> np.ndarray:
+    """Point the camera at the walk [x0, x1] (robot ``height`` [m] tall); returns the shift to
+    apply to the scene root.
+
+    meshcat's orbit controls look at the world origin, so the scene (everything under ``ROOT``)
+    is shifted to put the middle of the walk, at mid-height, there.  The camera position
+    (a, b, c) is in meshcat's y-up camera frame, i.e. world (a, -c, b): from the robot's right
+    side (-y), a little from the front and above.
+    """
+    shift = homogeneous(p=(-0.5 * (x0 + x1), 0.0, -0.45 * height))
+    span = max(x1 - x0, 0.0) + 0.6
+    dist = max(1.4, 0.55 * span + 0.5 * height)
+    vis["/Cameras/default"].set_transform(np.eye(4))
+    vis["/Cameras/default/rotated/<object>"].set_property(
+        "position", [0.35 * dist, 0.25 * dist, dist])
+    return shift
+
+
+def add_ground(node, x0: float, x1: float) -> None:
+    import meshcat.geometry as mg
+
+    thick = 0.01
+    node.set_object(mg.Box([x1 - x0, 0.8, thick]),
+                    mg.MeshLambertMaterial(color=hex_color(GROUND_RGBA)))
+    node.set_transform(homogeneous(p=(0.5 * (x0 + x1), 0.0, -0.5 * thick)))
+
+
+def iframe_html(page: str, height: int):
+    from IPython.display import HTML
+
+    srcdoc = page.replace("&", "&amp;").replace('"', "&quot;")
+    return HTML(
+        f'<div style="height: {int(height)}px; width: 100%; overflow: hidden; resize: both">'
+        f'<iframe srcdoc="{srcdoc}" style="width: 100%; height: 100%; border: none"></iframe>'
+        "</div>"
+    )
+
+
+def robot_scene(vis, biped, q: np.ndarray | None) -> None:
+    q = biped.neutral_stance() if q is None else np.asarray(q, dtype=float)
+    scene_defaults(vis)
+    root = vis[ROOT]
+    root.delete()
+    root.set_transform(set_camera(vis, float(q[0]), float(q[0]), biped.params.standing_height_m))
+    add_ground(root["ground"], float(q[0]) - 0.6, float(q[0]) + 0.6)
+    scene = RobotScene(biped)
+    scene.load(root["robot"])
+    scene.set_configuration(root["robot"], q)
+
+
+def robot_html(biped, q: np.ndarray | None = None) -> str:
+    """Self-contained HTML page of the robot standing still at ``q`` (default: neutral stance),
+    made without any server."""
+    meshcat = import_meshcat()
+    vis = meshcat.Visualizer(window=OfflineWindow())
+    robot_scene(vis, biped, q)
+    return vis.static_html()
+
+
+_LIVE: list[LocalServer] = []  # servers started by robot_cell(live=True), stopped at exit
+
+
+def robot_cell(biped, q: np.ndarray | None = None, height: int = 420,
+               live: bool | None = None):
+    """Notebook view of the robot at ``q``: the static page in an iframe (no server); with
+    ``live=True`` (default when ``ROLLINGKNEE_DISPLAY=1``) a live viewer on 127.0.0.1."""
+    if live is None:
+        live = os.environ.get("ROLLINGKNEE_DISPLAY", "") == "1"
+    if not live:
+        return iframe_html(robot_html(biped, q), height)
+    server = LocalServer()
+    _LIVE.append(server)
+    vis = connect(server.zmq_url)
+    robot_scene(vis, biped, q)
+    return vis.jupyter_cell(height=height)
+
+
+# -- the gait viewer ----------------------------------------------------------------------------

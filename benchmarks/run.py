@@ -61,20 +61,16 @@ def bench_criterion(problem: GaitProblem, params: np.ndarray, repeat: int) -> di
     return {"samples": q.shape[0], "rnea_ms": r * 1e3, "criterion_ms": c * 1e3, "ratio": c / r}
 
 
-def _import_time(statement: str, repeat: int) -> float:
-    """Median wall time [s] of ``python -c statement`` minus that of ``python -c pass``, each in
-    a fresh interpreter (so nothing is cached in-process)."""
+def _import_time(module_statement: str, repeat: int) -> float:
+    """Median time [s] of the import statement itself, timed inside a fresh interpreter each
+    time (nothing cached in-process; the interpreter's own start-up is not counted)."""
     import subprocess
 
-    def run(code: str) -> float:
-        times = []
-        for _ in range(repeat):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-c", code], check=True)
-            times.append(time.perf_counter() - t0)
-        return statistics.median(times)
-
-    return run(statement) - run("pass")
+    code = ("import time; t0 = time.perf_counter(); " + module_statement
+            + "; print(time.perf_counter() - t0)")
+    times = [float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
+                                  text=True).stdout) for _ in range(repeat)]
+    return statistics.median(times)
 
 
 def bench_import(repeat: int = 7) -> dict:
@@ -158,7 +154,10 @@ def bench_studies(quick: bool) -> dict | None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="skip Nelder-Mead and study all")
+    ap.add_argument("--quick", action="store_true",
+                    help="skip Nelder-Mead, the seeds and study all")
+    ap.add_argument("--skip-studies", action="store_true",
+                    help="skip the studies' timings (they take most of the run)")
     ap.add_argument("--out", default=str(Path(__file__).with_name("RESULTS.md")))
     args = ap.parse_args(argv)
     imp = bench_import()
@@ -169,7 +168,7 @@ def main(argv=None) -> int:
     ex = opt["slsqp"].evaluation
     der = bench_derivatives(ex.problem, ex.params, repeat=5)
     seeds = None if args.quick else bench_seeds(biped)
-    studies = bench_studies(args.quick)
+    studies = None if args.skip_studies else bench_studies(args.quick)
     lines = [
         "# Benchmarks",
         "",
@@ -221,6 +220,8 @@ def main(argv=None) -> int:
                          f"**{studies['study_all_s'] / 60:.1f} min** | <= 10 min |")
     text = "\n".join(lines) + "\n"
     print(text)
+    if args.skip_studies:
+        text += "\n(Studies not timed in this run: `--skip-studies`.)\n"
     if not args.quick:
         from rollingknee.io import atomic_write_text
 

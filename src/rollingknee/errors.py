@@ -6,6 +6,8 @@ from typing import Any
 
 __all__ = [
     "GaitFileError",
+    "InvalidStepError",
+    "IpoptInterrupted",
     "ParameterError",
     "ReductionError",
     "RollingKneeError",
@@ -61,3 +63,26 @@ class ViewerError(RollingKneeError):
 
 class ReductionError(RollingKneeError):
     """A robot of example-robot-data cannot be reduced to the planar biped (one-line message)."""
+
+
+class InvalidStepError(UnreachableError):
+    """An optimizer asked for parameters that are no step (the IGM cannot reach them); raised
+    inside an optimizer's callback so that it shortens its step."""
+
+    def __init__(self, message: str = "the IGM cannot reach this step") -> None:
+        RollingKneeError.__init__(self, message)
+
+
+class IpoptInterrupted(KeyboardInterrupt):
+    """KeyboardInterrupt during an IPOPT solve; ``best`` is the best point evaluated so far
+    (a ``(x, fun, violation)`` tuple, or None), ``nfev`` the evaluations made."""
+
+    def __init__(self, best: Any, nfev: int) -> None:
+        where = "no point" if best is None else f"best f={best.fun:.6g} (viol {best.violation:.1e})"
+        super().__init__(f"IPOPT interrupted after {nfev} evaluations; {where}")
+        self.best, self.nfev = best, nfev
+
+    @property
+    def best_x(self) -> Any:
+        """x of the best point, or None if nothing was evaluated."""
+        return None if self.best is None else self.best.x

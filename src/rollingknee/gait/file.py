@@ -300,10 +300,8 @@ def file_knee(doc: dict[str, Any]) -> KneeProfile:
     """The knee of a gait document: ``knee_profile``, else the legacy ``knee``/``r1``/``r2``."""
     if "knee_profile" in doc:
         return knee_from_dict(doc["knee_profile"])
-    legacy = doc.get("knee")
-    if legacy not in ("rolling", "revolute"):
-        raise ParameterError("knee", legacy, "'rolling' or 'revolute'")
-    return parse_knee(legacy, default_radii=(float(doc.get("r1", 0.0)), float(doc.get("r2", 0.0))))
+    radii = (float(doc.get("r1", 0.0)), float(doc.get("r2", 0.0)))
+    return parse_knee(str(doc.get("knee")), default_radii=radii)
 
 
 def _array(p: Path, parent: Any, section: str, key: str) -> np.ndarray:

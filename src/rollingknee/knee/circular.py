@@ -89,3 +89,7 @@ class CircularRolling(KneeProfile):
     @property
     def short_label(self) -> str:
         return f"rolling r1={self.r1_m:g}, r2={self.r2_m:g}"
+
+    @property
+    def file_key(self) -> str:
+        return f"r1-{round(self.r1_m * 1e4):04d}_r2-{round(self.r2_m * 1e4):04d}"

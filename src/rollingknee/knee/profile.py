@@ -220,3 +220,8 @@ class KneeProfile(ABC):
     @abstractmethod
     def short_label(self) -> str:
         """A table cell's name, e.g. ``rolling r1=0.05, r2=0.05``."""
+
+    @property
+    @abstractmethod
+    def file_key(self) -> str:
+        """A file-name fragment unique per profile, e.g. ``r1-0500_r2-0500`` (0.1 mm)."""

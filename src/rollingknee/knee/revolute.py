@@ -53,3 +53,7 @@ class Revolute(KneeProfile):
     @property
     def short_label(self) -> str:
         return "revolute"
+
+    @property
+    def file_key(self) -> str:
+        return self.kind

@@ -13,7 +13,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..errors import UnreachableError
+from ..errors import InvalidStepError
 from .backend import BackendRun, Objective, OptimizerBackend
 from .scipy_backend import SLSQP_MARGIN, box_kkt_residual
 
@@ -22,11 +22,6 @@ __all__ = ["IPOPT_OPTIONS", "Ipopt"]
 #: Options beyond the adapter's: the "extended" augmented system halves IPOPT's time per
 #: iteration on this problem shape (17 variables, ~1400 dense inequalities), same iterates.
 IPOPT_OPTIONS = {"limited_memory_aug_solver": "extended"}
-
-
-class _InvalidStepError(UnreachableError):
-    def __init__(self) -> None:
-        Exception.__init__(self, "the IGM cannot reach this step")
 
 
 class Ipopt(OptimizerBackend):
@@ -43,7 +38,7 @@ class Ipopt(OptimizerBackend):
         def evaluate(z: np.ndarray):
             point = objective.scaled(z, SLSQP_MARGIN)
             if point is None:
-                raise _InvalidStepError
+                raise InvalidStepError
             return point.f, point.grad, point.c, point.jac
 
         first = objective.scaled(z0, SLSQP_MARGIN)
@@ -51,7 +46,7 @@ class Ipopt(OptimizerBackend):
         m = first.c.size
         res = ipopt_minimize_joint(
             evaluate, z0, zbounds, np.zeros(m), np.full(m, np.inf), tol=self.tol,
-            max_iter=max_iterations, recoverable_errors=(_InvalidStepError,),
+            max_iter=max_iterations, recoverable_errors=(InvalidStepError,),
             ipopt_options=IPOPT_OPTIONS,
         )
         x = np.asarray(res.x)

@@ -23,6 +23,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import IpoptInterrupted
+
 FloatArray = NDArray[np.float64]
 Evaluate = Callable[[FloatArray], tuple[Any, Any, Any, Any]]
 
@@ -123,20 +125,6 @@ class IpoptResult:
     user_time_s: float
     n_eval_errors: int
     constr_names: tuple[str, ...]
-
-
-class IpoptInterrupted(KeyboardInterrupt):
-    """KeyboardInterrupt during a solve; ``best`` is the best point evaluated so far (or None)."""
-
-    def __init__(self, best: BestPoint | None, nfev: int):
-        where = "no point" if best is None else f"best f={best.fun:.6g} (viol {best.violation:.1e})"
-        super().__init__(f"IPOPT interrupted after {nfev} evaluations; {where}")
-        self.best, self.nfev = best, nfev
-
-    @property
-    def best_x(self) -> FloatArray | None:
-        """Return x of the best point, or None if nothing was evaluated."""
-        return None if self.best is None else self.best.x
 
 
 class _Box(NamedTuple):

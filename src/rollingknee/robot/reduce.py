@@ -2,7 +2,7 @@
 
 ``reduce_robot("talos_legs")`` loads the robot with ``example_robot_data.load`` and lumps its
 bodies, in the neutral configuration (``pin.neutral``: legs straight, z up), into the seven
-sagittal segments of :class:`~rollingknee.params.RobotParams`:
+sagittal segments of :class:`~rollingknee.robot.params.RobotParams`:
 
 * trunk: every body above the hip pitch joints (pelvis, hip yaw/roll links, torso, arms, head);
 * thigh: the bodies from the hip pitch joint down to the knee pitch joint;

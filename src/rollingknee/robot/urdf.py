@@ -1,4 +1,7 @@
-"""URDF of the planar biped, generated from :class:`~rollingknee.params.RobotParams` with yourdfpy.
+"""URDF of the planar biped, from :class:`~rollingknee.robot.params.RobotParams` (yourdfpy).
+
+The femur-to-tibia joints come from the knee profile (:meth:`KneeProfile.urdf_joints`); for the
+circular knee:
 
 Tree (every child link frame sits at its joint, URDF convention)::
 

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from ..errors import ParameterError
-from ..knee import CircularRolling, KneeProfile, Revolute
+from ..knee import KneeProfile, parse_knee
 
 __all__ = [
     "DEFAULT_FLAT_R1",
@@ -49,18 +49,13 @@ class Case:
 
     @property
     def profile(self) -> KneeProfile:
-        """The case's knee profile."""
-        if self.knee == Revolute.legacy_name:
-            return Revolute()
-        return CircularRolling(self.r1, self.r2)
+        """The case's knee profile (from its legacy name and radii)."""
+        return parse_knee(self.knee, default_radii=(self.r1, self.r2))
 
     @property
     def key(self) -> str:
-        """File-name key, unique per case (radii in 0.1 mm, speed in mm/s)."""
-        r1, r2 = self.profile.radii
-        geom = (self.profile.kind if (r1, r2) == (0.0, 0.0)
-                else f"r1-{round(r1 * 1e4):04d}_r2-{round(r2 * 1e4):04d}")
-        return (f"v{round(self.speed * 1000):04d}_{geom}_"
+        """File-name key, unique per case (speed in mm/s, the knee's file key)."""
+        return (f"v{round(self.speed * 1000):04d}_{self.profile.file_key}_"
                 f"{'dry' if self.dry_friction else 'nodry'}")
 
 

@@ -19,11 +19,22 @@ import numpy as np
 from ..gait.evaluation import GaitEvaluation
 from ..gait.problem import GaitProblem
 
-__all__ = ["POOL_SIZE", "BackendRun", "Objective", "OptimizerBackend", "ScaledPoint"]
+__all__ = ["MARGIN", "POOL_SIZE", "BackendRun", "Objective", "OptimizerBackend", "ScaledPoint",
+           "scaled_constraints"]
 
 #: Grid-feasible points kept per start, checked on the fine grid at the end in order of
 #: criterion (a point can pass on the samples and dip a micrometre below the ground between them).
 POOL_SIZE = 8
+#: The gradient backends aim this many tolerances inside every bound, so that their optima stay
+#: feasible between samples (the finer check grid) and not only on them.
+MARGIN = 3.0
+
+
+def scaled_constraints(ev: GaitEvaluation) -> np.ndarray:
+    """Every constraint value as ``(value − lower − MARGIN × tolerance) / scale`` (≥ 0 wanted,
+    O(1)), blocks in order; the evaluation must be ok."""
+    return np.concatenate([(c.values - c.lower - MARGIN * c.tolerance) / c.scale
+                           for c in ev.constraints])
 
 
 class Objective:
@@ -37,6 +48,8 @@ class Objective:
         self._pool: list[GaitEvaluation] = []  # the best grid-feasible points, by criterion
         self.best_penalized: GaitEvaluation | None = None
         self.progress = progress
+        # the last scaled point: a backend asks for f, ∇f, c and ∂c at the same z in turn
+        self._last_scaled: tuple[bytes, ScaledPoint | None] = (b"", None)
 
     def params(self, z: np.ndarray) -> np.ndarray:
         return self.p0 + self.scale * z
@@ -60,20 +73,33 @@ class Objective:
             self._remember(ev)
         return ev
 
-    def scaled(self, z: np.ndarray, margin: float) -> ScaledPoint | None:
-        """The scaled problem at z: f = C × :attr:`criterion_scale`, c = (Ψ − lower − margin ×
-        tolerance) / scale ≥ 0, with exact derivatives w.r.t. z; None if the step is invalid."""
+    def scaled(self, z: np.ndarray) -> ScaledPoint | None:
+        """The scaled problem at z: f = C × :attr:`criterion_scale`, c =
+        :func:`scaled_constraints` ≥ 0, with exact derivatives w.r.t. z; None if the step is
+        invalid."""
+        key = np.asarray(z, dtype=float).tobytes()
+        if self._last_scaled[0] == key:
+            return self._last_scaled[1]
         ev = self(z, derivatives=True)
-        if not ev.ok:
-            return None
-        assert ev.criterion_grad is not None
-        fs = self.criterion_scale
-        blocks = ev.constraints
-        c = np.concatenate([(b.values - b.lower - margin * b.tolerance) / b.scale
-                            for b in blocks])
-        jac = np.concatenate([b.jac * (self.scale / b.scale) for b in blocks  # type: ignore
-                              ])
-        return ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs, c, jac)
+        point = None
+        if ev.ok:
+            assert ev.criterion_grad is not None
+            fs = self.criterion_scale
+            jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
+                                  for b in ev.constraints])
+            point = ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
+                                scaled_constraints(ev), jac)
+        self._last_scaled = (key, point)
+        return point
+
+    def kkt_residual(self, z: np.ndarray, zbounds: np.ndarray) -> float | None:
+        """First-order optimality of the scaled problem at z, box bounds included
+        (:func:`~rollingknee.optim.kkt.box_kkt_residual`); None if the step is invalid."""
+        from .kkt import box_kkt_residual
+
+        point = self.scaled(z)
+        return None if point is None else box_kkt_residual(point.grad, point.c, point.jac,
+                                                           np.asarray(z), zbounds)
 
     def _remember(self, ev: GaitEvaluation) -> None:
         if ev.ok and ev.is_feasible():

@@ -15,7 +15,6 @@ import numpy as np
 
 from ..errors import InvalidStepError
 from .backend import BackendRun, Objective, OptimizerBackend
-from .scipy_backend import SLSQP_MARGIN, box_kkt_residual
 
 __all__ = ["IPOPT_OPTIONS", "Ipopt"]
 
@@ -36,12 +35,12 @@ class Ipopt(OptimizerBackend):
         from .ipopt_nlp import ipopt_minimize_joint
 
         def evaluate(z: np.ndarray):
-            point = objective.scaled(z, SLSQP_MARGIN)
+            point = objective.scaled(z)
             if point is None:
                 raise InvalidStepError
             return point.f, point.grad, point.c, point.jac
 
-        first = objective.scaled(z0, SLSQP_MARGIN)
+        first = objective.scaled(z0)
         assert first is not None, "the starts are valid steps"
         m = first.c.size
         res = ipopt_minimize_joint(
@@ -50,6 +49,5 @@ class Ipopt(OptimizerBackend):
             ipopt_options=IPOPT_OPTIONS,
         )
         x = np.asarray(res.x)
-        final = objective.scaled(x, SLSQP_MARGIN)
-        kkt = None if final is None else box_kkt_residual(final, x, zbounds)
-        return BackendRun(x, bool(res.success), int(res.nit), f"{res.status}: {res.message}", kkt)
+        return BackendRun(x, bool(res.success), int(res.nit), f"{res.status}: {res.message}",
+                          objective.kkt_residual(x, zbounds))

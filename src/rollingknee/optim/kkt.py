@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["kkt_residual"]
+__all__ = ["box_kkt_residual", "kkt_residual"]
 
 
 def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
@@ -29,3 +29,12 @@ def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
     A = np.asarray(jac, dtype=float)[active].T  # (n, k)
     lam, _ = nnls(A, grad, maxiter=50 * A.shape[1] + 100)
     return float(np.max(np.abs(grad - A @ lam)))
+
+
+def box_kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray, z: np.ndarray,
+                     zbounds: np.ndarray, active_tol: float = 1e-6) -> float:
+    """:func:`kkt_residual` with the box ``zbounds`` (n, 2) as constraints too
+    (z − lo ≥ 0, hi − z ≥ 0)."""
+    eye = np.eye(z.size)
+    return kkt_residual(grad, np.concatenate([values, z - zbounds[:, 0], zbounds[:, 1] - z]),
+                        np.vstack([jac, eye, -eye]), active_tol)

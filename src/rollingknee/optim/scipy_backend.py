@@ -9,25 +9,26 @@ from typing import ClassVar
 import numpy as np
 
 from ..gait.evaluation import IGM_ERROR, GaitEvaluation, constraint_sizes
-from .backend import BackendRun, Objective, OptimizerBackend, ScaledPoint
-from .kkt import kkt_residual
+from .backend import (
+    MARGIN,
+    BackendRun,
+    Objective,
+    OptimizerBackend,
+    ScaledPoint,
+    scaled_constraints,
+)
 
-__all__ = ["SLSQP_MARGIN", "NelderMead", "Slsqp", "SlsqpFiniteDifference", "box_kkt_residual",
-           "slsqp_constraints"]
+__all__ = ["SLSQP_MARGIN", "NelderMead", "Slsqp", "SlsqpFiniteDifference", "slsqp_constraints"]
 
-#: SLSQP aims this many tolerances inside every bound, so that its optima stay feasible between
-#: samples (the finer check grid) and not only on them.
-SLSQP_MARGIN = 3.0
+SLSQP_MARGIN = MARGIN  #: the margin SLSQP aims inside the bounds [tolerances]
 
 
 def slsqp_constraints(ev: GaitEvaluation) -> np.ndarray:
-    """Every constraint value as ``(value − lower − margin) / scale`` (≥ 0 wanted, O(1)); −1
-    everywhere when the step is not valid."""
+    """:func:`~rollingknee.optim.backend.scaled_constraints`; −1 everywhere when the step is
+    not valid."""
     if not ev.ok:
         return np.full(sum(constraint_sizes(ev.problem.n_samples)), -1.0)
-    return np.concatenate([
-        (c.values - c.lower - SLSQP_MARGIN * c.tolerance) / c.scale for c in ev.constraints
-    ])
+    return scaled_constraints(ev)
 
 
 class SlsqpFiniteDifference(OptimizerBackend):
@@ -81,17 +82,6 @@ class SlsqpFiniteDifference(OptimizerBackend):
         return BackendRun(np.asarray(res.x), converged, nit, str(res.message))
 
 
-def box_kkt_residual(point: ScaledPoint, z: np.ndarray, zbounds: np.ndarray,
-                     active_tol: float = 1e-6) -> float:
-    """:func:`~rollingknee.optim.kkt.kkt_residual` of a scaled point, the box bounds included
-    as constraints (z − lo ≥ 0, hi − z ≥ 0)."""
-    n = z.size
-    eye = np.eye(n)
-    values = np.concatenate([point.c, z - zbounds[:, 0], zbounds[:, 1] - z])
-    jac = np.vstack([point.jac, eye, -eye])
-    return kkt_residual(point.grad, values, jac, active_tol)
-
-
 class Slsqp(OptimizerBackend):
     """SLSQP with the exact gradient and constraint Jacobian (:mod:`rollingknee.gait`)."""
 
@@ -103,31 +93,22 @@ class Slsqp(OptimizerBackend):
             max_iterations: int, max_evaluations: int) -> BackendRun:
         from scipy.optimize import minimize
 
-        n = z0.size
-        invalid = ScaledPoint(IGM_ERROR, np.zeros(n), np.full(1, -1.0), np.zeros((1, n)))
+        n, m = z0.size, sum(constraint_sizes(objective.problem.n_samples))
+        # an invalid step (the IGM cannot reach it): a high value, every constraint violated
+        invalid = ScaledPoint(IGM_ERROR, np.zeros(n), np.full(m, -1.0), np.zeros((m, n)))
 
         def point(z: np.ndarray) -> ScaledPoint:
-            return objective.scaled(z, SLSQP_MARGIN) or invalid
-
-        m = point(z0).c.size
-
-        def cons(z):
-            c = point(z).c
-            return c if c.size == m else np.full(m, -1.0)
-
-        def cons_jac(z):
-            j = point(z).jac
-            return j if j.shape[0] == m else np.zeros((m, n))
+            return objective.scaled(z) or invalid
 
         res = minimize(
             lambda z: point(z).f, z0, jac=lambda z: point(z).grad, method="SLSQP",
-            bounds=zbounds, constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
+            bounds=zbounds, constraints=[{"type": "ineq", "fun": lambda z: point(z).c,
+                                          "jac": lambda z: point(z).jac}],
             options={"maxiter": max_iterations, "ftol": self.ftol},
         )
         x = np.asarray(res.x)
-        final = objective.scaled(x, SLSQP_MARGIN)
-        kkt = None if final is None else box_kkt_residual(final, x, zbounds)
-        return BackendRun(x, bool(res.success), int(res.nit), str(res.message), kkt)
+        return BackendRun(x, bool(res.success), int(res.nit), str(res.message),
+                          objective.kkt_residual(x, zbounds))
 
 
 class NelderMead(OptimizerBackend):

@@ -8,15 +8,20 @@ from typing import Any
 
 from ..errors import ParameterError
 
-__all__ = ["Task", "execute", "limit_threads", "progress_bar", "single_thread"]
+__all__ = ["Task", "call_single_threaded", "execute", "progress_bar", "single_thread"]
 
 #: (key, function, arguments): one unit of work, identified by its key.
 Task = tuple[Any, Callable[..., Any], tuple[Any, ...]]
 
 
 def single_thread():
-    """A context in which BLAS runs on one thread (restored after): the in-process executor
-    computes under the same conditions as the workers, and leaves the caller's untouched."""
+    """A context in which BLAS runs on one thread (restored after).
+
+    One BLAS thread per case: parallelism comes from the cases, not from tiny matrices.  SciPy's
+    LAPACK (SLSQP's subproblems) is loaded first, so that the limit covers it too: a reduction's
+    rounding depends on the thread count, so results would otherwise depend on where a case ran.
+    Every executor runs its cases through :func:`call_single_threaded`.
+    """
     import scipy.linalg  # noqa: F401  (loads SciPy's BLAS/LAPACK before the limit is set)
     from threadpoolctl import threadpool_limits
 
@@ -27,23 +32,6 @@ def call_single_threaded(fn: Callable[..., Any], *args: Any) -> Any:
     """``fn(*args)`` with BLAS on one thread (what every executor runs)."""
     with single_thread():
         return fn(*args)
-
-
-def limit_threads() -> None:
-    """One BLAS thread per worker: parallelism comes from the cases, not from tiny matrices.
-
-    SciPy's LAPACK (SLSQP's subproblems) is loaded first, so that the limit covers it too: a
-    reduction's rounding depends on the thread count, so results would otherwise depend on
-    whether a case runs in this process or in a worker.
-    """
-    import scipy.linalg  # noqa: F401  (loads SciPy's BLAS/LAPACK before the limit is set)
-
-    try:
-        from threadpoolctl import threadpool_limits
-
-        threadpool_limits(1)
-    except ImportError:  # pragma: no cover - threadpoolctl is a dependency
-        pass
 
 
 def execute(todo: Sequence[Task], workers: int | None,
@@ -63,9 +51,9 @@ def execute(todo: Sequence[Task], workers: int | None,
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     # spawn: no inherited threads or locks (tqdm's monitor, BLAS pools) in the workers
-    with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=mp.get_context("spawn"),
-                             initializer=limit_threads) as pool:
-        futures = {pool.submit(fn, *args): key for key, fn, args in todo}
+    spawn = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(n, len(todo)), mp_context=spawn) as pool:
+        futures = {pool.submit(call_single_threaded, fn, *args): key for key, fn, args in todo}
         try:
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()

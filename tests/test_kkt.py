@@ -1,0 +1,32 @@
+"""The KKT residual against hand-solved problems (not against the optimizer that reports it)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollingknee.optim.kkt import box_kkt_residual, kkt_residual
+
+
+def test_kkt_residual_of_min_x_squared_subject_to_x_at_least_one():
+    """min x² s.t. x − 1 ≥ 0: at x = 1, ∇f = 2 = λ·1 with λ = 2 ≥ 0 (residual 0); at x = 2 the
+    constraint is inactive and the residual is |∇f| = 4; at x = 1 with the constraint's sign
+    reversed (1 − x ≥ 0, so λ would have to be −2) the residual is |∇f| = 2."""
+    assert kkt_residual(np.array([2.0]), np.array([0.0]), np.array([[1.0]])) == pytest.approx(0)
+    assert kkt_residual(np.array([4.0]), np.array([1.0]), np.array([[1.0]])) == pytest.approx(4)
+    assert kkt_residual(np.array([2.0]), np.array([0.0]), np.array([[-1.0]])) == pytest.approx(2)
+
+
+def test_box_bounds_count_as_constraints():
+    """min (x − 3)² + (y + 1)² on the box [0, 1]²: optimum (1, 0), both bounds active with
+    multipliers 4 and 2; an interior point is not optimal."""
+    zb = np.array([[0.0, 1.0], [0.0, 1.0]])
+
+    def grad(z):
+        return np.array([2 * (z[0] - 3), 2 * (z[1] + 1)])
+
+    none = (np.zeros(0), np.zeros((0, 2)))
+    assert box_kkt_residual(grad(np.array([1.0, 0.0])), *none, np.array([1.0, 0.0]),
+                            zb) == pytest.approx(0.0, abs=1e-12)
+    assert box_kkt_residual(grad(np.array([0.5, 0.5])), *none, np.array([0.5, 0.5]),
+                            zb) == pytest.approx(5.0)

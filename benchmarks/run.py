@@ -3,13 +3,17 @@
     .venv/bin/python benchmarks/run.py [--quick] [--out benchmarks/RESULTS.md]
 
 0. import: ``import rollingknee`` (and the first API names) against ``import pinocchio``.
-1. criterion: one evaluation of the 17-parameter step at the default sample count, against the
-   bare ``pinocchio.rnea`` calls on the same samples (one Data, a plain loop): the ratio is the
-   figure (target <= 3); the same with the exact gradient and constraint Jacobian.
-2. optimize: every gradient backend (3 starts) at 0.5 m/s, wall time and criterion; seeds 0-4
-   for the reproducibility; Nelder-Mead to its tolerance on the same case, side by side.
-3. studies: a small study with 1 and with 2 worker processes (target speed-up >= 1.7) and
-   ``study all`` at its default resolution (target <= 10 min), if the studies module is present.
+1. criterion: one evaluation of the default problem's optimal step at the default sample count,
+   against the bare ``pinocchio.rnea`` calls on the same samples (one Data, a plain loop); the
+   same with the exact gradient and constraint Jacobian.
+2. optimize: the default method (exact SLSQP, joint-coordinate splines, exact dry friction),
+   the default before issue 10 (finite-difference SLSQP, the paper's coordinates and sampled
+   |θ̇|), exact SLSQP in the paper's coordinates and IPOPT, at 0.5 m/s; the default and the old
+   one three times each, interleaved, for their median wall time; seeds 0-4 at 0.2, 0.5 and
+   1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the same case.
+3. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
+   resolution (time, cases not optimal, one number per case), and the radii study with another
+   seed, cell by cell.
 """
 
 from __future__ import annotations
@@ -20,13 +24,15 @@ import statistics
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
-from rollingknee.optim import DEFAULT_OPTIMIZER
+from rollingknee.gait import DEFAULT_TRAJECTORY, trajectory_family
+from rollingknee.optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS
 
 
 def _median_time(fn, repeat: int, number: int) -> float:
@@ -102,72 +108,174 @@ def bench_derivatives(problem: GaitProblem, params: np.ndarray, repeat: int) -> 
             "value_ratio": c / r, "derivatives_ratio": d / r}
 
 
-#: (backend, dry-friction rule) compared on the same case; the exact-derivative backends get
-#: the exact (smooth) dry-friction rule.
-OPTIMIZE_RUNS = (("slsqp-fd", "sampled"), ("slsqp", "total-variation"),
-                 ("ipopt", "total-variation"))
+@dataclass(frozen=True)
+class Method:
+    """One way of optimizing the same case: backend, trajectory family, dry-friction rule."""
+
+    label: str
+    optimizer: str
+    family: str
+    rule: str
+    starts: int = DEFAULT_STARTS
+
+    def problem(self, biped: Biped, speed: float) -> GaitProblem:
+        return GaitProblem(biped, speed, dry_friction_rule=self.rule,
+                           family=trajectory_family(self.family))
+
+    def run(self, biped: Biped, speed: float = 0.5, seed: int = 0):
+        return optimize_gait(self.problem(biped, speed), optimizer=self.optimizer, seed=seed,
+                             starts=self.starts)
 
 
-def bench_optimize(biped: Biped, quick: bool) -> dict:
-    out = {}
-    for name, rule in OPTIMIZE_RUNS:
-        out[name] = optimize_gait(GaitProblem(biped, 0.5, dry_friction_rule=rule), optimizer=name)
+#: The methods compared on the same case.  The first is the package's default; the second is the
+#: default before issue 10 (finite differences, the paper's sampled |θ̇| and task coordinates).
+METHODS = (
+    Method("default", DEFAULT_OPTIMIZER, DEFAULT_TRAJECTORY, "total-variation"),
+    Method("before", "slsqp-fd", "spline", "sampled", starts=3),
+    Method("exact SLSQP, task coordinates", "slsqp", "spline", "total-variation"),
+    Method("IPOPT", "ipopt", DEFAULT_TRAJECTORY, "total-variation"),
+)
+
+
+def bench_optimize(biped: Biped, quick: bool, repeat: int = 3) -> dict:
+    """Each method once at 0.5 m/s; the default ``repeat`` times (median wall time), interleaved
+    with the old default so that both see the same machine."""
+    out = {m.label: [m.run(biped)] for m in METHODS}
+    for _ in range(repeat - 1):
+        for m in METHODS[:2]:
+            out[m.label].append(m.run(biped))
     if not quick:
-        out["nelder-mead"] = optimize_gait(GaitProblem(biped, 0.5), optimizer="nelder-mead",
-                                           starts=1)
+        out["nelder-mead"] = [optimize_gait(GaitProblem(biped, 0.5), optimizer="nelder-mead",
+                                            starts=1)]
     return out
 
 
-def bench_seeds(biped: Biped, seeds=range(5)) -> dict:
-    """The criterion of seeds 0-4 at 0.5 m/s per backend: the spread is the reproducibility."""
+def bench_seeds(biped: Biped, speeds=(0.2, 0.5, 1.0), seeds=range(5)) -> dict:
+    """Criteria of seeds 0-4: the default at each speed, the old default at 0.5 m/s."""
     out = {}
-    for name, rule in OPTIMIZE_RUNS[:2]:
-        res = [optimize_gait(GaitProblem(biped, 0.5, dry_friction_rule=rule), optimizer=name,
-                             seed=s) for s in seeds]
+    runs = [(METHODS[0], v) for v in speeds] + [(METHODS[1], 0.5)]
+    for m, v in runs:
+        res = [m.run(biped, v, seed=s) for s in seeds]
         crit = [r.evaluation.criterion for r in res]
-        out[name] = {"criteria": crit, "spread": (max(crit) - min(crit)) / min(crit),
-                     "optimal": sum(r.is_optimal() for r in res),
-                     "wall_s": statistics.median(r.wall_time_s for r in res)}
+        out[(m.label, v)] = {"criteria": crit, "spread": (max(crit) - min(crit)) / min(crit),
+                             "optimal": sum(r.is_optimal() for r in res),
+                             "agreeing": [r.starts_agreeing for r in res],
+                             "wall_s": statistics.median(r.wall_time_s for r in res)}
     return out
 
 
-def bench_studies(quick: bool) -> dict | None:
-    try:
-        from rollingknee.studies import run_study
-    except ImportError:
-        return None
-    res = {}
+def bench_studies(quick: bool) -> dict:
+    """Speed-up of 2 workers over 1 on a small study; ``study all`` at its default resolution;
+    two radii studies of different seeds, cell by cell; the same case across the tables."""
+    from rollingknee.studies import StudySettings, run_study
+
+    res: dict = {}
     speeds = [0.3, 0.5, 0.7, 0.9]
     with tempfile.TemporaryDirectory() as tmp:
         for workers in (1, 2):
             t0 = time.perf_counter()
             run_study("speed", Path(tmp) / f"w{workers}", speeds=speeds, workers=workers,
-                      progress=False)
+                      progress=False, figures=False)
             res[f"workers_{workers}_s"] = time.perf_counter() - t0
         res["speedup"] = res["workers_1_s"] / res["workers_2_s"]
-        if not quick:
-            t0 = time.perf_counter()
-            run_study("all", Path(tmp) / "all", workers=os.cpu_count() or 2, progress=False)
-            res["study_all_s"] = time.perf_counter() - t0
+        if quick:
+            return res
+        t0 = time.perf_counter()
+        tables = run_study("all", Path(tmp) / "all", workers=os.cpu_count() or 2,
+                           progress=False)
+        res["study_all_s"] = time.perf_counter() - t0
+        res["cases"] = len({r.gait_file for rows in tables.values() for r in rows})
+        res["not_optimal"] = sorted({r.gait_file for rows in tables.values() for r in rows
+                                     if not r.optimal})
+        # one case, one number: every table's row of a case reads the same gait file
+        values: dict[str, set[float]] = {}
+        for rows in tables.values():
+            for r in rows:
+                values.setdefault(r.gait_file, set()).add(r.criterion)
+        res["cases_with_several_numbers"] = sum(len(v) > 1 for v in values.values())
+        other = run_study("radii", Path(tmp) / "seed1", settings=StudySettings(seed=1),
+                          workers=os.cpu_count() or 2, progress=False, figures=False)["radii"]
+        first = {(r.r1, r.r2): r.criterion for r in tables["radii"]}
+        diffs = [abs(r.criterion - first[(r.r1, r.r2)]) / first[(r.r1, r.r2)] for r in other]
+        res["radii_seed_max_diff"] = max(diffs)
+        res["radii_cells"] = len(diffs)
     return res
+
+
+def _kkt(r) -> str:
+    return "n/a" if r.kkt_residual is None else f"{r.kkt_residual:.2g}"
+
+
+def _optimize_lines(opt: dict) -> list[str]:
+    lines = []
+    default, before = opt[METHODS[0].label], opt[METHODS[1].label]
+    t_new = statistics.median(r.wall_time_s for r in default)
+    t_old = statistics.median(r.wall_time_s for r in before)
+    for m in METHODS:
+        runs = opt[m.label]
+        r = runs[0]
+        t = statistics.median(x.wall_time_s for x in runs)
+        lines.append(
+            f"| optimize 0.5 m/s, {m.label}: `{m.optimizer}`, `{m.family}`, `{m.rule}`, "
+            f"{m.starts} starts | **{t:.1f} s** (median of {len(runs)}), {r.evaluations} "
+            f"evaluations, C = {r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
+            f"{_kkt(r)}, starts agreeing {r.starts_agreeing}/{r.starts} | <= 1 s, optimal |")
+    lines.append(
+        f"| default vs before, same run | {t_old:.1f} s / {t_new:.1f} s = **{t_old / t_new:.1f}x"
+        f" faster**, C {before[0].evaluation.criterion:.3f} -> "
+        f"{default[0].evaluation.criterion:.3f} J/m | >= 6x, C no higher |")
+    if "nelder-mead" in opt:
+        nm = opt["nelder-mead"][0]
+        lines.append(
+            f"| same case, Nelder-Mead to its tolerance (1 start, the paper's method) | "
+            f"{nm.wall_time_s:.1f} s, {nm.evaluations} evaluations, C = "
+            f"{nm.evaluation.criterion:.3f} J/m, converged {nm.converged} | (reported) |")
+    return lines
+
+
+def _seed_lines(seeds: dict) -> list[str]:
+    lines = []
+    for (label, v), row in seeds.items():
+        crit = ", ".join(f"{c:.3f}" for c in row["criteria"])
+        lines.append(f"| seeds 0-4, {v:g} m/s, {label} | {crit} J/m: spread "
+                     f"**{100 * row['spread']:.2g} %**, {row['optimal']}/5 optimal, starts "
+                     f"agreeing {row['agreeing']}, median {row['wall_s']:.1f} s | <= 0.3 %, 5/5 |")
+    return lines
+
+
+def _study_lines(st: dict) -> list[str]:
+    lines = [f"| speed study (4 speeds x 2 frictions), 1 worker vs 2 | "
+             f"{st['workers_1_s']:.1f} s / {st['workers_2_s']:.1f} s = "
+             f"**{st['speedup']:.2f}x** | >= 1.7x |"]
+    if "study_all_s" in st:
+        bad = ", ".join(st["not_optimal"]) or "none"
+        lines += [
+            f"| `study all`, default resolution, {os.cpu_count()} workers | "
+            f"**{st['study_all_s'] / 60:.1f} min**, {st['cases']} cases, not optimal: {bad} | "
+            "<= 3 min |",
+            f"| cases with more than one number across the tables of `study all` | "
+            f"**{st['cases_with_several_numbers']}** | 0 |",
+            f"| radii study, seed 0 vs seed 1, largest cell difference ({st['radii_cells']} "
+            f"cells) | **{100 * st['radii_seed_max_diff']:.2g} %** | <= 0.3 % |",
+        ]
+    return lines
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
-                    help="skip Nelder-Mead, the seeds and study all")
+                    help="one run per method, no Nelder-Mead, seeds, study all or radii seeds")
     ap.add_argument("--skip-studies", action="store_true",
                     help="skip the studies' timings (they take most of the run)")
     ap.add_argument("--out", default=str(Path(__file__).with_name("RESULTS.md")))
     args = ap.parse_args(argv)
     imp = bench_import()
     biped = Biped.from_params(load_robot())
-    opt = bench_optimize(biped, args.quick)
-    sq = opt["slsqp-fd"]
-    crit = bench_criterion(sq.evaluation.problem, sq.evaluation.params, repeat=5)
-    ex = opt["slsqp"].evaluation
-    der = bench_derivatives(ex.problem, ex.params, repeat=5)
-    seeds = None if args.quick else bench_seeds(biped)
+    opt = bench_optimize(biped, args.quick, repeat=1 if args.quick else 3)
+    best = opt[METHODS[0].label][0].evaluation
+    crit = bench_criterion(best.problem, best.params, repeat=5)
+    der = bench_derivatives(best.problem, best.params, repeat=5)
+    seeds = {} if args.quick else bench_seeds(biped)
     studies = None if args.skip_studies else bench_studies(args.quick)
     lines = [
         "# Benchmarks",
@@ -183,41 +291,16 @@ def main(argv=None) -> int:
         f"| `from rollingknee import Biped, GaitProblem, optimize_gait` / `import pinocchio` | "
         f"{imp['api_s'] * 1e3:.0f} ms / {imp['pinocchio_s'] * 1e3:.0f} ms = "
         f"**{imp['api_ratio']:.2f}x** | (reported) |",
-        f"| one criterion evaluation / bare `rnea` on its {crit['samples']} samples | "
+        f"| criterion value (default problem) / bare `rnea` on its {crit['samples']} samples | "
         f"{crit['criterion_ms']:.3f} ms / {crit['rnea_ms']:.3f} ms = **{crit['ratio']:.2f}x** "
-        "| <= 3x |",
-        f"| value (total-variation rule) / value + exact gradient + constraint Jacobian / "
-        f"bare `rnea` | {der['value_ms']:.3f} ms / {der['derivatives_ms']:.3f} ms / "
-        f"{der['rnea_ms']:.3f} ms = **{der['value_ratio']:.2f}x / "
-        f"{der['derivatives_ratio']:.2f}x** | <= 2x / <= 6x |",
+        "| <= 2x |",
+        f"| value + exact gradient + constraint Jacobian / bare `rnea` | "
+        f"{der['derivatives_ms']:.3f} ms / {der['rnea_ms']:.3f} ms = "
+        f"**{der['derivatives_ratio']:.2f}x** | <= 6x |",
+        *_optimize_lines(opt),
+        *_seed_lines(seeds),
+        *(_study_lines(studies) if studies else []),
     ]
-    for name, _rule in OPTIMIZE_RUNS:
-        r = opt[name]
-        lines.append(
-            f"| optimize 0.5 m/s, `{name}`{' (default)' if name == DEFAULT_OPTIMIZER else ''}, "
-            f"{r.starts} starts | **{r.wall_time_s:.1f} s**, {r.evaluations} evaluations, C = "
-            f"{r.evaluation.criterion:.3f} J/m, feasible {r.feasible}, optimal {r.is_optimal()}"
-            f", KKT {r.kkt_residual if r.kkt_residual is None else f'{r.kkt_residual:.3g}'} | "
-            "<= 1 s, optimal |")
-    for name, row in (seeds or {}).items():
-        crit = ", ".join(f"{c:.3f}" for c in row["criteria"])
-        lines.append(f"| seeds 0-4, 0.5 m/s, `{name}` | {crit} J/m: spread "
-                     f"**{100 * row['spread']:.1f} %**, {row['optimal']}/5 optimal, median "
-                     f"{row['wall_s']:.1f} s | <= 0.3 %, 5/5 |")
-    if "nelder-mead" in opt:
-        nm = opt["nelder-mead"]
-        lines.append(
-            f"| same case, Nelder-Mead to its tolerance (1 start) | {nm.wall_time_s:.1f} s, "
-            f"{nm.evaluations} evaluations, C = {nm.evaluation.criterion:.3f} J/m, feasible "
-            f"{nm.feasible}, converged {nm.converged} | SLSQP's C no worse |")
-    if studies:
-        lines.append(
-            f"| speed study (4 speeds x 2 frictions), 1 worker vs 2 | "
-            f"{studies['workers_1_s']:.1f} s / {studies['workers_2_s']:.1f} s = "
-            f"**{studies['speedup']:.2f}x** | >= 1.7x |")
-        if "study_all_s" in studies:
-            lines.append(f"| `study all`, default resolution, {os.cpu_count()} workers | "
-                         f"**{studies['study_all_s'] / 60:.1f} min** | <= 10 min |")
     text = "\n".join(lines) + "\n"
     print(text)
     if args.skip_studies:

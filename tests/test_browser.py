@@ -112,9 +112,11 @@ def test_exported_html_shows_the_robot(page, tmp_path):
     assert (hsv[..., 1] < 40).mean() > 0.6
 
 
-def test_exported_html_autoplays_and_walks_forward(page, tmp_path):
+def test_exported_html_autoplays_and_walks_forward(page, gait, tmp_path):
+    # half of the 4-step loop later (the page loops: a full loop would come back)
+    loop_ms = 4 * 1000 * gait.doc["step_length"] / gait.doc["speed"]
     early = screenshot(page.as_uri(), tmp_path / "early.png", 400)
-    late = screenshot(page.as_uri(), tmp_path / "late.png", 1800)
+    late = screenshot(page.as_uri(), tmp_path / "late.png", int(400 + 0.5 * loop_ms))
     m0, m1 = robot_mask(early), robot_mask(late)
     assert m0.sum() > 2000 and m1.sum() > 2000
     changed = (m0 ^ m1).sum()

@@ -14,7 +14,9 @@ from rollingknee.errors import ParameterError
 from rollingknee.gait import (
     CONSTRAINT_NAMES,
     PARAM_NAMES,
+    CubicSplineStep,
     GaitProblem,
+    JointSplineStep,
     clamped_spline,
     initial_parameters,
     max_speed_mps,
@@ -55,11 +57,12 @@ def test_clamped_spline_is_scipy_cubic_spline_and_c2(frac):
 
 def test_initial_gait_is_a_valid_step_at_every_speed(rolling):
     for v in np.linspace(0.2, 1.0, 9):
-        problem = GaitProblem(rolling, float(v))
-        ev = problem.evaluate(initial_parameters(rolling, float(v)))
-        assert ev.ok, ev.error
-        assert math.isfinite(ev.criterion) and ev.criterion > 0
-        assert ev.step_duration_s == pytest.approx(ev.step_length_m / v)
+        for family in (CubicSplineStep(), JointSplineStep()):
+            problem = GaitProblem(rolling, float(v), family=family)
+            ev = problem.evaluate(problem.initial_parameters())
+            assert ev.ok, ev.error
+            assert math.isfinite(ev.criterion) and ev.criterion > 0
+            assert ev.step_duration_s == pytest.approx(ev.step_length_m / v)
 
 
 def test_step_is_cyclic_through_the_impact(optimized):
@@ -124,7 +127,7 @@ def test_constraints_are_the_paper_definitions(optimized):
 
 def test_penalty_grows_with_violation(rolling):
     """C_E = C for a feasible gait; a violated constraint adds a large positive penalty."""
-    pr = GaitProblem(rolling, 0.5)
+    pr = GaitProblem(rolling, 0.5, family=CubicSplineStep())
     p = initial_parameters(rolling, 0.5)
     ev = pr.evaluate(p)
     assert ev.penalized >= ev.criterion
@@ -136,7 +139,7 @@ def test_penalty_grows_with_violation(rolling):
 
 
 def test_unreachable_step_is_err_not_crash(rolling):
-    pr = GaitProblem(rolling, 0.5)
+    pr = GaitProblem(rolling, 0.5, family=CubicSplineStep())
     p = initial_parameters(rolling, 0.5)
     p[5] = 2.0  # hip 2 m high at mid-step
     ev = pr.evaluate(p)

@@ -1,7 +1,8 @@
 """Exact derivatives of the gait criterion and constraints against central finite differences.
 
 Random valid gaits (the initial gait perturbed in the optimizer's scaled units, kept where the IGM
-succeeds) of the three knee variants, both stance sides, speeds 0.3-1.0 m/s.  The finite
+succeeds) of the three knee variants, both stance sides, speeds 0.3-1.0 m/s, half of them in the
+paper's task-coordinate family, half in the joint-coordinate family (the default).  The finite
 differences are taken on ``GaitProblem.evaluate`` itself (path constraints, Ψ8-9, the sampled
 criterion) and on ``evaluate_derivatives``' own values where ``evaluate`` has none (the dry
 friction by total variation, the heel and toe lift-off velocities separately).
@@ -22,6 +23,7 @@ from rollingknee.gait import (
     CubicSplineStep,
     GaitEvaluation,
     GaitProblem,
+    JointSplineStep,
     clamped_spline,
     initial_parameters,
 )
@@ -36,6 +38,7 @@ from rollingknee.gait.derivatives import (
 VARIANTS = ("rolling", "rolling_asym", "revolute")
 SIDES = ("right", "left")
 POINTS_PER_CASE = 4  # x 3 variants x 2 sides = 24 gaits
+FAMILIES = (CubicSplineStep(), JointSplineStep())  #: alternately, per point
 N_FD = 61  # samples of the finite-difference sweep (the derivatives do not depend on N)
 FD_STEP = 1e-6  # in units of the optimizer's parameter scales
 RTOL = 1e-5
@@ -44,7 +47,7 @@ RTOL = 1e-5
 # -- random gaits and their finite differences -------------------------------------------------
 def random_gaits(problem: GaitProblem, rng, count: int, sigma: float = 0.4) -> list[np.ndarray]:
     """``count`` parameter vectors near the initial gait where ``evaluate`` succeeds."""
-    p0 = initial_parameters(problem.biped, problem.speed_mps)
+    p0 = problem.initial_parameters()
     scale = problem.parameter_scales()
     found = []
     while len(found) < count:
@@ -96,10 +99,11 @@ def cases(request) -> list[Case]:
     biped = request.getfixturevalue(variant)
     rng = np.random.default_rng([VARIANTS.index(variant), SIDES.index(stance)])
     out = []
-    for _ in range(POINTS_PER_CASE):
+    for k in range(POINTS_PER_CASE):
         speed = float(rng.uniform(0.3, 1.0))
+        family = FAMILIES[k % len(FAMILIES)]
         problem = GaitProblem(biped, speed, stance=stance, n_samples=N_FD,
-                              dry_friction_rule="sampled")
+                              dry_friction_rule="sampled", family=family)
         (p,) = random_gaits(problem, rng, 1)
         out.append(
             Case(
@@ -191,7 +195,7 @@ def test_total_variation_is_the_fine_trapezoid(cases):
     """cs ∫|θ̇| dt on 200001 samples of the same spline equals the exact total variation."""
     for c in cases:
         problem, p = c.problem, c.params
-        theta_0, omega_0, theta_m, theta_f, omega_f, _ = CubicSplineStep().knots(problem, p)
+        theta_0, omega_0, theta_m, theta_f, omega_f, _ = problem.family.knots(problem, p)
         d = p[0]
         T = d / problem.speed_mps
         t = np.linspace(0.0, T, 200001)
@@ -339,7 +343,7 @@ def test_pinocchio_world_aligned_velocity_derivatives_are_not_djv_dq(rolling_asy
 
 
 def test_failures_are_reported_not_raised(rolling):
-    problem = GaitProblem(rolling, 0.5, dry_friction_rule="sampled")
+    problem = GaitProblem(rolling, 0.5, dry_friction_rule="sampled", family=CubicSplineStep())
     p = initial_parameters(rolling, 0.5)
     p[5] = 2.0  # hip 2 m high at mid-step
     d = evaluate_derivatives(problem, p)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
+from rollingknee.gait import CubicSplineStep
 from rollingknee.studies.executors import single_thread
 
 GOLDEN = Path(__file__).parent / "golden"
@@ -40,7 +41,8 @@ def test_golden_evaluation(knee):
     g = _golden(knee)
     rec = g["evaluation"]
     # the golden numbers are of the paper's sampled dry-friction term
-    problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled")
+    problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled",
+                          family=CubicSplineStep())
     ev = problem.evaluate(np.array(rec["params"]))
     assert ev.ok
     _close(ev.criterion, rec["criterion"], "criterion")
@@ -62,7 +64,8 @@ def test_golden_quick_optimize(knee):
     g = _golden(knee)
     s = g["optimize_quick_settings"]
     problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=s["n_samples"],
-                          dry_friction_rule="sampled")
+                          dry_friction_rule="sampled",
+                          family=CubicSplineStep())
     with single_thread():  # as the golden file was made (tests/golden/make_golden.py)
         result = optimize_gait(problem, optimizer="slsqp-fd", starts=s["starts"])
     np.testing.assert_allclose(result.evaluation.params, g["optimize_quick_params"], rtol=1e-7,
@@ -75,7 +78,8 @@ def test_golden_default_optimize(knee):
     """``rollingknee optimize --speed 0.5`` as it was (finite-difference SLSQP, 3 starts)."""
     g = _golden(knee)
     with single_thread():
-        problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled")
-        result = optimize_gait(problem, optimizer="slsqp-fd")
+        problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled",
+                          family=CubicSplineStep())
+        result = optimize_gait(problem, optimizer="slsqp-fd", starts=3)
     np.testing.assert_allclose(result.evaluation.params, g["optimize_default_params"], rtol=1e-7,
                                atol=1e-9)

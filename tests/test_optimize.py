@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rollingknee.errors import ParameterError
-from rollingknee.gait import CONSTRAINT_TOL, GaitProblem, initial_parameters
+from rollingknee.gait import CONSTRAINT_TOL, GaitProblem
 from rollingknee.optim import BACKENDS, DEFAULT_OPTIMIZER, OPTIMIZERS, get_backend, optimize_gait
 from rollingknee.optim.multistart import KKT_TOL
 
@@ -22,7 +22,7 @@ def test_optimized_gait_is_feasible_and_optimal(optimized):
 
 def test_short_optimization_improves_a_poor_gait(rolling):
     pr = GaitProblem(rolling, 0.6)
-    start = pr.evaluate(initial_parameters(rolling, 0.6))
+    start = pr.evaluate(pr.initial_parameters())
     assert not start.is_feasible()  # the heuristic start violates the ZMP bounds
     res = optimize_gait(pr, starts=1, max_iterations=25)
     assert res.evaluation.penalized < 0.2 * start.penalized
@@ -50,7 +50,7 @@ def test_nelder_mead_runs_and_respects_its_budget(rolling):
     res = optimize_gait(pr, optimizer="nelder-mead", starts=1, max_evaluations=300)
     assert res.optimizer == "nelder-mead"
     assert res.evaluations <= 300 + 2
-    start = pr.evaluate(initial_parameters(rolling, 0.5))
+    start = pr.evaluate(pr.initial_parameters())
     assert res.evaluation.penalized < start.penalized
 
 

@@ -231,15 +231,37 @@ def test_full_studies_default_resolution(tmp_path):
     assert gains[0] > gains[-1]  # dry friction's share falls with speed
 
 
-def test_second_pass_is_warm_started_and_never_worse(speed_study):
+def test_exact_optimizer_studies_compute_a_case_once(speed_study):
+    """With the exact-derivative default, a case is one pass-1 file that every study reads: the
+    radii study's cell at the speed study's speed is the same file and the same number."""
     out, rows = speed_study
     for r in rows:
-        doc = json.loads((out / r["gait_file"]).read_text())
+        assert r["gait_file"].startswith("gaits/")
+        opt = json.loads((out / r["gait_file"]).read_text())["optimizer"]
+        assert opt["name"] == "slsqp" and "warm_starts" not in opt
+        assert opt["search_samples"] == 31 and opt["kkt_residual"] is not None
+    radii = run_study("radii", out, speeds=[0.4], radii=[0.05], flat_r1=[], settings=FAST,
+                      workers=1, progress=False, figures=False)["radii"]
+    (cell,) = radii
+    (same,) = [r for r in rows if r["speed"] == 0.4 and r["friction"] == "dry"]
+    assert cell.gait_file == same["gait_file"] and cell.criterion == same["criterion"]
+
+
+def test_second_pass_is_warm_started_and_never_worse(tmp_path):
+    """Optimizers without exact derivatives (here slsqp-fd) get the second, warm-started pass."""
+    from rollingknee.studies import run_cases
+
+    settings = dataclasses.replace(FAST, optimizer="slsqp-fd", dry_friction_rule="sampled",
+                                   trajectory="spline")
+    cases = [Case(0.4), Case(0.8)]
+    rows = run_cases(cases, settings, tmp_path, workers=1, progress=False, study="speed")
+    for r in rows:
+        doc = json.loads((tmp_path / r.gait_file).read_text())
         opt = doc["optimizer"]
-        assert r["gait_file"].startswith("speed/gaits/")
+        assert r.gait_file.startswith("speed/gaits/")
         assert len(opt["warm_starts"]) >= 1
         assert doc["criterion"] <= opt["pass1_criterion"] + 1e-12
-        first = json.loads((out / "gaits" / Path(r["gait_file"]).name).read_text())
+        first = json.loads((tmp_path / "gaits" / Path(r.gait_file).name).read_text())
         assert first["criterion"] == opt["pass1_criterion"]
 
 

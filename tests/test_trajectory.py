@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rollingknee.dynamics import kinematics as kin
 from rollingknee.errors import ParameterError
 from rollingknee.gait import (
     CONSTRAINT_NAMES,
@@ -13,6 +14,8 @@ from rollingknee.gait import (
     Constraint,
     CubicSplineStep,
     GaitProblem,
+    JointSplineStep,
+    joint_parameters,
     trajectory_family,
 )
 from rollingknee.gait.constraints import CONSTRAINT_SPECS
@@ -59,3 +62,89 @@ def test_constraint_bounds_and_tolerance():
     inside = Constraint(spec, np.array([-0.5e-3, 2.0]), scale=1.0)
     assert inside.satisfied()  # within the 1 mN tolerance
     assert Constraint(spec, np.zeros(0), scale=1.0).worst_margin == -np.inf
+
+
+# -- the joint-coordinate family: the paper's steps in other coordinates ------------------------
+@pytest.mark.parametrize("knee", ["rolling", "rolling_asym", "revolute"])
+@pytest.mark.parametrize("stance", ["right", "left"])
+def test_joint_family_gives_the_paper_family_steps(knee, stance, request):
+    """Two formulations of one step: the paper's task-coordinate knots through the IGM, and the
+    same knots in joint coordinates (the triangle of the ankles for the pre-impact pose) give
+    the same motion, dynamics, impact and criterion."""
+    biped = request.getfixturevalue(knee)
+    rng = np.random.default_rng(7)
+    for v in (0.3, 0.8):
+        paper = GaitProblem(biped, v, stance=stance, n_samples=41, family=CubicSplineStep())
+        joint = GaitProblem(biped, v, stance=stance, n_samples=41, family=JointSplineStep())
+        for _ in range(3):
+            p = paper.initial_parameters() + 0.3 * paper.parameter_scales() * rng.normal(size=17)
+            a = paper.evaluate(p)
+            if not a.ok:
+                continue
+            b = joint.evaluate(joint_parameters(biped, p))
+            assert b.ok, b.error
+            np.testing.assert_allclose(b.theta, a.theta, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-10)
+            np.testing.assert_allclose(b.impact.v_plus, a.impact.v_plus, rtol=0, atol=1e-9)
+            assert b.criterion == pytest.approx(a.criterion, rel=1e-10)
+            np.testing.assert_allclose(b.path_constraints, a.path_constraints, rtol=0, atol=1e-7)
+
+
+def test_joint_family_initial_step_is_the_paper_one(rolling):
+    for v in (0.2, 0.5, 1.0):
+        fam = JointSplineStep()
+        p = fam.initial(rolling, v)
+        paper = CubicSplineStep().initial(rolling, v)
+        np.testing.assert_allclose(p, joint_parameters(rolling, paper))
+        box = fam.bounds(rolling, v)
+        assert np.all((box[:, 0] <= p) & (p <= box[:, 1])) and fam.domain_error(p) == ""
+        assert fam.param_names[0] == "step_length_m" and fam.param_names[16] == "junction_fraction"
+        assert len(set(fam.param_names)) == 17
+        assert all(s.unit in {"m", "rad", "rad/s", "-"} and s.meaning for s in fam.params)
+
+
+@pytest.mark.parametrize("knee", ["rolling", "revolute"])
+def test_joint_family_pre_impact_pose_lands_the_swing_foot(knee, request):
+    """θ(T) from (d, φ_stance, φ_swing, q6): the forward kinematics put the swing ankle at
+    (d, hp) with the foot flat, the trunk at q6, the hip where the base says, and the knees at
+    the flexions asked for — straight knees included."""
+    biped = request.getfixturevalue(knee)
+    problem = GaitProblem(biped, 0.5, family=JointSplineStep())
+    hp = biped.params.foot.ankle_height_m
+    for phi_st, phi_sw in ((0.0, 0.0), (0.2, 0.0), (0.05, 0.6)):
+        p = problem.initial_parameters()
+        p[1], p[2], p[3] = phi_st, phi_sw, 0.1
+        b = problem.family.boundary(problem, p)
+        task = kin.task_from_theta(biped, b.theta_final)[0]
+        np.testing.assert_allclose(task[2:], [0.1, p[0], hp, 0.0], atol=1e-12)
+        np.testing.assert_allclose(task[:2], b.q_final[:2], atol=1e-12)
+        angles = kin.angles_from_theta(biped, b.theta_final)
+        np.testing.assert_allclose([angles[2] - angles[1], angles[3] - angles[4]],
+                                   [phi_st, phi_sw], atol=1e-12)
+
+
+def test_joint_family_is_smooth_at_a_straight_knee(rolling):
+    """Where the paper's coordinates are singular (swing knee straight at impact, task Jacobian
+    of rank 5), the joint family's derivatives exist and match central differences."""
+    problem = GaitProblem(rolling, 0.5, n_samples=41, family=JointSplineStep())
+    p = problem.initial_parameters()
+    p[2], p[16] = 0.0, 0.47  # straight swing knee; junction off a sample
+    theta_f = problem.family.boundary(problem, p).theta_final
+    assert abs(np.linalg.det(kin.task_jacobian(rolling, theta_f))) < 1e-12
+    ev = problem.evaluate(p, derivatives=True)
+    assert ev.ok
+    scale = problem.parameter_scales()
+    for k in (0, 1, 2, 3, 10, 14):
+        h = 1e-6 * scale[k]
+        e = np.zeros(17)
+        e[k] = h
+        fd = (problem.evaluate(p + e).criterion - problem.evaluate(p - e).criterion) / (2 * h)
+        assert ev.criterion_grad[k] == pytest.approx(fd, rel=1e-5, abs=1e-6 * abs(fd) + 1e-9)
+
+
+def test_joint_family_out_of_reach_is_an_invalid_step(rolling):
+    problem = GaitProblem(rolling, 0.5, family=JointSplineStep())
+    p = problem.initial_parameters()
+    p[0] = 1.5  # the two legs cannot span 1.5 m
+    ev = problem.evaluate(p)
+    assert not ev.ok and "unreachable" in ev.error

@@ -125,7 +125,7 @@ def _cmd_urdf(args: argparse.Namespace) -> int:
 
 
 def _cmd_optimize(args: argparse.Namespace) -> int:
-    from ..gait import GaitProblem
+    from ..gait import GaitProblem, trajectory_family
     from ..gait.file import save_gait
     from ..gait.summary import gait_summary
     from ..optim import optimize_gait
@@ -138,6 +138,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         dry_friction=not args.no_dry_friction,
         n_samples=args.samples,
         dry_friction_rule=args.dry_friction_rule,
+        family=trajectory_family(args.trajectory),
     )
     result = optimize_gait(
         problem,
@@ -210,7 +211,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
         load_robot(args.robot)  # fail now, with one line, not in a worker
     settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
                              starts=args.starts, samples=args.samples,
-                             dry_friction_rule=args.dry_friction_rule)
+                             dry_friction_rule=args.dry_friction_rule,
+                             trajectory=args.trajectory)
     out = Path(args.out)
     results = run_study(
         args.study, out,
@@ -240,6 +242,20 @@ def _cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_method_options(p: argparse.ArgumentParser) -> None:
+    """--dry-friction-rule and --trajectory, choices from the package's registries."""
+    from ..gait import DEFAULT_TRAJECTORY, TRAJECTORY_FAMILIES
+    from ..gait.problem import DRY_FRICTION_RULES
+
+    p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
+                   help="∫cs|θ̇|dt: 'total-variation' (exact, default) or 'sampled' (the "
+                        "paper's trapezoid of |θ̇|, kinked: for the finite-difference optimizer)")
+    p.add_argument("--trajectory", default=DEFAULT_TRAJECTORY, choices=tuple(TRAJECTORY_FAMILIES),
+                   help="trajectory family: 'joint-spline' (default: the paper's two cubic pieces "
+                        "with knots in joint coordinates, smooth at a straight knee) or 'spline' "
+                        "(the same steps with the paper's task-coordinate knots)")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with the package's one-line errors (exit status 2, no usage dump)."""
 
@@ -250,8 +266,7 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
-    from ..gait.problem import DRY_FRICTION_RULES
-    from ..optim import DEFAULT_OPTIMIZER, OPTIMIZERS
+    from ..optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS, OPTIMIZERS
     from ..studies.cases import STUDIES
 
     parser = _Parser(
@@ -275,13 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_robot_options(p)
     p.add_argument("--speed", type=float, required=True, help="walking speed [m/s]")
     p.add_argument("--no-dry-friction", action="store_true", help="set cs = 0 at every joint")
-    p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
-                   help="∫cs|θ̇|dt: 'sampled' (the paper's trapezoid, default) or "
-                        "'total-variation' (exact; smooth for the exact-derivative optimizers)")
+    _add_method_options(p)
     p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
                    help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0, help="seed of the multi-start (default 0)")
-    p.add_argument("--starts", type=int, default=3, help="number of starts (default 3)")
+    p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
+                   help=f"number of starts (default {DEFAULT_STARTS})")
     p.add_argument("--samples", type=int, default=201, help="time samples per step (201)")
     p.add_argument(
         "--stance",
@@ -326,10 +340,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
                    help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--starts", type=int, default=3)
+    p.add_argument("--starts", type=int, default=DEFAULT_STARTS)
     p.add_argument("--samples", type=int, default=201)
-    p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
-                   help="∫cs|θ̇|dt: 'sampled' (default) or 'total-variation' (exact)")
+    _add_method_options(p)
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the cases on this Dask distributed scheduler")

@@ -12,8 +12,16 @@ import numpy as np
 from ..errors import ParameterError
 from ..robot.biped import Biped
 from .constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS, CONSTRAINT_TOL, Constraint
-from .cubic_spline import JUNCTION_BOUNDS, PAPER_PARAMS, CubicSplineStep, clamped_spline
+from .cubic_spline import (
+    JUNCTION_BOUNDS,
+    PAPER_PARAMS,
+    CubicSplineStep,
+    StepBoundary,
+    TwoPieceSpline,
+    clamped_spline,
+)
 from .evaluation import IGM_ERROR, PENALTY_K, GaitEvaluation, trapezoid
+from .joint_spline import JOINT_PARAMS, JointSplineStep, joint_parameters
 from .problem import DEFAULT_SAMPLES, GaitProblem, max_speed_mps
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily
 
@@ -22,7 +30,9 @@ __all__ = [
     "CONSTRAINT_SPECS",
     "CONSTRAINT_TOL",
     "DEFAULT_SAMPLES",
+    "DEFAULT_TRAJECTORY",
     "IGM_ERROR",
+    "JOINT_PARAMS",
     "JUNCTION_BOUNDS",
     "PARAM_NAMES",
     "PENALTY_K",
@@ -31,11 +41,15 @@ __all__ = [
     "CubicSplineStep",
     "GaitEvaluation",
     "GaitProblem",
+    "JointSplineStep",
     "ParamSpec",
+    "StepBoundary",
     "StepMotion",
     "TrajectoryFamily",
+    "TwoPieceSpline",
     "clamped_spline",
     "initial_parameters",
+    "joint_parameters",
     "max_speed_mps",
     "trajectory_family",
     "trapezoid",
@@ -45,7 +59,13 @@ __all__ = [
 PARAM_NAMES = tuple(s.name for s in PAPER_PARAMS)
 
 #: Registry of trajectory families: name -> class.
-TRAJECTORY_FAMILIES: dict[str, type[TrajectoryFamily]] = {CubicSplineStep.name: CubicSplineStep}
+TRAJECTORY_FAMILIES: dict[str, type[TrajectoryFamily]] = {
+    f.name: f for f in (CubicSplineStep, JointSplineStep)
+}
+
+
+#: The family a problem uses unless told (:class:`GaitProblem`'s default).
+DEFAULT_TRAJECTORY = JointSplineStep.name
 
 
 def trajectory_family(name: str) -> TrajectoryFamily:

@@ -20,6 +20,8 @@ landing foot's pose, plus d and t_m: 6 + 3 + 6 + 1 + 1 = 17.
 from __future__ import annotations
 
 import math
+from abc import abstractmethod
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -36,6 +38,8 @@ __all__ = [
     "JUNCTION_BOUNDS",
     "PAPER_PARAMS",
     "CubicSplineStep",
+    "StepBoundary",
+    "TwoPieceSpline",
     "clamped_spline",
     "spline_total_variation",
 ]
@@ -157,23 +161,95 @@ def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
     return total
 
 
-class CubicSplineStep(TrajectoryFamily):
-    """The paper's family: two C2 cubic pieces per joint, 17 parameters (:data:`PAPER_PARAMS`)."""
+@dataclass(frozen=True, eq=False)
+class StepBoundary:
+    """What a two-piece spline step is built from, besides d and t_m/T: the joint angles at the
+    junction and just before the impact, the joint rates before it, and the pre-impact Pinocchio
+    state (its base from the same configuration).  With ``derivatives``, each ``*_jac`` is the
+    derivative w.r.t. the family's parameters (rows × parameters, per parameter unit)."""
+
+    theta_mid: np.ndarray  #: θ(t_m) (6,) [rad]
+    theta_final: np.ndarray  #: θ(T) (6,) [rad]
+    omega_final: np.ndarray  #: θ̇(T) (6,) [rad/s]
+    q_final: np.ndarray  #: Pinocchio configuration just before the impact (9,)
+    v_final: np.ndarray  #: Pinocchio velocity just before the impact (9,)
+    theta_mid_jac: np.ndarray | None = None  #: (6, n)
+    theta_final_jac: np.ndarray | None = None  #: (6, n)
+    omega_final_jac: np.ndarray | None = None  #: (6, n)
+    q_final_jac: np.ndarray | None = None  #: (9, n)
+    v_final_jac: np.ndarray | None = None  #: (9, n)
+
+
+class TwoPieceSpline(TrajectoryFamily):
+    """Families whose joint angles are two clamped C2 cubic pieces on (0, t_m, T), closed by the
+    plastic impact and the leg swap; they differ in how their parameters give the junction and
+    final knots (:meth:`boundary`).  Parameter 0 is the step length d [m] and parameter 16 the
+    junction t_m / T in every such family (the derivatives rely on it)."""
+
+    #: vector positions of d and t_m / T
+    STEP_LENGTH_INDEX: ClassVar[int] = 0
+    JUNCTION_INDEX: ClassVar[int] = 16
+
+    def step_length_m(self, params: np.ndarray) -> float:
+        return float(params[self.STEP_LENGTH_INDEX])
+
+    def domain_error(self, params: np.ndarray) -> str:
+        d, frac = self.step_length_m(params), float(params[self.JUNCTION_INDEX])
+        if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:
+            return f"step length {d:g} m or junction {frac:g} out of range"
+        return ""
+
+    #: junction fractions of :meth:`characteristic_starts`
+    START_JUNCTIONS: ClassVar[tuple[float, ...]] = (0.3, 0.7)
+
+    def characteristic_starts(self, params: np.ndarray) -> list[np.ndarray]:
+        """The step with its junction early and late (t_m/T = 0.3, 0.7): optima of these
+        families put the junction at one end of its range or the other (two basins, often a few
+        % apart in C), and a start at the middle reaches only one of them."""
+        out = []
+        for frac in self.START_JUNCTIONS:
+            p = np.array(params, dtype=float)
+            p[self.JUNCTION_INDEX] = frac
+            out.append(p)
+        return out
+
+    @abstractmethod
+    def boundary(self, problem: GaitProblem, p: np.ndarray,
+                 derivatives: bool = False) -> StepBoundary:
+        """The junction and pre-impact knots of parameters ``p`` (raises
+        :class:`~rollingknee.errors.UnreachableError` when they describe no valid pose)."""
+
+    def knots(self, problem: GaitProblem, p: np.ndarray):
+        """θ at the knots and the end slopes (boundary, impact, swap), and the impact."""
+        b = self.boundary(problem, p)
+        impact = plastic_impact(problem.biped, b.q_final, b.v_final, landing_side=problem.swing)
+        q0, v0 = swap_legs(b.q_final, impact.v_plus, self.step_length_m(p))
+        idx = problem.actuated_index
+        return q0[idx], v0[idx], b.theta_mid, b.theta_final, b.omega_final, impact
+
+    def motion(self, problem: GaitProblem, params: np.ndarray, unit_grid: np.ndarray) -> StepMotion:
+        p = params
+        theta_0, omega_0, theta_m, theta_f, omega_f, impact = self.knots(problem, p)
+        T = self.step_length_m(p) / problem.speed_mps
+        t = T * unit_grid
+        knots = np.array([0.0, float(p[self.JUNCTION_INDEX]) * T, T])
+        values = np.vstack([theta_0, theta_m, theta_f])
+        th, dth, ddth = clamped_spline(knots, values, omega_0, omega_f, t)
+        return StepMotion(
+            t=t, theta=th, theta_dot=dth, theta_ddot=ddth, impact=impact,
+            total_variation_of=lambda: spline_total_variation(knots, values, omega_0, omega_f),
+        )
+
+
+class CubicSplineStep(TwoPieceSpline):
+    """The paper's family: two C2 cubic pieces per joint, 17 parameters (:data:`PAPER_PARAMS`),
+    the knots in task coordinates through the IGM."""
 
     name: ClassVar[str] = "spline"
 
     @property
     def params(self) -> tuple[ParamSpec, ...]:
         return PAPER_PARAMS
-
-    def step_length_m(self, params: np.ndarray) -> float:
-        return float(params[0])
-
-    def domain_error(self, params: np.ndarray) -> str:
-        d, frac = float(params[0]), float(params[16])
-        if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:
-            return f"step length {d:g} m or junction {frac:g} out of range"
-        return ""
 
     def initial(self, biped: Biped, speed_mps: float) -> np.ndarray:
         """Step length grows with speed (d = l (0.42 + 0.28 v / sqrt(g l))), the hip is midway
@@ -193,33 +269,40 @@ class CubicSplineStep(TrajectoryFamily):
             0.5,
         ])
 
-    def knots(self, problem: GaitProblem, p: np.ndarray):
-        """θ at the knots and the end slopes (IGM, impact, swap), and the impact."""
+    def boundary(self, problem: GaitProblem, p: np.ndarray,
+                 derivatives: bool = False) -> StepBoundary:
+        """Knots by the IGM of both legs; the base straight from the task coordinates (hip,
+        −trunk angle).  Derivatives by the implicit function theorem, J dθ = d(task)."""
         biped = problem.biped
         hp = biped.params.foot.ankle_height_m
         d = p[0]
-        final_task = np.array([p[1], p[2], p[3], d, hp, 0.0])
-        theta_f = kin.theta_from_task(biped, final_task)
+        theta_f = kin.theta_from_task(biped, np.array([p[1], p[2], p[3], d, hp, 0.0]))
         theta_m = kin.theta_from_task(biped, p[4:10])
-        omega_f = np.linalg.solve(kin.task_jacobian(biped, theta_f), p[10:16])
+        J = kin.task_jacobian(biped, theta_f)
+        omega_f = np.linalg.solve(J, p[10:16])
         idx = problem.actuated_index
-        # the final Pinocchio state straight from its task coordinates: base = (hip, -trunk angle)
         qf, vf = np.empty(9), np.empty(9)
         qf[:3] = (p[1], p[2], -p[3])
         vf[:3] = (p[10], p[11], -p[12])
         qf[idx], vf[idx] = theta_f, omega_f
-        impact = plastic_impact(biped, qf, vf, landing_side=problem.swing)
-        q0, v0 = swap_legs(qf, impact.v_plus, d)
-        return q0[idx], v0[idx], theta_m, theta_f, omega_f, impact
-
-    def motion(self, problem: GaitProblem, params: np.ndarray, unit_grid: np.ndarray) -> StepMotion:
-        p = params
-        theta_0, omega_0, theta_m, theta_f, omega_f, impact = self.knots(problem, p)
-        T = float(p[0]) / problem.speed_mps
-        t = T * unit_grid
-        knots, values = np.array([0.0, float(p[16]) * T, T]), np.vstack([theta_0, theta_m, theta_f])
-        th, dth, ddth = clamped_spline(knots, values, omega_0, omega_f, t)
-        return StepMotion(
-            t=t, theta=th, theta_dot=dth, theta_ddot=ddth, impact=impact,
-            total_variation_of=lambda: spline_total_variation(knots, values, omega_0, omega_f),
-        )
+        if not derivatives:
+            return StepBoundary(theta_m, theta_f, omega_f, qf, vf)
+        n = self.size
+        # the landing ankle is at (d, hp), foot flat
+        J_inv = np.linalg.inv(J)
+        dtheta_f = np.zeros((6, n))
+        dtheta_f[:, [1, 2, 3, 0]] = J_inv[:, :4]
+        dtheta_m = np.zeros((6, n))
+        dtheta_m[:, 4:10] = np.linalg.inv(kin.task_jacobian(biped, theta_m))
+        # ω_f = J⁻¹ ṗ: dω = J⁻¹ (dṗ - (∂J/∂θ ω) dθ); the trunk and foot rows of J are constant
+        dJ_omega = np.zeros((6, 6))
+        dJ_omega[0:2] = kin.swing_chain(biped, "hip").hessian(theta_f) @ omega_f
+        dJ_omega[3:5] = kin.swing_chain(biped, "ankle").hessian(theta_f) @ omega_f
+        domega_f = -J_inv @ (dJ_omega @ dtheta_f)
+        domega_f[:, 10:16] += J_inv
+        dqf, dvf = np.zeros((9, n)), np.zeros((9, n))
+        dqf[0, 1] = dqf[1, 2] = dvf[0, 10] = dvf[1, 11] = 1.0
+        dqf[2, 3] = dvf[2, 12] = -1.0
+        dqf[idx], dvf[idx] = dtheta_f, domega_f
+        return StepBoundary(theta_m, theta_f, omega_f, qf, vf,
+                            dtheta_m, dtheta_f, domega_f, dqf, dvf)

@@ -44,6 +44,7 @@ The Joule and viscous terms use the trapezoid on the samples under both rules.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import TYPE_CHECKING
@@ -55,15 +56,15 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import ImpactResult, plastic_impact, swap_legs
 from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
-from .cubic_spline import JUNCTION_BOUNDS
+from .cubic_spline import TwoPieceSpline
 from .evaluation import N_PATH
+from .problem import DRY_FRICTION_RULES
 
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
 __all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
 
-DRY_FRICTION_RULES = ("total-variation", "sampled")
 NP = 17  #: number of gait parameters
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
 
@@ -91,6 +92,18 @@ class GaitDerivatives:
     #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s]) right after the impact
     impact: np.ndarray = field(default_factory=lambda: np.zeros(3))
     impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((3, NP)))  #: d(impact)/dp
+    #: what :class:`~rollingknee.gait.GaitEvaluation` holds besides, from the same computation
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: sample times (N,) [s]
+    #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
+    motion: np.ndarray = field(default_factory=lambda: np.zeros((0, 18)))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros((0, 9)))  #: RNEA forces (N, 9)
+    torque: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))  #: Γ (N, 6) [N·m]
+    #: (F1x [N], F1z [N], Cy [N·m]) (N, 3) at the stance sole point
+    grf: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    sole_xz: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  #: stance sole (N, 2)
+    impact_result: ImpactResult | None = None  #: the plastic impact closing the step
+    #: computes ∫₀ᵀ |θ̇ᵢ| dt (6,) [rad] exactly, on request
+    total_variation_of: Callable[[], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def impact_constraints(self) -> np.ndarray:
@@ -119,9 +132,11 @@ def evaluate_derivatives(
         raise ParameterError(
             "dry_friction_rule", dry_friction_rule, " or ".join(DRY_FRICTION_RULES)
         )
-    d, frac = float(p[0]), float(p[16])
-    if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:
-        msg = f"step length {d:g} m or junction {frac:g} out of range"
+    if not isinstance(problem.family, TwoPieceSpline):
+        raise ParameterError("trajectory", problem.family.name,
+                             "a two-piece spline family (exact derivatives exist for those)")
+    msg = problem.family.domain_error(p)
+    if msg:
         return GaitDerivatives(problem, p, ok=False, error=msg, dry_friction_rule=dry_friction_rule)
     try:
         knots = _knot_derivatives(problem, p)
@@ -132,7 +147,9 @@ def evaluate_derivatives(
     smp = _samples(problem, p, knots, n_samples or problem.n_samples)
     dyn = _dynamics(problem.biped, problem.stance, smp)
     path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
-    criterion, grad, dry = _criterion(problem, p, smp, dyn, dry_friction_rule)
+    criterion, grad, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
+    hip = smp.hip[:, 0:2]
+    grf = np.column_stack([dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy])
     return GaitDerivatives(
         problem,
         p,
@@ -145,6 +162,15 @@ def evaluate_derivatives(
         path_jac=path_jac,
         impact=knots.impact,
         impact_jac=knots.impact_jac,
+        t=smp.t,
+        motion=smp.x,
+        tau=dyn.tau,
+        torque=dyn.torque,
+        grf=grf,
+        sole_xz=hip + dyn.lever[:, :, 0],
+        impact_result=knots.impact_result,
+        total_variation_of=(lambda: tv) if tv is not None else
+        (lambda: _total_variation(*smp.spline)[0]),
     )
 
 
@@ -155,44 +181,25 @@ class _Knots:
     jac: np.ndarray  #: (5, 6, 17)
     impact: np.ndarray  #: (3,) see GaitDerivatives.impact
     impact_jac: np.ndarray  #: (3, 17)
+    impact_result: ImpactResult  #: the impact itself
 
 
 def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
-    """The spline's knot data as ``CubicSplineStep.knots`` computes them, with their Jacobians."""
+    """The spline's knot data as ``TwoPieceSpline.knots`` computes them, with their Jacobians:
+    the family's boundary, then the impact and the leg swap."""
     biped = problem.biped
-    d, hp = p[0], biped.params.foot.ankle_height_m
-    theta_f = kin.theta_from_task(biped, np.array([p[1], p[2], p[3], d, hp, 0.0]))
-    theta_m = kin.theta_from_task(biped, p[4:10])
-    J = kin.task_jacobian(biped, theta_f)
-    omega_f = np.linalg.solve(J, p[10:16])  # as gait._knots does
-    # implicit function theorem: J dθ = d(task); the landing ankle is at (d, hp), foot flat
-    J_inv = np.linalg.inv(J)
-    dtheta_f = np.zeros((6, NP))
-    dtheta_f[:, [1, 2, 3, 0]] = J_inv[:, :4]
-    dtheta_m = np.zeros((6, NP))
-    dtheta_m[:, 4:10] = np.linalg.inv(kin.task_jacobian(biped, theta_m))
-    # ω_f = J⁻¹ ṗ: dω = J⁻¹ (dṗ - (∂J/∂θ ω) dθ); the trunk and foot rows of J are constant
-    dJ_omega = np.zeros((6, 6))
-    dJ_omega[0:2] = kin.swing_chain(biped, "hip").hessian(theta_f) @ omega_f
-    dJ_omega[3:5] = kin.swing_chain(biped, "ankle").hessian(theta_f) @ omega_f
-    domega_f = -J_inv @ (dJ_omega @ dtheta_f)
-    domega_f[:, 10:16] += J_inv
-    idx = problem.actuated_index
-    qf, vf = np.empty(9), np.empty(9)
-    qf[:3] = (p[1], p[2], -p[3])
-    vf[:3] = (p[10], p[11], -p[12])
-    qf[idx], vf[idx] = theta_f, omega_f
-    dqf, dvf = np.zeros((9, NP)), np.zeros((9, NP))
-    dqf[0, 1] = dqf[1, 2] = dvf[0, 10] = dvf[1, 11] = 1.0
-    dqf[2, 3] = dvf[2, 12] = -1.0
-    dqf[idx], dvf[idx] = dtheta_f, domega_f
-    impact = plastic_impact(biped, qf, vf, landing_side=problem.swing)
-    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, dqf, dvf)
-    q0, v0 = swap_legs(qf, impact.v_plus, d)
+    b = problem.family.boundary(problem, p, derivatives=True)
+    impact = plastic_impact(biped, b.q_final, b.v_final, landing_side=problem.swing)
+    dv_plus, imp, imp_jac = _impact_derivatives(
+        biped, problem.stance, impact, b.q_final_jac, b.v_final_jac
+    )
+    q0, v0 = swap_legs(b.q_final, impact.v_plus, problem.family.step_length_m(p))
     # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
-    values = np.stack([q0[idx], theta_m, theta_f, v0[idx], omega_f])
-    jac = np.stack([dqf[_SWAP][idx], dtheta_m, dtheta_f, dv_plus[_SWAP][idx], domega_f])
-    return _Knots(values, jac, imp, imp_jac)
+    idx = problem.actuated_index
+    values = np.stack([q0[idx], b.theta_mid, b.theta_final, v0[idx], b.omega_final])
+    jac = np.stack([b.q_final_jac[_SWAP][idx], b.theta_mid_jac, b.theta_final_jac,
+                    dv_plus[_SWAP][idx], b.omega_final_jac])
+    return _Knots(values, jac, imp, imp_jac, impact)
 
 
 @lru_cache(maxsize=64)
@@ -658,8 +665,9 @@ def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
 
 def _criterion(
     problem: GaitProblem, p: np.ndarray, smp: _Samples, dyn: _Dynamics, rule: str
-) -> tuple[float, np.ndarray, float]:
-    """C [J/m], its gradient (17,) and its dry-friction part [J/m].
+) -> tuple[float, np.ndarray, float, np.ndarray | None]:
+    """C [J/m], its gradient (17,), its dry-friction part [J/m] and (total-variation rule) the
+    total variation of each joint (6,) [rad].
 
     2/d times a trapezoid in t = T u is 2/v times one in u, so the trapezoid's terms have no
     explicit d; the total variation's has."""
@@ -676,10 +684,10 @@ def _criterion(
         # the sum of gait._evaluate, term for term, for the same rounding
         power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
         dry = 2.0 / d * _trapezoid(np.abs(dth) @ cs, t)
-        return 2.0 / d * _trapezoid(power, t), grad, dry
+        return 2.0 / d * _trapezoid(power, t), grad, dry, None
     tv, d_tv = _total_variation(*smp.spline)
     dry = 2.0 / d * float(cs @ tv)
     grad += 2.0 / d * (cs @ d_tv)
     grad[0] -= dry / d
     joule_viscous = (torque**2) @ kj + (dth**2) @ fv
-    return 2.0 / d * _trapezoid(joule_viscous, t) + dry, grad, dry
+    return 2.0 / d * _trapezoid(joule_viscous, t) + dry, grad, dry, tv

@@ -20,7 +20,6 @@ when the IGM fails.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
@@ -201,6 +200,8 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     family = problem.family
     if p.shape != (family.size,) or not np.all(np.isfinite(p)):
         raise ParameterError("params", p.tolist(), f"{family.size} finite numbers")
+    if derivatives:
+        return _evaluate_with_derivatives(problem, p, n)
     biped = problem.biped
     error = family.domain_error(p)
     if error:
@@ -222,28 +223,47 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     else:  # exact: ∫ cs |θ̇| dt = cs · (total variation of θ)
         power = (dyn.torque**2) @ kj + (dth**2) @ fv
         criterion = 2.0 / d * (trapezoid(power, t) + float(cs @ m.total_variation))
+    return GaitEvaluation(
+        problem=problem, params=p, ok=True, t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
+        q=q, v=v, a=a, dynamics=dyn, impact=impact, swing_heel_z=heel_z, swing_toe_z=toe_z,
+        path_constraints=path, impact_constraints=impact_c, criterion=criterion,
+        penalized=_penalized(criterion, path, impact_c, t, d), motion=m,
+    )
+
+
+def _penalized(criterion: float, path: np.ndarray, impact_c: np.ndarray, t: np.ndarray,
+               d: float) -> float:
+    """C_E of eq. 17 (module docstring) [J/m]."""
     viol_path = np.abs(path) - path
     viol_path[5:7, [0, -1]] = 0.0  # touchdown samples: the foot is on the ground by construction
     pen_path = PENALTY_K * _penalty(viol_path).sum(axis=0)
     pen_impact = PENALTY_K * float(_penalty(np.abs(impact_c) - impact_c).sum())
-    penalized = criterion + 2.0 / d * trapezoid(pen_path, t) + pen_impact
-    ev = GaitEvaluation(
-        problem=problem, params=p, ok=True, t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
-        q=q, v=v, a=a, dynamics=dyn, impact=impact, swing_heel_z=heel_z, swing_toe_z=toe_z,
-        path_constraints=path, impact_constraints=impact_c, criterion=criterion,
-        penalized=penalized, motion=m,
-    )
-    return _with_derivatives(ev, n) if derivatives else ev
+    return criterion + 2.0 / d * trapezoid(pen_path, t) + pen_impact
 
 
-def _with_derivatives(ev: GaitEvaluation, n: int) -> GaitEvaluation:
-    """``ev`` with the exact gradient of C and the Jacobians of Ψ
-    (:mod:`rollingknee.gait.derivatives`)."""
+def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
+    """The step, its exact gradient of C and Jacobians of Ψ, all from one pass of
+    :mod:`rollingknee.gait.derivatives` (the same formulas as :func:`evaluate`; a test compares
+    the two to rounding)."""
     from .derivatives import evaluate_derivatives
 
-    pr = ev.problem
-    der = evaluate_derivatives(pr, ev.params, n, pr.dry_friction_rule)
-    if not der.ok:  # cannot happen where the plain evaluation succeeded: same IGM, same checks
-        raise RuntimeError(f"derivatives failed where the evaluation did not: {der.error}")
-    return dataclasses.replace(ev, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
-                               impact_jac=der.impact_constraints_jac)
+    der = evaluate_derivatives(problem, p, n, problem.dry_friction_rule)
+    if not der.ok:
+        return GaitEvaluation(problem, p, ok=False, error=der.error, penalized=IGM_ERROR)
+    assert der.impact_result is not None and der.total_variation_of is not None
+    x, t = der.motion, der.t
+    th, dth, ddth = x[:, 0:6], x[:, 6:12], x[:, 12:18]
+    q, v, a = kin.pinocchio_state(problem.biped, problem.stance, th, dth, ddth)
+    dyn = SupportDynamics(torque=der.torque, grf=der.grf, sole_xz=der.sole_xz, tau=der.tau)
+    motion = StepMotion(t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
+                        impact=der.impact_result, total_variation_of=der.total_variation_of)
+    path, impact_c = der.path, der.impact_constraints
+    d = problem.family.step_length_m(p)
+    return GaitEvaluation(
+        problem=problem, params=p, ok=True, t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
+        q=q, v=v, a=a, dynamics=dyn, impact=der.impact_result, swing_heel_z=path[5],
+        swing_toe_z=path[6], path_constraints=path, impact_constraints=impact_c,
+        criterion=der.criterion, penalized=_penalized(der.criterion, path, impact_c, t, d),
+        motion=motion, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
+        impact_jac=der.impact_constraints_jac,
+    )

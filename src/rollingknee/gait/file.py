@@ -146,6 +146,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "kkt_residual": result.kkt_residual,
             "start_criteria": list(result.start_criteria),
             "starts_agreeing_0.1%": result.starts_agreeing,
+            "search_samples": result.search_samples,
         },
         "units": {
             "t": "s",

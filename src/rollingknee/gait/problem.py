@@ -11,18 +11,18 @@ import numpy as np
 from ..errors import ParameterError
 from ..robot.biped import GRAVITY, Biped
 from ..robot.layout import check_side, other_side
-from .cubic_spline import CubicSplineStep
 from .evaluation import GaitEvaluation, evaluate
+from .joint_spline import JointSplineStep
 from .trajectory import TrajectoryFamily
 
 __all__ = ["DEFAULT_SAMPLES", "DRY_FRICTION_RULES", "GaitProblem", "max_speed_mps"]
 
 DEFAULT_SAMPLES = 201
-#: How ∫ cs |θ̇| dt is computed: the paper's trapezoid of |θ̇| on the samples (the default, that
-#: of every published number here; kinks whenever a sample's θ̇ changes sign), or exactly, cs
-#: times the total variation of θ over the step (smooth in the parameters wherever no root of
-#: θ̇ is double: what the exact-derivative optimizers want).
-DRY_FRICTION_RULES = ("sampled", "total-variation")
+#: How ∫ cs |θ̇| dt is computed: exactly, cs times the total variation of θ over the step (the
+#: default: smooth in the parameters wherever no root of θ̇ is double, what the exact-derivative
+#: optimizers want), or the paper's trapezoid of |θ̇| on the samples (kinks whenever a sample's
+#: θ̇ changes sign; that of the golden files and of the finite-difference optimizer's numbers).
+DRY_FRICTION_RULES = ("total-variation", "sampled")
 
 
 def max_speed_mps(biped: Biped) -> float:
@@ -42,7 +42,7 @@ class GaitProblem:
     stance: str = "right"
     dry_friction: bool = True
     n_samples: int = DEFAULT_SAMPLES
-    family: TrajectoryFamily = field(default_factory=CubicSplineStep)
+    family: TrajectoryFamily = field(default_factory=JointSplineStep)
     dry_friction_rule: str = DRY_FRICTION_RULES[0]
 
     def __post_init__(self) -> None:

@@ -112,6 +112,11 @@ class TrajectoryFamily(ABC):
     def initial(self, biped: Biped, speed_mps: float) -> np.ndarray:
         """A starting step for any speed (no per-speed tuning)."""
 
+    def characteristic_starts(self, params: np.ndarray) -> list[np.ndarray]:
+        """Starting points an optimizer should try besides ``params`` (the family's initial
+        step): variants that reach the family's distinct basins (none by default)."""
+        return []
+
     @abstractmethod
     def step_length_m(self, params: np.ndarray) -> float:
         """d [m]: the landing ankle's abscissa."""

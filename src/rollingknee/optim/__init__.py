@@ -17,6 +17,7 @@ from .scipy_backend import NelderMead, Slsqp, SlsqpFiniteDifference
 __all__ = [
     "BACKENDS",
     "DEFAULT_OPTIMIZER",
+    "DEFAULT_STARTS",
     "OPTIMIZERS",
     "BackendRun",
     "Objective",
@@ -46,9 +47,9 @@ if importlib.util.find_spec("casadi") is not None:  # IPOPT comes with the casad
 
     _register(Ipopt)
 
-#: The default stays finite-difference SLSQP until the exact-derivative backends beat it on
-#: the benchmark (benchmarks/run.py; README, Benchmarks).
-DEFAULT_OPTIMIZER = "slsqp-fd"
+#: The default: SLSQP on the exact derivatives, the backend that reaches the lowest criterion
+#: fastest on the benchmark (benchmarks/run.py; README, Benchmarks).
+DEFAULT_OPTIMIZER = "slsqp"
 #: The names the CLI offers (``choices=``), default first.
 OPTIMIZERS = tuple(dict.fromkeys([DEFAULT_OPTIMIZER, *BACKENDS]))
 
@@ -66,4 +67,8 @@ def get_backend(name: str) -> OptimizerBackend:
     return BACKENDS[name]()
 
 
-from .multistart import optimize_gait, parameter_bounds  # noqa: E402  (needs the registry)
+from .multistart import (  # noqa: E402  (needs the registry)
+    DEFAULT_STARTS,
+    optimize_gait,
+    parameter_bounds,
+)

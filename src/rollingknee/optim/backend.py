@@ -30,19 +30,25 @@ POOL_SIZE = 8
 MARGIN = 3.0
 
 
-def scaled_constraints(ev: GaitEvaluation) -> np.ndarray:
-    """Every constraint value as ``(value − lower − MARGIN × tolerance) / scale`` (≥ 0 wanted,
-    O(1)), blocks in order; the evaluation must be ok."""
-    return np.concatenate([(c.values - c.lower - MARGIN * c.tolerance) / c.scale
-                           for c in ev.constraints])
+def scaled_constraints(ev: GaitEvaluation, margins: np.ndarray | None = None) -> np.ndarray:
+    """Every constraint value as ``(value − lower − margin × tolerance) / scale`` (≥ 0 wanted,
+    O(1)), blocks in order; ``margins`` per block [tolerances], default :data:`MARGIN`; the
+    evaluation must be ok."""
+    if margins is None:
+        margins = np.full(len(ev.constraints), MARGIN)
+    return np.concatenate([(c.values - c.lower - m * c.tolerance) / c.scale
+                           for c, m in zip(ev.constraints, margins)])
 
 
 class Objective:
     """Caches evaluations by z and tracks the best feasible / best penalized point seen."""
 
     def __init__(self, problem: GaitProblem, p0: np.ndarray, scale: np.ndarray,
-                 progress: Callable[[Objective], None] | None = None) -> None:
+                 progress: Callable[[Objective], None] | None = None,
+                 margins: np.ndarray | None = None) -> None:
         self.problem, self.p0, self.scale = problem, p0, scale
+        #: per constraint block, how many tolerances inside its bound :meth:`scaled` aims
+        self.margins = margins
         self.n_eval = 0
         self._cache: dict[bytes, GaitEvaluation] = {}
         self._pool: list[GaitEvaluation] = []  # the best grid-feasible points, by criterion
@@ -88,7 +94,7 @@ class Objective:
             jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
                                   for b in ev.constraints])
             point = ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
-                                scaled_constraints(ev), jac)
+                                scaled_constraints(ev, self.margins), jac)
         self._last_scaled = (key, point)
         return point
 
@@ -146,8 +152,11 @@ class OptimizerBackend(ABC):
 
     name: ClassVar[str]
     description: ClassVar[str]
+    #: True if the backend uses the exact derivatives (and its result's KKT residual is known)
+    exact_derivatives: ClassVar[bool] = False
 
     @abstractmethod
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
-            max_iterations: int, max_evaluations: int) -> BackendRun:
-        """Minimize from ``z0`` within ``zbounds`` (n, 2) [scaled units]."""
+            max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
+        """Minimize from ``z0`` within ``zbounds`` (n, 2) [scaled units]; ``search``: a run of
+        the search phase, whose end point is polished afterwards (a loose tolerance will do)."""

@@ -28,10 +28,12 @@ class Ipopt(OptimizerBackend):
 
     name: ClassVar[str] = "ipopt"
     description: ClassVar[str] = "IPOPT (casadi), exact derivatives"
+    exact_derivatives: ClassVar[bool] = True
     tol: ClassVar[float] = 1e-8
+    search_tol: ClassVar[float] = 1e-5
 
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
-            max_iterations: int, max_evaluations: int) -> BackendRun:
+            max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from .ipopt_nlp import ipopt_minimize_joint
 
         def evaluate(z: np.ndarray):
@@ -44,7 +46,8 @@ class Ipopt(OptimizerBackend):
         assert first is not None, "the starts are valid steps"
         m = first.c.size
         res = ipopt_minimize_joint(
-            evaluate, z0, zbounds, np.zeros(m), np.full(m, np.inf), tol=self.tol,
+            evaluate, z0, zbounds, np.zeros(m), np.full(m, np.inf),
+            tol=self.search_tol if search else self.tol,
             max_iter=max_iterations, recoverable_errors=(InvalidStepError,),
             ipopt_options=IPOPT_OPTIONS,
         )

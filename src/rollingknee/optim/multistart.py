@@ -1,32 +1,56 @@
 """The multi-start driver: runs a backend from several starts and selects the verified best.
 
-Backends work in scaled variables z (p = p0 + s ⊙ z, s a typical size of each parameter).  A
-multi-start from a few deterministic seeds keeps the best feasible result.  Every result is
-re-checked on a grid four times finer than the optimization's: a result that violates a
-constraint there is marked infeasible, never optimal.
+Backends work in scaled variables z (p = p0 + s ⊙ z, s a typical size of each parameter).
+Every result is re-checked on a grid four times finer than the optimization's: a result that
+violates a constraint there is marked infeasible, never optimal.
+
+Two strategies, by the backend:
+
+* exact-derivative backends (``slsqp``, ``ipopt``): **search, then polish**.  The family's
+  initial step, its characteristic variants (for the two-piece splines: the junction early and
+  late, the two basins of these families) and then scrambled-Sobol points of the box
+  ±:data:`SEARCH_SPREAD` around it (those the IGM accepts), ``starts`` in all, are each
+  optimized on a coarse grid of
+  :data:`SEARCH_SAMPLES` samples; the end points are compared (how many reach the best to
+  0.1 %); the best is polished on the problem's own grid.  "Optimal" then means: feasible on the
+  fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
+  stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
+  not a failure when first-order optimality holds, and a success without it is not a success);
+* the others (``slsqp-fd``, ``nelder-mead``): the full-grid runs from the initial step and
+  random perturbations of it, the best feasible point of all (the historical method, kept for
+  comparison: its numbers are those of the golden files).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..errors import ParameterError, UnreachableError
 from ..gait.constraints import CONSTRAINT_TOL
 from ..gait.evaluation import GaitEvaluation
 from ..gait.problem import GaitProblem
 from . import DEFAULT_OPTIMIZER, get_backend
-from .backend import Objective
+from .backend import MARGIN, Objective
 from .result import OptimizationResult
 
-__all__ = ["KKT_TOL", "optimize_gait", "parameter_bounds"]
+__all__ = ["DEFAULT_STARTS", "KKT_TOL", "SEARCH_SAMPLES", "SEARCH_SPREAD", "optimize_gait",
+           "parameter_bounds"]
 
 #: A gradient backend's result counts as converged only if its KKT residual
 #: (:mod:`rollingknee.optim.kkt`, in the scaled units the backend sees: criterion / max(v, 0.2)
 #: per unit of each parameter's typical size) is at most this.
 KKT_TOL = 1e-2
+#: Starts of a default optimization: the initial step, its two characteristic variants (junction
+#: early and late) and one seeded Sobol point.
+DEFAULT_STARTS = 4
+#: Samples per step of the search phase (the polish uses the problem's own grid).
+SEARCH_SAMPLES = 31
+#: Half-width of the box of Sobol starts around the initial step [scaled units].
+SEARCH_SPREAD = 1.0
 
 
 def parameter_bounds(problem: GaitProblem) -> np.ndarray:
@@ -38,7 +62,7 @@ def optimize_gait(
     problem: GaitProblem,
     optimizer: str = DEFAULT_OPTIMIZER,
     seed: int = 0,
-    starts: int = 3,
+    starts: int = DEFAULT_STARTS,
     max_iterations: int = 300,
     max_evaluations: int = 40000,
     initial: np.ndarray | None = None,
@@ -46,8 +70,10 @@ def optimize_gait(
 ) -> OptimizationResult:
     """Find the least-energy cyclic gait of ``problem``.
 
-    ``starts`` runs begin at the speed's initial gait and at ``starts - 1`` deterministic random
-    perturbations of it (``numpy.random.default_rng(seed)``); the best feasible run wins.
+    ``starts`` runs begin at the family's initial step and at ``starts - 1`` deterministic other
+    points: its characteristic variants then Sobol points (``seed``) for the exact-derivative
+    backends, whose best end point is then polished; random perturbations (``seed``) for the
+    others (see the module docstring).
     ``progress=True`` shows a tqdm bar.  Ctrl-C stops the search and returns the best gait so far,
     marked ``interrupted``.
     """
@@ -59,6 +85,15 @@ def optimize_gait(
     p_init = (
         problem.initial_parameters() if initial is None else np.asarray(initial, dtype=float)
     )
+    run = _search_and_polish if backend.exact_derivatives else _perturbed_starts
+    return run(problem, backend, optimizer, p_init, seed, starts, max_iterations,
+               max_evaluations, progress)
+
+
+def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_iterations,
+                      max_evaluations, progress) -> OptimizationResult:
+    """The historical strategy: full-grid runs from the initial step and random perturbations
+    of it; the least-criterion point seen that is feasible on the fine grid."""
     scale = problem.parameter_scales()
     box = problem.parameter_bounds()
     zbounds = (box - p_init[:, None]) / scale[:, None]
@@ -108,15 +143,136 @@ def optimize_gait(
     )
 
 
+def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_iterations,
+                       max_evaluations, progress) -> OptimizationResult:
+    """Coarse runs from Sobol starts, the best end point polished on the full grid (see the
+    module docstring)."""
+    scale = problem.parameter_scales()
+    zbounds = (problem.parameter_bounds() - p_init[:, None]) / scale[:, None]
+    coarse = dataclasses.replace(problem, n_samples=min(SEARCH_SAMPLES, problem.n_samples))
+    bar = _progress_bar(progress, problem, optimizer)
+    t_start = time.perf_counter()
+    objectives: list[Objective] = []
+    ends: list[tuple[GaitEvaluation, np.ndarray]] = []  # (coarse end point, its z)
+    total_iter, interrupted, polished = 0, False, None
+    try:
+        for z0 in _sobol_starts(coarse, p_init, scale, zbounds, starts, seed):
+            obj = Objective(coarse, p_init, scale, progress=bar.update_from if bar else None)
+            objectives.append(obj)
+            end = backend.run(obj, z0, zbounds, max_iterations, max_evaluations, search=True)
+            total_iter += end.iterations
+            ends.append((obj(end.x), end.x))
+        best_z = min(ends, key=lambda e: _rank(e[0]))[1]
+        polished, iters = _polish(problem, backend, p_init, scale, zbounds, best_z,
+                                  max_iterations, max_evaluations, objectives, bar)
+        total_iter += iters
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        if bar:
+            bar.close()
+    wall = time.perf_counter() - t_start
+    if polished is not None:
+        best = objectives[-1](polished.x)
+        kkt = objectives[-1].kkt_residual(polished.x, zbounds)
+        message = polished.message
+    else:  # interrupted: the best point seen so far, on the full grid
+        seen = [o.best_feasible or o.best_penalized for o in objectives]
+        seen = [e for e in seen if e is not None] or [coarse.evaluate(p_init)]
+        best = problem.evaluate(min(seen, key=_rank).params)
+        kkt, message = None, "interrupted"
+    fine = _fine_min(problem, best)
+    stationary = kkt is not None and kkt <= KKT_TOL
+    if polished is not None and not stationary:
+        message += f" (KKT residual {kkt if kkt is None else f'{kkt:.3g}'} > {KKT_TOL:g})"
+    return OptimizationResult(
+        evaluation=best, optimizer=optimizer, evaluations=sum(o.n_eval for o in objectives),
+        iterations=total_iter, wall_time_s=wall, seed=seed, starts=starts,
+        converged=stationary and not interrupted, interrupted=interrupted, message=message,
+        fine_check_min=fine, kkt_residual=kkt,
+        start_criteria=tuple(e.criterion if e.is_feasible() else None for e, _ in ends),
+        search_samples=coarse.n_samples,
+    )
+
+
+#: Polishes of one point at most: the first, then one per widening of the margins.
+MAX_POLISHES = 3
+
+
+def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_evaluations,
+            objectives, bar):
+    """Polish z on the problem's grid.  A point can hold every constraint on the samples and
+    dip below one between them (a swing foot grazing the ground): then the blocks that fail the
+    fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
+    Returns (the last run, iterations of all)."""
+    margins = np.full(CONSTRAINT_TOL.size, MARGIN)
+    iterations = 0
+    for _ in range(MAX_POLISHES):
+        obj = Objective(problem, p_init, scale, progress=bar.update_from if bar else None,
+                        margins=margins.copy())
+        objectives.append(obj)
+        run = backend.run(obj, z, zbounds, max_iterations, max_evaluations)
+        iterations += run.iterations
+        ev = obj(run.x)
+        if not ev.ok:
+            break
+        fine = _fine_min(problem, ev)
+        failing = fine < -CONSTRAINT_TOL
+        dip = ev.constraints_min - fine  # how far below the samples it goes
+        if not failing.any():
+            break
+        margins = np.where(failing, margins + dip / CONSTRAINT_TOL + 1.0, margins)
+        z = run.x
+    return run, iterations
+
+
+def _rank(ev: GaitEvaluation) -> tuple[int, float]:
+    """Feasible points first, by criterion; then the others by penalized criterion."""
+    return (0, ev.criterion) if ev.is_feasible() else (1, ev.penalized)
+
+
+def _fine_min(problem: GaitProblem, ev: GaitEvaluation) -> np.ndarray:
+    """Minimum of each Ψ on the grid four times finer than the problem's."""
+    f = problem.evaluate(ev.params, n_samples=4 * (problem.n_samples - 1) + 1)
+    return f.constraints_min if f.ok else np.full(CONSTRAINT_TOL.size, -math.inf)
+
+
+def _sobol_starts(problem: GaitProblem, p_init: np.ndarray, scale: np.ndarray,
+                  zbounds: np.ndarray, starts: int, seed: int) -> list[np.ndarray]:
+    """z = 0 (the family's initial step), the family's characteristic starts
+    (:meth:`~rollingknee.gait.TrajectoryFamily.characteristic_starts`), then scrambled-Sobol
+    points of the box ±SEARCH_SPREAD (clipped to the bounds), in sequence order; only valid
+    steps, at most ``starts`` in all."""
+    from scipy.stats import qmc
+
+    def valid(z: np.ndarray) -> bool:
+        return problem.evaluate(p_init + scale * z, n_samples=21).ok
+
+    n = p_init.size
+    points = [np.zeros(n)]
+    for p in problem.family.characteristic_starts(p_init):
+        z = np.clip((p - p_init) / scale, zbounds[:, 0], zbounds[:, 1])
+        if len(points) < starts and valid(z):
+            points.append(z)
+    sobol = qmc.Sobol(d=n, scramble=True, seed=seed)
+    drawn = 0
+    while len(points) < starts:
+        u = sobol.random(1)[0]
+        drawn += 1
+        z = np.clip(SEARCH_SPREAD * (2.0 * u - 1.0), zbounds[:, 0], zbounds[:, 1])
+        if valid(z):
+            points.append(z)
+        elif drawn > 64 * starts:  # the box is mostly unreachable: report it, not loop
+            raise UnreachableError(f"{starts} starts", len(points), starts, starts)
+    return points
+
+
 def _select(problem: GaitProblem, finals, objectives, p_init):
     """The result: the least-criterion point that is feasible on the samples *and* on the
     4x finer check grid; else the least penalized point.  Returns (evaluation, converged,
     message, fine-grid minima)."""
-    n_fine = 4 * (problem.n_samples - 1) + 1
-
     def fine_min(ev: GaitEvaluation) -> np.ndarray:
-        f = problem.evaluate(ev.params, n_samples=n_fine)
-        return f.constraints_min if f.ok else np.full(CONSTRAINT_TOL.size, -math.inf)
+        return _fine_min(problem, ev)
 
     # each candidate with the outcome of its start: a point of a converged start counts as
     # converged (SLSQP's last iterate keeps a safety margin inside the bounds; the best

@@ -30,14 +30,22 @@ class OptimizationResult:
     #: first-order optimality at the result, in the backend's scaled units (None: the backend
     #: does not measure it, e.g. finite differences or Nelder-Mead); see rollingknee.optim.kkt
     kkt_residual: float | None = None
-    #: each start's final criterion [J/m] (None where its last iterate is infeasible)
+    #: each start's final criterion [J/m] (None where its last iterate is infeasible), on the
+    #: grid of ``search_samples`` samples
     start_criteria: tuple[float | None, ...] = ()
+    #: samples per step of the search phase whose end points ``start_criteria`` are (None: the
+    #: starts ran on the problem's own grid and the result is the best of them)
+    search_samples: int | None = None
 
     @property
     def starts_agreeing(self) -> int:
-        """How many starts ended within 0.1 % of the result's criterion."""
-        c = self.evaluation.criterion
-        return sum(1 for s in self.start_criteria if s is not None and abs(s - c) <= 1e-3 * c)
+        """How many starts ended within 0.1 % of the best start (of the result's criterion when
+        the starts ran on the result's grid)."""
+        found = [s for s in self.start_criteria if s is not None]
+        if not found:
+            return 0
+        c = min(found) if self.search_samples is not None else self.evaluation.criterion
+        return sum(1 for s in found if abs(s - c) <= 1e-3 * c)
 
     @property
     def feasible(self) -> bool:

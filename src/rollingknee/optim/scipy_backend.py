@@ -38,7 +38,7 @@ class SlsqpFiniteDifference(OptimizerBackend):
     description: ClassVar[str] = "SLSQP, finite-difference gradients"
 
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
-            max_iterations: int, max_evaluations: int) -> BackendRun:
+            max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from scipy.optimize import minimize  # 0.7 s to import: only when optimizing
 
         obj = objective
@@ -87,10 +87,14 @@ class Slsqp(OptimizerBackend):
 
     name: ClassVar[str] = "slsqp"
     description: ClassVar[str] = "SLSQP, exact derivatives"
+    exact_derivatives: ClassVar[bool] = True
+    #: SLSQP's ftol (on the scaled criterion, O(10)) for the search and for the polish; the
+    #: polish's KKT residual is what decides convergence (rollingknee.optim.multistart)
+    search_ftol: ClassVar[float] = 1e-6
     ftol: ClassVar[float] = 1e-10
 
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
-            max_iterations: int, max_evaluations: int) -> BackendRun:
+            max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from scipy.optimize import minimize
 
         n, m = z0.size, sum(constraint_sizes(objective.problem.n_samples))
@@ -104,7 +108,8 @@ class Slsqp(OptimizerBackend):
             lambda z: point(z).f, z0, jac=lambda z: point(z).grad, method="SLSQP",
             bounds=zbounds, constraints=[{"type": "ineq", "fun": lambda z: point(z).c,
                                           "jac": lambda z: point(z).jac}],
-            options={"maxiter": max_iterations, "ftol": self.ftol},
+            options={"maxiter": max_iterations,
+                     "ftol": self.search_ftol if search else self.ftol},
         )
         x = np.asarray(res.x)
         return BackendRun(x, bool(res.success), int(res.nit), str(res.message),
@@ -118,7 +123,7 @@ class NelderMead(OptimizerBackend):
     description: ClassVar[str] = "Nelder-Mead on the penalized criterion (the paper's)"
 
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
-            max_iterations: int, max_evaluations: int) -> BackendRun:
+            max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from scipy.optimize import minimize
 
         res = minimize(

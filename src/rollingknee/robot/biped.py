@@ -189,9 +189,10 @@ class Biped:
         """C1 to the ankle, l1' (l1 - r1 for the circles) [m]."""
         return self.leg.tibia_m
 
-    @property
+    @cached_property
     def total_mass_kg(self) -> float:
-        """Mass summed over the Pinocchio model's bodies [kg]."""
+        """Mass summed over the Pinocchio model's bodies [kg] (cached: every evaluation's
+        constraint scales ask for it)."""
         return float(sum(inertia.mass for inertia in self.model.inertias))
 
     # -- dynamics primitives ----------------------------------------------------------------------

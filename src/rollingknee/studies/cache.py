@@ -1,9 +1,9 @@
 """Reuse of finished cases: a case's gait file is its result, trusted only if it matches.
 
 A file is reused when it is valid, not interrupted, of this package version, and of the same
-case and settings (optimizer, seed, starts, samples; for a pass-2 file, the same warm starts);
-anything else — absent, corrupt, foreign, other settings — is recomputed and replaced
-atomically, never trusted.
+case and settings (optimizer, seed, starts, samples, dry-friction rule, trajectory family; for a
+pass-2 file, the same warm starts); anything else — absent, corrupt, foreign, other settings —
+is recomputed and replaced atomically, never trusted.
 """
 
 from __future__ import annotations
@@ -23,15 +23,22 @@ __all__ = ["criterion_parts", "row_from_file"]
 
 
 def criterion_parts(g: GaitFile) -> tuple[float | None, float | None, float | None]:
-    """The criterion's Joule, dry-friction and viscous terms [J/m], from the file's samples."""
+    """The criterion's Joule, dry-friction and viscous terms [J/m], from the file alone: the
+    trapezoid of the samples, the dry term by the file's ``dry_friction_rule`` (the exact
+    total variation, or the trapezoid of |θ̇|)."""
     s, fr = g.samples, g.doc["friction"]
     if s["t"].size == 0:
         return None, None, None
     w, t = s["theta_dot"], s["t"]
     scale = 2.0 / g.doc["step_length"]
+    cs = np.asarray(fr["cs"])
+    if g.doc.get("dry_friction_rule", "sampled") == "total-variation":
+        dry = scale * float(cs @ np.asarray(g.doc["theta_total_variation"]))
+    else:
+        dry = scale * trapezoid(np.abs(w) @ cs, t)
     return (
         scale * trapezoid((s["torque"] ** 2) @ np.asarray(fr["kJ"]), t),
-        scale * trapezoid(np.abs(w) @ np.asarray(fr["cs"]), t),
+        dry,
         scale * trapezoid((w**2) @ np.asarray(fr["fv"]), t),
     )
 
@@ -47,6 +54,7 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
         or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
         or d.get("dry_friction_rule", "sampled") != settings.dry_friction_rule
+        or d.get("trajectory", "spline") != settings.trajectory
         or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
         or not math.isclose(d["speed"], case.speed)
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)

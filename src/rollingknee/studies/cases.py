@@ -64,11 +64,12 @@ class StudySettings:
     """How every case is optimized (part of a case's identity for reuse)."""
 
     robot: str | None = None
-    optimizer: str = "slsqp-fd"
+    optimizer: str = "slsqp"
     seed: int = 0
-    starts: int = 3
+    starts: int = 4  #: rollingknee.optim.DEFAULT_STARTS (not imported: keeps this module light)
     samples: int = 201
-    dry_friction_rule: str = "sampled"
+    dry_friction_rule: str = "total-variation"
+    trajectory: str = "joint-spline"
 
 
 def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
@@ -124,10 +125,12 @@ def default_grids(robot: str | None) -> tuple[tuple[float, float], list[float], 
 
 def gait_problem(case: Case, settings: StudySettings):
     """The :class:`~rollingknee.gait.GaitProblem` of a case."""
+    from ..gait import trajectory_family
     from ..gait.problem import GaitProblem
     from ..robot.biped import Biped
     from ..robot.params import load_robot
 
     biped = Biped.from_params(load_robot(settings.robot), knee=case.profile)
     return GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
-                       n_samples=settings.samples, dry_friction_rule=settings.dry_friction_rule)
+                       n_samples=settings.samples, dry_friction_rule=settings.dry_friction_rule,
+                       family=trajectory_family(settings.trajectory))

@@ -21,6 +21,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..io import atomic_write_text
+from ..optim import get_backend
 from .cache import row_from_file
 from .cases import (
     DEFAULT_SPEEDS,
@@ -64,7 +65,8 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
     """Run ``cases`` (reusing finished ones) and return their rows in the order given.
 
     Pass 1 optimizes every case on its own (files in ``out/gaits``, shared by the studies).
-    With ``study`` set, pass 2 re-optimizes each case from the pass-1 optima of up to
+    With ``study`` set and an optimizer without exact derivatives (``slsqp-fd``,
+    ``nelder-mead``), pass 2 re-optimizes each case from the pass-1 optima of up to
     :data:`N_DONORS` related cases (:func:`donors`) and keeps the best (files in
     ``out/<study>/gaits``).  The optimizer is local; continuation from the neighbours' optima
     removes much of the case-to-case scatter of independent runs.  Both passes depend only on
@@ -78,7 +80,9 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
     first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
                       lambda c: row_from_file(gaits / f"{c.key}.json", c, settings),
                       workers, scheduler, progress, "pass 1")
-    if study is None:
+    if study is None or get_backend(settings.optimizer).exact_derivatives:
+        # an exact-derivative optimizer's search-and-polish gives one answer per case: every
+        # study reads the same pass-1 file, so a case is one number in every table
         return [first[c] for c in cases]
     polished_dir = out / study / "gaits"
     polished_dir.mkdir(parents=True, exist_ok=True)

@@ -25,7 +25,7 @@ from rollingknee.gait import (
 
 def test_seventeen_parameters():
     assert len(PARAM_NAMES) == 17 and len(set(PARAM_NAMES)) == 17
-    assert len(CONSTRAINT_NAMES) == 9
+    assert len(CONSTRAINT_NAMES) == 12
 
 
 @pytest.mark.parametrize("frac", [0.3, 0.5, 0.72])
@@ -101,7 +101,8 @@ def test_criterion_converges_with_samples(optimized):
 
 
 def test_constraints_are_the_paper_definitions(optimized):
-    """Ψ recomputed from the samples with Pinocchio frames and the ZMP definition."""
+    """Ψ recomputed from the samples with Pinocchio frames, the ZMP definition and Coulomb's
+    cone (the impulse's too)."""
     ev = optimized.evaluation
     pr = ev.problem
     biped = pr.biped
@@ -122,7 +123,31 @@ def test_constraints_are_the_paper_definitions(optimized):
         np.min(heel[1:-1]), np.min(toe[1:-1]),
         ev.impact.impulse[1], ev.impact.lift_off_velocity_mps,
     ]
+    mu = biped.params.friction_coefficient
+    mid = (len(ev.t) - 1) // 2
+    assert ev.t[mid] == pytest.approx(0.5 * ev.t[-1])
+    expected += [
+        (mu * grf[:, 1] - np.abs(grf[:, 0])).min(),
+        mu * ev.impact.impulse[1] - abs(ev.impact.impulse[0]),
+        min(heel[mid], toe[mid]) - pr.min_clearance_m,
+    ]
     np.testing.assert_allclose(ev.constraints_min, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_mid_step_clearance_option(rolling):
+    """min_clearance_m raises Ψ12's bound: a step with its foot 1 cm up at mid-step holds a 5 mm
+    clearance and violates a 2 cm one; out-of-range heights are refused by name."""
+    base = GaitProblem(rolling, 0.5, n_samples=41)
+    ev = base.evaluate(base.initial_parameters())
+    mid = (41 - 1) // 2
+    height = min(ev.swing_heel_z[mid], ev.swing_toe_z[mid])
+    for c, ok in ((0.5 * height, True), (height + 0.01, False)):
+        pr = GaitProblem(rolling, 0.5, n_samples=41, min_clearance_m=c)
+        block = pr.evaluate(pr.initial_parameters()).constraints[11]
+        assert block.minimum == pytest.approx(height - c, abs=1e-12) and block.satisfied() == ok
+    for bad in (-0.01, float("nan"), 1.0):
+        with pytest.raises(ParameterError, match="min_clearance"):
+            GaitProblem(rolling, 0.5, min_clearance_m=bad)
 
 
 def test_penalty_grows_with_violation(rolling):

@@ -146,18 +146,18 @@ def test_criterion_gradient_is_finite_differences(cases):
 def test_path_jacobian_is_finite_differences(cases):
     for c in cases:
         J = c.tv.path_jac * c.problem.parameter_scales()
-        assert J.shape == (7, N_FD, 17)
-        for i in range(7):
-            assert rel_err(J[i], c.fd["path"][i]) <= RTOL, f"Ψ{i + 1}"
+        assert J.shape == (8, N_FD, 17)
+        for i, name in enumerate([f"Ψ{k}" for k in range(1, 8)] + ["Ψ10"]):
+            assert rel_err(J[i], c.fd["path"][i]) <= RTOL, name
         np.testing.assert_array_equal(c.tv.path_jac, c.sampled.path_jac)
 
 
 def test_impact_jacobian_is_finite_differences(cases):
     for c in cases:
         scale = c.problem.parameter_scales()
-        for i in range(3):  # I_F1z, heel and toe lift-off velocities
+        for i in range(4):  # I_F1z, heel and toe lift-off velocities, I_F1x
             assert rel_err(c.tv.impact_jac[i] * scale, c.fd["lift"][i]) <= RTOL
-        for i in range(2):  # against evaluate's (Ψ8, Ψ9 = min of heel and toe)
+        for i in range(3):  # against evaluate's (Ψ8, Ψ9 = min of heel and toe, Ψ11)
             assert rel_err(c.tv.impact_constraints_jac[i] * scale, c.fd["impact"][i]) <= RTOL
 
 
@@ -167,7 +167,7 @@ def test_default_grid(rolling):
     problem = GaitProblem(rolling, 0.6, dry_friction_rule="sampled")
     (p,) = random_gaits(problem, rng, 1)
     d, ev = evaluate_derivatives(problem, p, dry_friction_rule="sampled"), problem.evaluate(p)
-    assert d.path.shape == (7, 201) and d.criterion == pytest.approx(ev.criterion, rel=1e-12)
+    assert d.path.shape == (8, 201) and d.criterion == pytest.approx(ev.criterion, rel=1e-12)
     step = 1e-6 * problem.parameter_scales() * rng.normal(size=17)
     hi, lo = problem.evaluate(p + step), problem.evaluate(p - step)
     fd_path = (hi.path_constraints - lo.path_constraints) / 2.0

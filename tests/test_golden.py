@@ -1,7 +1,8 @@
 """Golden gaits: what a refactor must not change (tests/golden/make_golden.py made them).
 
 Evaluating the stored parameters must give the stored criterion, every sample and the impact to
-1e-9 relative; the stored optimize commands must find the stored parameters again.
+1e-9 relative.  The stored optima of the old default optimizer must still be feasible, and
+today's default must do at least as well on the same cases.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import pytest
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
 from rollingknee.gait import CubicSplineStep
-from rollingknee.studies.executors import single_thread
 
 GOLDEN = Path(__file__).parent / "golden"
 KNEES = ("rolling", "revolute")
@@ -53,33 +53,50 @@ def test_golden_evaluation(knee):
     # each constraint row on its own scale (forces in N, margins in m)
     for i, row in enumerate(rec["path_constraints"]):
         _close(ev.path_constraints[i], row, f"path constraint {i}")
-    _close(ev.impact_constraints, rec["impact_constraints"], "impact constraints")
+    # Ψ1-7 and Ψ8-9 as stored (the friction cones and the clearance came later)
+    _close(ev.impact_constraints[:2], rec["impact_constraints"], "impact constraints")
     _close(ev.impact.v_plus, rec["impact_v_plus"], "impact v+")
     _close(ev.impact.impulse, rec["impact_impulse"], "impact impulse")
 
 
-@pytest.mark.parametrize("knee", KNEES)
-def test_golden_quick_optimize(knee):
-    """The quick optimize (finite-difference SLSQP, one start, 61 samples) finds the same gait."""
+def _golden_optimum(knee: str, key: str, n_samples: int):
+    """The stored optimum of the old default (``key``), evaluated in its own problem."""
     g = _golden(knee)
-    s = g["optimize_quick_settings"]
-    problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=s["n_samples"],
-                          dry_friction_rule="sampled",
-                          family=CubicSplineStep())
-    with single_thread():  # as the golden file was made (tests/golden/make_golden.py)
-        result = optimize_gait(problem, optimizer="slsqp-fd", starts=s["starts"])
-    np.testing.assert_allclose(result.evaluation.params, g["optimize_quick_params"], rtol=1e-7,
-                               atol=1e-9)
+    problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=n_samples,
+                          dry_friction_rule="sampled", family=CubicSplineStep())
+    return problem.evaluate(np.array(g[key]))
+
+
+@pytest.mark.parametrize("knee", KNEES)
+def test_golden_optima_hold_the_newer_constraints(knee):
+    """The friction cones and the mid-step clearance came after the golden files: the old
+    optima satisfy them, so the newer problem contains them and can only do better."""
+    for key, n in (("optimize_quick_params", 61), ("optimize_default_params", 201)):
+        ev = _golden_optimum(knee, key, n)
+        assert ev.is_feasible()
+        assert all(c.satisfied() for c in ev.constraints[9:])
+
+
+@pytest.mark.parametrize("knee", KNEES)
+def test_default_optimizer_does_at_least_as_well_as_the_golden_quick_optimum(knee):
+    """The quick golden optimize (finite-difference SLSQP, one start, 61 samples, the paper's
+    coordinates and sampled |θ̇|: the default before issue 10) against today's default on the
+    same case and grid.  The finite-difference path cannot be replayed bit for bit since the
+    constraint set grew (SLSQP's iterates move with every constraint row, active or not)."""
+    old = _golden_optimum(knee, "optimize_quick_params", 61)
+    g = _golden(knee)
+    problem = GaitProblem(_biped(knee), g["speed_mps"], n_samples=61)
+    result = optimize_gait(problem)
+    assert result.is_optimal()
+    assert result.evaluation.criterion <= old.criterion * (1 + 1e-4)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("knee", KNEES)
-def test_golden_default_optimize(knee):
-    """``rollingknee optimize --speed 0.5`` as it was (finite-difference SLSQP, 3 starts)."""
+def test_default_optimizer_does_at_least_as_well_as_the_golden_default_optimum(knee):
+    """``rollingknee optimize --speed 0.5`` now, against its stored result from before."""
+    old = _golden_optimum(knee, "optimize_default_params", 201)
     g = _golden(knee)
-    with single_thread():
-        problem = GaitProblem(_biped(knee), g["speed_mps"], dry_friction_rule="sampled",
-                          family=CubicSplineStep())
-        result = optimize_gait(problem, optimizer="slsqp-fd", starts=3)
-    np.testing.assert_allclose(result.evaluation.params, g["optimize_default_params"], rtol=1e-7,
-                               atol=1e-9)
+    result = optimize_gait(GaitProblem(_biped(knee), g["speed_mps"]))
+    assert result.is_optimal()
+    assert result.evaluation.criterion <= old.criterion * (1 + 1e-4)

@@ -11,6 +11,7 @@ from rollingknee.errors import ParameterError
 from rollingknee.gait import CONSTRAINT_TOL, GaitProblem
 from rollingknee.optim import BACKENDS, DEFAULT_OPTIMIZER, OPTIMIZERS, get_backend, optimize_gait
 from rollingknee.optim.multistart import KKT_TOL
+from rollingknee.robot.biped import Biped
 
 
 def test_optimized_gait_is_feasible_and_optimal(optimized):
@@ -40,7 +41,7 @@ def test_same_seed_same_numbers(rolling):
 
 def test_infeasible_result_is_never_optimal(optimized):
     """A result whose fine-grid check fails is reported infeasible, not optimal."""
-    bad = dataclasses.replace(optimized, fine_check_min=np.full(9, -1.0))
+    bad = dataclasses.replace(optimized, fine_check_min=np.full(CONSTRAINT_TOL.size, -1.0))
     assert not bad.feasible and not bad.is_optimal()
     assert not dataclasses.replace(optimized, converged=False).is_optimal()
 
@@ -118,3 +119,21 @@ def test_ipopt_ctrl_c_returns_best_so_far(exact_problem, ctrl_c_after):
     ctrl_c_after(8)
     res = optimize_gait(exact_problem, optimizer="ipopt", starts=1)
     assert res.interrupted and not res.is_optimal() and res.evaluation.ok
+
+
+def test_friction_cone_holds_on_a_slippery_floor(params):
+    """With μ = 0.1 the result keeps |F1x| <= μ F1z at every sample and for the impact impulse
+    (constraints Ψ10-11), checked on the returned samples, where the optimum on a normal floor
+    (μ = 0.8) exceeds that ratio: the cone binds and costs energy.  (This optimum has the swing
+    knee's speed touching zero, where dry friction's C is not twice differentiable; SLSQP stalls
+    with a KKT residual above tolerance there, so only feasibility is asserted.)"""
+    slippery = Biped.from_params(dataclasses.replace(params, friction_coefficient=0.1))
+    res = optimize_gait(GaitProblem(slippery, 0.5, n_samples=61))
+    assert res.feasible
+    grf, impulse = res.evaluation.dynamics.grf, res.evaluation.impact.impulse
+    assert np.all(np.abs(grf[:, 0]) <= 0.1 * grf[:, 1] + 1e-3)
+    assert abs(impulse[0]) <= 0.1 * impulse[1] + 1e-6
+    free = optimize_gait(GaitProblem(Biped.from_params(params), 0.5, n_samples=61))
+    ratio = np.max(np.abs(free.evaluation.dynamics.grf[:, 0]) / free.evaluation.dynamics.grf[:, 1])
+    assert ratio > 0.1  # the cone binds on the slippery floor
+    assert res.evaluation.criterion >= free.evaluation.criterion * (1 - 1e-6)

@@ -49,9 +49,10 @@ def test_constraint_blocks_of_a_step(rolling):
     assert tuple(c.name for c in blocks) == CONSTRAINT_NAMES
     assert tuple(c.values.size for c in blocks) == constraint_sizes(41)
     assert all(c.jac is None for c in blocks)  # only with derivatives=True
-    path = ev.path_constraints  # the historical minima: Ψ6-7 over interior samples
+    path, imp = ev.path_constraints, ev.impact_constraints  # Ψ6-7 over interior samples
     legacy = [path[i].min() for i in range(5)] + [path[i, 1:-1].min() for i in (5, 6)]
-    np.testing.assert_array_equal(ev.constraints_min, legacy + list(ev.impact_constraints))
+    newer = [path[7].min(), imp[2], min(path[5, 20], path[6, 20])]  # cone, impact cone, mid-step
+    np.testing.assert_array_equal(ev.constraints_min, legacy + list(imp[:2]) + newer)
     assert ev.is_feasible() == all(c.satisfied() for c in blocks)
 
 

@@ -99,6 +99,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         f"trunk l3 = {p.trunk_length_m:g} m",
         f"foot         heel lp = {p.foot.heel_m:g} m, length Lp = {p.foot.length_m:g} m, "
         f"ankle height hp = {p.foot.ankle_height_m:g} m",
+        f"ground       friction coefficient μ = {p.friction_coefficient:g} (friction cones Ψ10-11)",
         f"knee         {biped.knee.label} (--knee {biped.knee.spec}), transmission ratio "
         f"ρ = dθ/dφ = {biped.knee_ratio:.4f}",
         f"segments     trunk {p.trunk.mass_kg:g} kg, thigh {p.thigh.mass_kg:g} kg, "
@@ -139,6 +140,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         n_samples=args.samples,
         dry_friction_rule=args.dry_friction_rule,
         family=trajectory_family(args.trajectory),
+        min_clearance_m=args.min_clearance,
     )
     result = optimize_gait(
         problem,
@@ -297,6 +299,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,
                    help=f"number of starts (default {DEFAULT_STARTS})")
     p.add_argument("--samples", type=int, default=201, help="time samples per step (201)")
+    p.add_argument("--min-clearance", type=float, default=0.0, metavar="M",
+                   help="least swing heel and toe height at mid-step [m] (default 0: the paper's)")
     p.add_argument(
         "--stance",
         default="right",

@@ -10,6 +10,12 @@ q3 − q4 ≥ 0 (no knee hyper-extension); Ψ6 = z_heel, Ψ7 = z_toe of the swin
 samples: the foot touches the ground at t = 0 and T by construction); two impact conditions the
 paper leaves implicit: Ψ8 = I_F1z ≥ 0 (the ground pushes the landing foot) and Ψ9 = upward
 velocity of the leaving foot's heel and toe right after the impact ≥ 0 (it lifts off).
+
+Three more a designer needs (issue 10): Ψ10 = μ F1z − |F1x| ≥ 0 at every sample (the stance
+foot does not slip; μ is the robot's ``ground.friction_coefficient``), Ψ11 = μ I_F1z − |I_F1x|
+≥ 0 (nor does the landing foot under the impact impulse), and Ψ12 = the swing heel's and toe's
+heights at mid-step (the middle sample, t = T/2 for an odd sample count) minus the problem's
+``min_clearance_m`` ≥ 0 (default 0: then it repeats Ψ6-7 at that sample, the paper's problem).
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ class ConstraintSpec:
     meaning: str
 
 
-#: Ψ1..Ψ9.  Tolerances: 1 mN of normal force, 1 µm for the ZMP margins and foot heights, 1 µrad
+#: Ψ1..Ψ12.  Tolerances: 1 mN of normal force, 1 µm for the ZMP margins and foot heights, 1 µrad
 #: for knee flexion, 1 µN·s, 1 µm/s — finer than any physical meaning, coarser than the solvers'
 #: own accuracy.
 CONSTRAINT_SPECS: tuple[ConstraintSpec, ...] = (
@@ -46,6 +52,11 @@ CONSTRAINT_SPECS: tuple[ConstraintSpec, ...] = (
     ConstraintSpec("swing_toe_height_m", "m", 1e-6, 0.01, "Ψ7 = swing toe height"),
     ConstraintSpec("impact_normal_impulse_Ns", "N·s", 1e-6, "mass", "Ψ8 = I_F1z"),
     ConstraintSpec("lift_off_velocity_mps", "m/s", 1e-6, 1.0, "Ψ9 = leaving foot's upward speed"),
+    ConstraintSpec("friction_cone_margin_N", "N", 1e-3, "weight", "Ψ10 = μ F1z - |F1x|"),
+    ConstraintSpec("impact_friction_margin_Ns", "N·s", 1e-6, "mass",
+                   "Ψ11 = μ I_F1z - |I_F1x|"),
+    ConstraintSpec("mid_step_clearance_m", "m", 1e-6, 0.01,
+                   "Ψ12 = swing heel and toe heights at mid-step - min_clearance_m"),
 )
 CONSTRAINT_NAMES = tuple(s.name for s in CONSTRAINT_SPECS)
 CONSTRAINT_TOL = np.array([s.tolerance for s in CONSTRAINT_SPECS])

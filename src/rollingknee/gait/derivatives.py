@@ -86,12 +86,13 @@ class GaitDerivatives:
     #: dC/dp (17,) [J/m per unit of each parameter, in PARAM_NAMES order]
     criterion_grad: np.ndarray = field(default_factory=lambda: np.zeros(NP))
     dry_friction_term: float = math.inf  #: the dry-friction part of C [J/m]
-    path: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))  #: Ψ1..Ψ7 (7, N)
-    #: dΨ/dp (7, N, 17) on the samples
+    #: Ψ1..Ψ7 and Ψ10 (8, N), as ``GaitEvaluation.path_constraints``
+    path: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
+    #: dΨ/dp (8, N, 17) on the samples
     path_jac: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0, NP)))
-    #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s]) right after the impact
-    impact: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((3, NP)))  #: d(impact)/dp
+    #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s], I_F1x [N·s]) of the impact
+    impact: np.ndarray = field(default_factory=lambda: np.zeros(4))
+    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((4, NP)))  #: d(impact)/dp
     #: what :class:`~rollingknee.gait.GaitEvaluation` holds besides, from the same computation
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: sample times (N,) [s]
     #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
@@ -107,14 +108,19 @@ class GaitDerivatives:
 
     @property
     def impact_constraints(self) -> np.ndarray:
-        """(Ψ8, Ψ9) = (I_F1z, min of heel and toe vz), as ``GaitEvaluation.impact_constraints``."""
-        return np.array([self.impact[0], min(self.impact[1], self.impact[2])])
+        """(Ψ8, Ψ9, Ψ11) = (I_F1z, min of heel and toe vz, μ I_F1z − |I_F1x|), as
+        ``GaitEvaluation.impact_constraints``."""
+        mu = self.problem.biped.params.friction_coefficient
+        return np.array([self.impact[0], min(self.impact[1], self.impact[2]),
+                         mu * self.impact[0] - abs(self.impact[3])])
 
     @property
     def impact_constraints_jac(self) -> np.ndarray:
-        """(2, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
+        """(3, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
         corner = 1 if self.impact[1] <= self.impact[2] else 2
-        return self.impact_jac[[0, corner]]
+        mu = self.problem.biped.params.friction_coefficient
+        cone = mu * self.impact_jac[0] - np.sign(self.impact[3]) * self.impact_jac[3]
+        return np.vstack([self.impact_jac[[0, corner]], cone])
 
 
 def evaluate_derivatives(
@@ -179,8 +185,8 @@ def evaluate_derivatives(
 class _Knots:
     values: np.ndarray  #: (5, 6): θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T) [rad, rad/s]
     jac: np.ndarray  #: (5, 6, 17)
-    impact: np.ndarray  #: (3,) see GaitDerivatives.impact
-    impact_jac: np.ndarray  #: (3, 17)
+    impact: np.ndarray  #: (4,) see GaitDerivatives.impact
+    impact_jac: np.ndarray  #: (4, 17)
     impact_result: ImpactResult  #: the impact itself
 
 
@@ -265,7 +271,7 @@ def _impact_jacobians(biped: Biped, impact: ImpactResult, leaving: str) -> np.nd
 def _impact_derivatives(
     biped: Biped, leaving: str, impact: ImpactResult, dq: np.ndarray, dv_minus: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """dv⁺/dp (9, 17), and (I_F1z, heel vz, toe vz) with their Jacobian (3, 17), from the
+    """dv⁺/dp (9, 17), and (I_F1z, heel vz, toe vz, I_F1x) with their Jacobian (4, 17), from the
     derivative of the KKT system: K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺]."""
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
     J = _impact_jacobians(biped, impact, leaving)
@@ -284,7 +290,8 @@ def _impact_derivatives(
     dv_plus = dsol[:9]
     d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
     lift = [float(J[k][1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
-    return dv_plus, np.array([impulse[1], *lift]), np.vstack([dsol[10], d_lift])
+    return (dv_plus, np.array([impulse[1], *lift, impulse[0]]),
+            np.vstack([dsol[10], d_lift, dsol[9]]))
 
 
 # -- 3. the spline, in normalized time u = t / T --------------------------------------------------
@@ -576,8 +583,8 @@ def _sole_height(biped: Biped, theta: np.ndarray) -> tuple[np.ndarray, np.ndarra
 def _path(
     biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Ψ1..Ψ7 (7, N) as ``gait.evaluation.evaluate`` computes them, and their Jacobian
-    (7, N, 17)."""
+    """Ψ1..Ψ7 and Ψ10 (8, N) as ``gait.evaluation.evaluate`` computes them, and their Jacobian
+    (8, N, 17)."""
     f = biped.params.foot
     theta, n = smp.theta, smp.x.shape[0]
     A = _angles_matrix(biped)
@@ -599,6 +606,8 @@ def _path(
     L_out[:, 3, :6], L_out[:, 4, :6] = A[2] - A[1], A[3] - A[4]
     L_out[:, 5, :6] = J_sole_z - f.heel_m * cos_q5 * A[5]
     L_out[:, 6, :6] = J_sole_z + f.toe_m * cos_q5 * A[5]
+    mu = biped.params.friction_coefficient
+    L_out[:, 7] = mu * L3[:, 1] - np.sign(fx)[:, None] * L3[:, 0]  # μ F1z − |F1x|
     jac = np.ascontiguousarray((L_out @ smp.X).transpose(1, 0, 2))
     path = np.empty((N_PATH, n))
     path[0] = fz
@@ -608,6 +617,7 @@ def _path(
     path[4] = angles[:, 3] - angles[:, 4]
     path[5] = sole_z - f.heel_m * sin_q5
     path[6] = sole_z + f.toe_m * sin_q5
+    path[7] = mu * fz - np.abs(fx)
     return path, jac
 
 

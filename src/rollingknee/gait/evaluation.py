@@ -38,9 +38,11 @@ from .trajectory import StepMotion
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate", "trapezoid"]
+__all__ = ["IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate",
+           "mid_step_index", "trapezoid"]
 
-N_PATH = 7  #: Ψ1..Ψ7 are sampled along the step; Ψ8, Ψ9 are the impact's
+N_PATH = 8  #: rows of path_constraints: Ψ1..Ψ7, then Ψ10 (the friction cone), on the samples
+N_IMPACT = 3  #: impact_constraints: Ψ8, Ψ9, Ψ11
 PENALTY_K = 1e6
 IGM_ERROR = 1e6
 
@@ -53,7 +55,12 @@ def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
 def constraint_sizes(n_samples: int) -> tuple[int, ...]:
     """Number of values of each block of :attr:`GaitEvaluation.constraints` at ``n_samples``."""
     n = n_samples
-    return (n, n, n, n, n, n - 2, n - 2, 1, 1)
+    return (n, n, n, n, n, n - 2, n - 2, 1, 1, n, 1, 2)
+
+
+def mid_step_index(n_samples: int) -> int:
+    """The sample of Ψ12: the middle one (t = T/2 when ``n_samples`` is odd)."""
+    return (n_samples - 1) // 2
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,13 +82,15 @@ class GaitEvaluation:
     impact: ImpactResult | None = None
     swing_heel_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
     swing_toe_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: Ψ1..Ψ7 and Ψ10 on the samples (8, N), in their units
     path_constraints: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
-    impact_constraints: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    #: (Ψ8, Ψ9, Ψ11) of the impact
+    impact_constraints: np.ndarray = field(default_factory=lambda: np.zeros(N_IMPACT))
     criterion: float = math.inf
     penalized: float = math.inf
     criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
-    path_jac: np.ndarray | None = None  #: dΨ1..7/dp on the samples (7, N, n)
-    impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9)/dp (2, n)
+    path_jac: np.ndarray | None = None  #: d(path_constraints)/dp on the samples (8, N, n)
+    impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9, Ψ11)/dp (3, n)
     motion: StepMotion | None = field(default=None, repr=False)  #: the family's step
 
     @property
@@ -123,27 +132,35 @@ class GaitEvaluation:
 
     @cached_property
     def constraints(self) -> tuple[Constraint, ...]:
-        """Ψ1..Ψ9 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok);
-        Ψ6-7 over the interior samples only (the swing foot touches the ground at t = 0 and T by
-        construction)."""
+        """Ψ1..Ψ12 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok),
+        in :data:`~rollingknee.gait.constraints.CONSTRAINT_SPECS` order; Ψ6-7 over the interior
+        samples only (the swing foot touches the ground at t = 0 and T by construction)."""
         if not self.ok:
             return ()
         biped = self.problem.biped
         sizes = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
                  "mass": biped.total_mass_kg}
-        path = self.path_constraints
-        rows = (slice(None),) * 5 + (slice(1, -1),) * 2  # Ψ6-7: interior samples
-        values = [path[i, r] for i, r in enumerate(rows)]
-        values += [self.impact_constraints[:1], self.impact_constraints[1:]]
-        jacs: list[np.ndarray | None] = [None] * len(values)
-        if self.path_jac is not None and self.impact_jac is not None:
-            jacs = [self.path_jac[i, r] for i, r in enumerate(rows)]
-            jacs += [self.impact_jac[:1], self.impact_jac[1:]]
-        return tuple(
-            Constraint(spec, vals, float(sizes.get(spec.scale, spec.scale)),  # type: ignore
-                       jac=jac)
-            for spec, vals, jac in zip(CONSTRAINT_SPECS, values, jacs)
-        )
+        path, imp = self.path_constraints, self.impact_constraints
+        mid = mid_step_index(path.shape[1])
+        interior = slice(1, -1)
+        # (values, their Jacobian's source) per block: path rows, impact rows, the clearance
+        picks = [("path", i, slice(None)) for i in range(5)]
+        picks += [("path", 5, interior), ("path", 6, interior), ("impact", 0, None),
+                  ("impact", 1, None), ("path", 7, slice(None)), ("impact", 2, None),
+                  ("clearance", (5, 6), mid)]
+        have_jac = self.path_jac is not None and self.impact_jac is not None
+        blocks = []
+        for spec, (kind, row, cols) in zip(CONSTRAINT_SPECS, picks):
+            if kind == "path":
+                vals, jac = path[row, cols], self.path_jac[row, cols] if have_jac else None
+            elif kind == "impact":
+                vals, jac = imp[row:row + 1], self.impact_jac[row:row + 1] if have_jac else None
+            else:
+                vals = path[list(row), cols] - self.problem.min_clearance_m
+                jac = self.path_jac[list(row), cols] if have_jac else None
+            size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
+            blocks.append(Constraint(spec, vals, size, jac=jac))
+        return tuple(blocks)
 
     @cached_property
     def constraints_min(self) -> np.ndarray:
@@ -172,7 +189,7 @@ def _unit_grid(n: int) -> np.ndarray:
 
 
 def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
-    """Ψ1..Ψ7 on the samples (7, N) and the swing heel and toe heights [m]."""
+    """Ψ1..Ψ7 and Ψ10 on the samples (8, N) and the swing heel and toe heights [m]."""
     biped = problem.biped
     angles = kin.angles_from_theta(biped, th)
     f = biped.params.foot
@@ -190,6 +207,7 @@ def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
         angles[:, 3] - angles[:, 4],
         heel_z,
         toe_z,
+        problem.biped.params.friction_coefficient * dyn.grf[:, 1] - np.abs(dyn.grf[:, 0]),
     ])
     return path, heel_z, toe_z
 
@@ -214,7 +232,9 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
     dyn = single_support(biped, problem.stance, q, v, a)
     path, heel_z, toe_z = _path_values(problem, th, dyn)
-    impact_c = np.array([impact.impulse[1], impact.lift_off_velocity_mps])
+    mu = biped.params.friction_coefficient
+    impact_c = np.array([impact.impulse[1], impact.lift_off_velocity_mps,
+                         mu * impact.impulse[1] - abs(impact.impulse[0])])
     d = family.step_length_m(p)
     kj, cs, fv = problem.loss_coefficients
     if problem.dry_friction_rule == "sampled":  # the paper's: the trapezoid of |θ̇| too

@@ -35,7 +35,7 @@ def max_speed_mps(biped: Biped) -> float:
 class GaitProblem:
     """A biped walking at ``speed_mps`` [m/s] on ``stance`` ('left'/'right'), with or without
     dry friction (integrated by ``dry_friction_rule``), sampled at ``n_samples`` instants, its
-    steps from ``family``."""
+    steps from ``family``, its swing foot at least ``min_clearance_m`` [m] high at mid-step."""
 
     biped: Biped
     speed_mps: float
@@ -44,6 +44,8 @@ class GaitProblem:
     n_samples: int = DEFAULT_SAMPLES
     family: TrajectoryFamily = field(default_factory=JointSplineStep)
     dry_friction_rule: str = DRY_FRICTION_RULES[0]
+    #: least height of the swing heel and toe at mid-step (constraint Ψ12) [m]
+    min_clearance_m: float = 0.0
 
     def __post_init__(self) -> None:
         v = self.speed_mps
@@ -55,6 +57,10 @@ class GaitProblem:
         check_side(self.stance)
         if not isinstance(self.n_samples, int) or self.n_samples < 21:
             raise ParameterError("n_samples", self.n_samples, "an integer >= 21")
+        c = self.min_clearance_m
+        leg = self.biped.params.leg_length_m
+        if not isinstance(c, (int, float)) or not math.isfinite(c) or not 0.0 <= c < 0.5 * leg:
+            raise ParameterError("min_clearance", c, f"a height in [0, {0.5 * leg:.3f}) m")
         if self.dry_friction_rule not in DRY_FRICTION_RULES:
             raise ParameterError("dry_friction_rule", self.dry_friction_rule,
                                  " or ".join(DRY_FRICTION_RULES))

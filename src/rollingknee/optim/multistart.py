@@ -195,8 +195,8 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
     )
 
 
-#: Polishes of one point at most: the first, then one per widening of the margins.
-MAX_POLISHES = 3
+#: Polishes of one point at most: the first, then one per widening of the margins or restart.
+MAX_POLISHES = 4
 
 
 def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_evaluations,
@@ -204,7 +204,9 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
     """Polish z on the problem's grid.  A point can hold every constraint on the samples and
     dip below one between them (a swing foot grazing the ground): then the blocks that fail the
     fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
-    Returns (the last run, iterations of all)."""
+    A run that stops short of first-order optimality (SLSQP's quasi-Newton matrix gone bad, e.g.
+    with many nearly active constraints) is restarted from where it stopped.  At most
+    :data:`MAX_POLISHES` runs; returns (the last run, iterations of all)."""
     margins = np.full(CONSTRAINT_TOL.size, MARGIN)
     iterations = 0
     for _ in range(MAX_POLISHES):
@@ -219,7 +221,8 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         fine = _fine_min(problem, ev)
         failing = fine < -CONSTRAINT_TOL
         dip = ev.constraints_min - fine  # how far below the samples it goes
-        if not failing.any():
+        stationary = run.kkt_residual is not None and run.kkt_residual <= KKT_TOL
+        if not failing.any() and stationary:
             break
         margins = np.where(failing, margins + dip / CONSTRAINT_TOL + 1.0, margins)
         z = run.x

@@ -24,6 +24,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
 __all__ = [
+    "DEFAULT_FRICTION_COEFFICIENT",
     "JOINT_KINDS",
     "Actuator",
     "Foot",
@@ -37,6 +38,10 @@ __all__ = [
 
 #: The three joint kinds of a leg, from the ground up, as in the paper's Fv = diag(fv1, fv2, ...).
 JOINT_KINDS = ("ankle", "knee", "hip")
+
+
+#: μ of a robot file without a ``[ground]`` section [-]: rubber soles on a hard floor.
+DEFAULT_FRICTION_COEFFICIENT = 0.8
 
 
 @dataclass(frozen=True)
@@ -103,6 +108,9 @@ class RobotParams:
     hip: Actuator
     description: str = ""
     source: str = "<dict>"
+    #: Coulomb friction coefficient μ between the soles and the ground [-] (the friction-cone
+    #: constraints of the gait, and the simulation's contact)
+    friction_coefficient: float = DEFAULT_FRICTION_COEFFICIENT
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -173,6 +181,7 @@ class RobotParams:
                 "hip_width_m": self.hip_width_m,
             },
             "knee": {"r1_m": self.r1_m, "r2_m": self.r2_m},
+            "ground": {"friction_coefficient": self.friction_coefficient},
             "foot": {
                 "heel_m": self.foot.heel_m,
                 "length_m": self.foot.length_m,
@@ -313,6 +322,8 @@ def robot_from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotParams
         knee=act["knee"],
         hip=act["hip"],
         source=source,
+        friction_coefficient=r.num("ground.friction_coefficient",
+                                   default=DEFAULT_FRICTION_COEFFICIENT),
     )
 
 
@@ -396,6 +407,7 @@ def _validate(p: RobotParams) -> None:
         "thigh.inertia_kgm2": p.thigh.inertia_kgm2,
         "trunk.mass_kg": p.trunk.mass_kg,
         "trunk.inertia_kgm2": p.trunk.inertia_kgm2,
+        "ground.friction_coefficient": p.friction_coefficient,
     }
     for field, value in scalars.items():
         ok = isinstance(value, (int, float)) and math.isfinite(value) and value > 0

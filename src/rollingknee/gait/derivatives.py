@@ -193,18 +193,20 @@ class _Knots:
 def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
     """The spline's knot data as ``TwoPieceSpline.knots`` computes them, with their Jacobians:
     the family's boundary, then the impact and the leg swap."""
-    biped = problem.biped
-    b = problem.family.boundary(problem, p, derivatives=True)
+    biped, family = problem.biped, problem.family
+    assert isinstance(family, TwoPieceSpline)  # evaluate_derivatives checked it
+    b = family.boundary(problem, p, derivatives=True)
+    dq, dv = b.q_final_jac, b.v_final_jac
+    d_mid, d_final, d_omega = b.theta_mid_jac, b.theta_final_jac, b.omega_final_jac
+    if dq is None or dv is None or d_mid is None or d_final is None or d_omega is None:
+        raise TypeError(f"{family.name}.boundary(derivatives=True) must give every Jacobian")
     impact = plastic_impact(biped, b.q_final, b.v_final, landing_side=problem.swing)
-    dv_plus, imp, imp_jac = _impact_derivatives(
-        biped, problem.stance, impact, b.q_final_jac, b.v_final_jac
-    )
+    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, dq, dv)
     q0, v0 = swap_legs(b.q_final, impact.v_plus, problem.family.step_length_m(p))
     # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
     idx = problem.actuated_index
     values = np.stack([q0[idx], b.theta_mid, b.theta_final, v0[idx], b.omega_final])
-    jac = np.stack([b.q_final_jac[_SWAP][idx], b.theta_mid_jac, b.theta_final_jac,
-                    dv_plus[_SWAP][idx], b.omega_final_jac])
+    jac = np.stack([dq[_SWAP][idx], d_mid, d_final, dv_plus[_SWAP][idx], d_omega])
     return _Knots(values, jac, imp, imp_jac, impact)
 
 

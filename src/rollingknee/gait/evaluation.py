@@ -140,24 +140,25 @@ class GaitEvaluation:
         biped = self.problem.biped
         sizes = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
                  "mass": biped.total_mass_kg}
-        path, imp = self.path_constraints, self.impact_constraints
-        mid = mid_step_index(path.shape[1])
-        interior = slice(1, -1)
-        # (values, their Jacobian's source) per block: path rows, impact rows, the clearance
-        picks = [("path", i, slice(None)) for i in range(5)]
-        picks += [("path", 5, interior), ("path", 6, interior), ("impact", 0, None),
-                  ("impact", 1, None), ("path", 7, slice(None)), ("impact", 2, None),
-                  ("clearance", (5, 6), mid)]
-        have_jac = self.path_jac is not None and self.impact_jac is not None
+        path, imp, pj, ij = self.path_constraints, self.impact_constraints, None, None
+        if self.path_jac is not None and self.impact_jac is not None:
+            pj, ij = self.path_jac, self.impact_jac
+
+        def on_path(i: int, cols: slice = slice(None)):
+            return path[i, cols], None if pj is None else pj[i, cols]
+
+        def at_impact(k: int):
+            return imp[k:k + 1], None if ij is None else ij[k:k + 1]
+
+        mid, feet = mid_step_index(path.shape[1]), [5, 6]
+        clearance = (path[feet, mid] - self.problem.min_clearance_m,
+                     None if pj is None else pj[feet, mid])
+        inner = slice(1, -1)
+        parts = [on_path(0), on_path(1), on_path(2), on_path(3), on_path(4), on_path(5, inner),
+                 on_path(6, inner), at_impact(0), at_impact(1), on_path(7), at_impact(2),
+                 clearance]
         blocks = []
-        for spec, (kind, row, cols) in zip(CONSTRAINT_SPECS, picks):
-            if kind == "path":
-                vals, jac = path[row, cols], self.path_jac[row, cols] if have_jac else None
-            elif kind == "impact":
-                vals, jac = imp[row:row + 1], self.impact_jac[row:row + 1] if have_jac else None
-            else:
-                vals = path[list(row), cols] - self.problem.min_clearance_m
-                jac = self.path_jac[list(row), cols] if have_jac else None
+        for spec, (vals, jac) in zip(CONSTRAINT_SPECS, parts):
             size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
             blocks.append(Constraint(spec, vals, size, jac=jac))
         return tuple(blocks)

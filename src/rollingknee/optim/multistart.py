@@ -177,8 +177,8 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
         kkt = objectives[-1].kkt_residual(polished.x, zbounds)
         message = polished.message
     else:  # interrupted: the best point seen so far, on the full grid
-        seen = [o.best_feasible or o.best_penalized for o in objectives]
-        seen = [e for e in seen if e is not None] or [coarse.evaluate(p_init)]
+        found = [o.best_feasible or o.best_penalized for o in objectives]
+        seen = [e for e in found if e is not None] or [coarse.evaluate(p_init)]
         best = problem.evaluate(min(seen, key=_rank).params)
         kkt, message = None, "interrupted"
     fine = _fine_min(problem, best)

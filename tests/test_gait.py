@@ -25,7 +25,7 @@ from rollingknee.gait import (
 
 def test_seventeen_parameters():
     assert len(PARAM_NAMES) == 17 and len(set(PARAM_NAMES)) == 17
-    assert len(CONSTRAINT_NAMES) == 12
+    assert len(CONSTRAINT_NAMES) == 14
 
 
 @pytest.mark.parametrize("frac", [0.3, 0.5, 0.72])
@@ -130,6 +130,7 @@ def test_constraints_are_the_paper_definitions(optimized):
         (mu * grf[:, 1] - np.abs(grf[:, 0])).min(),
         mu * ev.impact.impulse[1] - abs(ev.impact.impulse[0]),
         min(heel[mid], toe[mid]) - pr.min_clearance_m,
+        np.inf, np.inf,  # no actuator limits in HYDROïD's file: Ψ13-14 are empty
     ]
     np.testing.assert_allclose(ev.constraints_min, expected, rtol=1e-9, atol=1e-12)
 

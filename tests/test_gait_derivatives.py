@@ -377,3 +377,55 @@ def test_evaluate_total_variation_and_derivatives(knee, request):
                                                          rel=RTOL)
         for c, c_hi, c_lo in zip(ev.constraints, hi.constraints, lo.constraints):
             assert rel_err(c.jac @ step, (c_hi.values - c_lo.values) / 2.0) <= RTOL, c.name
+
+
+# -- actuator limits: the motor torque's forward Jacobian ------------------------------------------
+@pytest.fixture(scope="module")
+def limited(params):
+    """HYDROïD with a knee torque limit and a hip speed limit (Ψ13-14 non-empty)."""
+    import dataclasses
+
+    knee = dataclasses.replace(params.knee, torque_limit_Nm=30.0)
+    hip = dataclasses.replace(params.hip, speed_limit_radps=6.0)
+    from rollingknee.robot.biped import Biped
+
+    return Biped.from_params(dataclasses.replace(params, knee=knee, hip=hip))
+
+
+@pytest.mark.parametrize("stance", SIDES)
+@pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
+def test_motor_torque_jacobian_is_finite_differences(limited, stance, family):
+    """dΓm/dp (forward mode through RNEA derivatives and the ground wrench's moments) against
+    central differences of ``evaluate().motor_torque``, away from the samples where a joint's
+    speed is so close to zero that the dry-friction sign could flip within the step."""
+    problem = GaitProblem(limited, 0.6, stance=stance, n_samples=N_FD, family=family)
+    (p,) = random_gaits(problem, np.random.default_rng(11), 1)
+    ev = problem.evaluate(p, derivatives=True)
+    scale = problem.parameter_scales()
+    J = ev.motor_torque_jac * scale
+    fd = np.stack([(problem.evaluate(p + e).motor_torque - problem.evaluate(p - e).motor_torque)
+                   / (2 * FD_STEP) for e in np.diag(FD_STEP * scale)], axis=-1)
+    steady = np.abs(ev.theta_dot) > 1e-3
+    for j in range(6):
+        rows = steady[:, j]
+        assert rel_err(J[rows, j], fd[rows, j]) <= RTOL, f"joint {j}"
+    fd_speed = np.stack([(problem.evaluate(p + e).theta_dot - problem.evaluate(p - e).theta_dot)
+                         / (2 * FD_STEP) for e in np.diag(FD_STEP * scale)], axis=-1)
+    assert rel_err(ev.theta_dot_jac * scale, fd_speed) <= RTOL
+    # the blocks: limit - |Γm| of the knees, limit - |θ̇| of the hips, sample by sample
+    torque_block, speed_block = ev.constraints[12], ev.constraints[13]
+    knees, hips = [1, 4], [2, 3]
+    np.testing.assert_allclose(torque_block.values,
+                               (30.0 - np.abs(ev.motor_torque[:, knees])).T.reshape(-1))
+    np.testing.assert_allclose(speed_block.values,
+                               (6.0 - np.abs(ev.theta_dot[:, hips])).T.reshape(-1))
+    assert torque_block.jac.shape == (2 * N_FD, 17) and speed_block.jac.shape == (2 * N_FD, 17)
+    assert tuple(c.values.size for c in ev.constraints) == problem.constraint_sizes()
+
+
+def test_no_limits_no_values(rolling):
+    problem = GaitProblem(rolling, 0.5, n_samples=41)
+    ev = problem.evaluate(problem.initial_parameters(), derivatives=True)
+    assert ev.motor_torque_jac is None
+    for block in ev.constraints[12:]:
+        assert block.values.size == 0 and block.satisfied() and block.minimum == np.inf

@@ -137,3 +137,17 @@ def test_friction_cone_holds_on_a_slippery_floor(params):
     ratio = np.max(np.abs(free.evaluation.dynamics.grf[:, 0]) / free.evaluation.dynamics.grf[:, 1])
     assert ratio > 0.1  # the cone binds on the slippery floor
     assert res.evaluation.criterion >= free.evaluation.criterion * (1 - 1e-6)
+
+
+def test_torque_limit_binds_and_holds(params):
+    """A hip motor limited below the free optimum's peak |Γm| (Ψ13): the result stays within the
+    limit on its samples and on the fine grid, and costs at least as much."""
+    free = optimize_gait(GaitProblem(Biped.from_params(params), 0.5, n_samples=61))
+    peak = float(np.abs(free.evaluation.motor_torque[:, [2, 3]]).max())
+    limit = 0.8 * peak
+    hip = dataclasses.replace(params.hip, torque_limit_Nm=limit)
+    res = optimize_gait(GaitProblem(Biped.from_params(dataclasses.replace(params, hip=hip)), 0.5,
+                                    n_samples=61))
+    assert res.feasible
+    assert float(np.abs(res.evaluation.motor_torque[:, [2, 3]]).max()) <= limit + 1e-4
+    assert res.evaluation.criterion >= free.evaluation.criterion * (1 - 1e-6)

@@ -6,6 +6,7 @@ import dataclasses
 import math
 import re
 
+import numpy as np
 import pytest
 
 from rollingknee.errors import ParameterError
@@ -244,3 +245,26 @@ def test_dump_round_trips_multiline_description(tmp_path, params):
     assert p.description == "two\nlines\ttab"
     back = load_robot(_write(tmp_path, dump_robot_toml(p)))
     assert back.description == p.description
+
+
+def test_actuator_limits_and_friction_coefficient(tmp_path, params):
+    """Limits are optional per actuator (none: inf), round-trip through the file, and a bad
+    one gets the one-line error naming its field; μ likewise (default 0.8 without [ground])."""
+    assert np.all(np.isinf(params.limits()[0])) and params.friction_coefficient == 0.8
+    knee = dataclasses.replace(params.knee, torque_limit_Nm=25.0, speed_limit_radps=8.0)
+    p = dataclasses.replace(params, knee=knee, friction_coefficient=0.6)
+    back = load_robot(_write(tmp_path, dump_robot_toml(p)))
+    assert _fields(back) == _fields(p)
+    torque, speed = back.limits()
+    assert list(np.isfinite(torque)) == [False, True, False, False, True, False]
+    assert torque[1] == 25.0 and speed[4] == 8.0
+    text = dump_robot_toml(p).replace("torque_limit_Nm = 25.0", "torque_limit_Nm = -1.0")
+    with pytest.raises(ParameterError) as err:
+        load_robot(_write(tmp_path, text))
+    _check_message(err.value, "actuators.knee.torque_limit_Nm", "> 0")
+    with pytest.raises(ParameterError) as err:
+        _load_edited(tmp_path, params, "ground.friction_coefficient", "0.0")
+    _check_message(err.value, "ground.friction_coefficient", "> 0")
+    no_ground = dump_robot_toml(params).replace("[ground]\nfriction_coefficient = 0.8\n", "")
+    assert "[ground]" not in no_ground
+    assert load_robot(_write(tmp_path, no_ground)).friction_coefficient == 0.8

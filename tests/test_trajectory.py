@@ -51,7 +51,8 @@ def test_constraint_blocks_of_a_step(rolling):
     assert all(c.jac is None for c in blocks)  # only with derivatives=True
     path, imp = ev.path_constraints, ev.impact_constraints  # Ψ6-7 over interior samples
     legacy = [path[i].min() for i in range(5)] + [path[i, 1:-1].min() for i in (5, 6)]
-    newer = [path[7].min(), imp[2], min(path[5, 20], path[6, 20])]  # cone, impact cone, mid-step
+    # cones, mid-step clearance, no actuator limits
+    newer = [path[7].min(), imp[2], min(path[5, 20], path[6, 20]), np.inf, np.inf]
     np.testing.assert_array_equal(ev.constraints_min, legacy + list(imp[:2]) + newer)
     assert ev.is_feasible() == all(c.satisfied() for c in blocks)
 
@@ -62,7 +63,8 @@ def test_constraint_bounds_and_tolerance():
     assert c.minimum == -0.5e-3 and c.worst_margin == -1.0 and not c.satisfied()
     inside = Constraint(spec, np.array([-0.5e-3, 2.0]), scale=1.0)
     assert inside.satisfied()  # within the 1 mN tolerance
-    assert Constraint(spec, np.zeros(0), scale=1.0).worst_margin == -np.inf
+    empty = Constraint(spec, np.zeros(0), scale=1.0)  # no value: nothing to violate
+    assert empty.worst_margin == np.inf and empty.minimum == np.inf and empty.satisfied()
 
 
 # -- the joint-coordinate family: the paper's steps in other coordinates ------------------------

@@ -111,6 +111,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
             f"{k} {a.fv_Nms_per_rad:g}/{a.cs_Nm:g}/{a.kj_W_per_Nm2:g}"
             for k, a in (("ankle", p.ankle), ("knee", p.knee), ("hip", p.hip))
         ),
+        "limits       |Γm| [N·m] / |θ̇| [rad/s] (Ψ13-14; inf: none): "
+        + "; ".join(
+            f"{k} {a.torque_limit_Nm:g}/{a.speed_limit_radps:g}"
+            for k, a in (("ankle", p.ankle), ("knee", p.knee), ("hip", p.hip))
+        ),
     ]
     print("\n".join(lines))
     return 0

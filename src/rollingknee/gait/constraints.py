@@ -16,6 +16,9 @@ foot does not slip; μ is the robot's ``ground.friction_coefficient``), Ψ11 = �
 ≥ 0 (nor does the landing foot under the impact impulse), and Ψ12 = the swing heel's and toe's
 heights at mid-step (the middle sample, t = T/2 for an odd sample count) minus the problem's
 ``min_clearance_m`` ≥ 0 (default 0: then it repeats Ψ6-7 at that sample, the paper's problem).
+Ψ13 = limit − |Γm| and Ψ14 = limit − |θ̇| at every sample, for each joint whose actuator has a
+``torque_limit_Nm`` or ``speed_limit_radps`` in the robot file (default none: the blocks are
+empty, and an empty block is satisfied).
 """
 
 from __future__ import annotations
@@ -57,6 +60,10 @@ CONSTRAINT_SPECS: tuple[ConstraintSpec, ...] = (
                    "Ψ11 = μ I_F1z - |I_F1x|"),
     ConstraintSpec("mid_step_clearance_m", "m", 1e-6, 0.01,
                    "Ψ12 = swing heel and toe heights at mid-step - min_clearance_m"),
+    ConstraintSpec("motor_torque_margin_Nm", "N·m", 1e-4, 10.0,
+                   "Ψ13 = torque limit - |Γm| of each limited joint"),
+    ConstraintSpec("joint_speed_margin_radps", "rad/s", 1e-6, 1.0,
+                   "Ψ14 = speed limit - |θ̇| of each limited joint"),
 )
 CONSTRAINT_NAMES = tuple(s.name for s in CONSTRAINT_SPECS)
 CONSTRAINT_TOL = np.array([s.tolerance for s in CONSTRAINT_SPECS])
@@ -91,14 +98,15 @@ class Constraint:
 
     @property
     def minimum(self) -> float:
-        """The least value (−inf if empty)."""
-        return float(self.values.min()) if self.values.size else -np.inf
+        """The least value (+inf if empty: no value to violate it)."""
+        return float(self.values.min()) if self.values.size else np.inf
 
     @property
     def worst_margin(self) -> float:
-        """min over values of the distance inside the bounds [unit] (negative: violated)."""
+        """min over values of the distance inside the bounds [unit] (negative: violated; +inf
+        for an empty block)."""
         if not self.values.size:
-            return -np.inf
+            return np.inf
         return float(min((self.values - self.lower).min(), (self.upper - self.values).min()))
 
     def satisfied(self) -> bool:

@@ -103,6 +103,9 @@ class GaitDerivatives:
     grf: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     sole_xz: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))  #: stance sole (N, 2)
     impact_result: ImpactResult | None = None  #: the plastic impact closing the step
+    #: dΓm/dp and dθ̇/dp (N, 6, 17), computed only for a robot with actuator limits
+    motor_torque_jac: np.ndarray | None = None
+    theta_dot_jac: np.ndarray | None = None
     #: computes ∫₀ᵀ |θ̇ᵢ| dt (6,) [rad] exactly, on request
     total_variation_of: Callable[[], np.ndarray] | None = field(default=None, repr=False)
 
@@ -154,6 +157,12 @@ def evaluate_derivatives(
     dyn = _dynamics(problem.biped, problem.stance, smp)
     path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
     criterion, grad, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
+    torque_jac = speed_jac = None
+    if not all(np.isinf(x).all() for x in problem.biped.params.limits()):
+        speed_jac = smp.X[:, 6:12]
+        fv = problem.loss_coefficients[2]
+        dtorque = _torque_jacobian(problem.biped, problem.stance, smp, dyn)
+        torque_jac = np.einsum("nkx,nxp->nkp", dtorque, smp.X) + fv[None, :, None] * speed_jac
     hip = smp.hip[:, 0:2]
     grf = np.column_stack([dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy])
     return GaitDerivatives(
@@ -177,6 +186,8 @@ def evaluate_derivatives(
         impact_result=knots.impact_result,
         total_variation_of=(lambda: tv) if tv is not None else
         (lambda: _total_variation(*smp.spline)[0]),
+        motor_torque_jac=torque_jac,
+        theta_dot_jac=speed_jac,
     )
 
 
@@ -559,19 +570,47 @@ def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
     return _Dynamics(tau, D, lever, np.stack([c, s], axis=1), torque, cy)
 
 
-def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
-    """∂(τ_x, τ_z, τ_pitch)/∂x (N, 3, 18), the base rows of ∂τ/∂q dq + ∂τ/∂v dv + M da."""
+def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics,
+                         select: np.ndarray | None = None) -> np.ndarray:
+    """∂(τ_x, τ_z, τ_pitch)/∂x (N, 3, 18), the base rows of ∂τ/∂q dq + ∂τ/∂v dv + M da; with
+    ``select`` (k, nv_full), the rows ``select @ τ_full`` instead (N, k, 18)."""
     K = _state_map(biped, stance)
     nv = dyn.D.shape[-1]
     n = smp.x.shape[0]
-    L = np.empty((n, 3, 18))
-    hip_columns = np.empty((n, 3, 6))
+    k = 3 if select is None else select.shape[0]
+    L = np.empty((n, k, 18))
+    hip_columns = np.empty((n, k, 6))
     for b in range(3):
-        rows = dyn.D[b, :, 0:3, :]
+        rows = dyn.D[b, :, 0:3, :] if select is None else np.einsum("kj,njm->nkm", select,
+                                                                    dyn.D[b])
         Kb = K[b * nv : (b + 1) * nv, 6 * b : 6 * b + 6]
-        L[:, :, 6 * b : 6 * b + 6] = (rows.reshape(-1, nv) @ Kb).reshape(n, 3, 6)
+        L[:, :, 6 * b : 6 * b + 6] = (rows.reshape(-1, nv) @ Kb).reshape(n, k, 6)
         hip_columns[:, :, 2 * b : 2 * b + 2] = rows[:, :, 0:2]
     return L + hip_columns @ smp.hip_jac
+
+
+def _torque_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
+    """∂Γ/∂x (N, 6, 18): the forward derivative of :func:`_dynamics`' closed form (the actuated
+    rows of Gᵀ τ_full, less the moments of the ground wrench about the stance joints)."""
+    G = biped.full_model[2]
+    L_act = _base_force_jacobian(biped, stance, smp, dyn, G[:, biped.actuated_index(stance)].T)
+    L3 = _base_force_jacobian(biped, stance, smp, dyn)
+    rows, _ = _lever_rows(biped)
+    fx, fz = dyn.tau[:, 0], dyn.tau[:, 1]
+    # levers (sole − hip, C2, C1, ankle) and their θ-derivatives (N, 2, 4, 6)
+    d_link = dyn.link_rate[..., None] * rows[None, None]
+    d_lever = np.einsum("nilj,lk->nikj", d_link, _TRI)
+    r = dyn.lever
+    # arm_k = r_z,k F1x − r_x,k F1z
+    d_arm = (r[:, 1, :, None] * L3[:, None, 0] - r[:, 0, :, None] * L3[:, None, 1])
+    d_arm[:, :, :6] += d_lever[:, 1] * fx[:, None, None] - d_lever[:, 0] * fz[:, None, None]
+    # moment_k = Cy + arm_k, Cy = τ_pitch − arm_0
+    d_moment = L3[:, None, 2] + d_arm - d_arm[:, :1]
+    out = L_act.copy()
+    out[:, 0] -= d_moment[:, 3]
+    out[:, 1] -= d_moment[:, 1] + _knee_ratio(biped) * d_moment[:, 2]
+    out[:, 2] -= d_moment[:, 0]
+    return out
 
 
 def _sole_height(biped: Biped, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

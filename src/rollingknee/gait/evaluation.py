@@ -52,10 +52,13 @@ def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def constraint_sizes(n_samples: int) -> tuple[int, ...]:
-    """Number of values of each block of :attr:`GaitEvaluation.constraints` at ``n_samples``."""
+def constraint_sizes(n_samples: int, torque_limited: int = 0,
+                     speed_limited: int = 0) -> tuple[int, ...]:
+    """Number of values of each block of :attr:`GaitEvaluation.constraints` at ``n_samples``,
+    with that many joints under a torque and a speed limit (:meth:`GaitProblem.constraint_sizes`
+    counts them)."""
     n = n_samples
-    return (n, n, n, n, n, n - 2, n - 2, 1, 1, n, 1, 2)
+    return (n, n, n, n, n, n - 2, n - 2, 1, 1, n, 1, 2, n * torque_limited, n * speed_limited)
 
 
 def mid_step_index(n_samples: int) -> int:
@@ -91,6 +94,9 @@ class GaitEvaluation:
     criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
     path_jac: np.ndarray | None = None  #: d(path_constraints)/dp on the samples (8, N, n)
     impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9, Ψ11)/dp (3, n)
+    #: dΓm/dp and dθ̇/dp (N, 6, n), only where the robot has actuator limits (Ψ13-14)
+    motor_torque_jac: np.ndarray | None = None
+    theta_dot_jac: np.ndarray | None = None
     motion: StepMotion | None = field(default=None, repr=False)  #: the family's step
 
     @property
@@ -154,9 +160,13 @@ class GaitEvaluation:
         clearance = (path[feet, mid] - self.problem.min_clearance_m,
                      None if pj is None else pj[feet, mid])
         inner = slice(1, -1)
+        torque_limit, speed_limit = biped.params.limits()
+        n_jac = None if pj is None else pj.shape[-1]
         parts = [on_path(0), on_path(1), on_path(2), on_path(3), on_path(4), on_path(5, inner),
                  on_path(6, inner), at_impact(0), at_impact(1), on_path(7), at_impact(2),
-                 clearance]
+                 clearance,
+                 _limit_margin(torque_limit, self.motor_torque, self.motor_torque_jac, n_jac),
+                 _limit_margin(speed_limit, self.theta_dot, self.theta_dot_jac, n_jac)]
         blocks = []
         for spec, (vals, jac) in zip(CONSTRAINT_SPECS, parts):
             size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
@@ -173,6 +183,22 @@ class GaitEvaluation:
     def is_feasible(self) -> bool:
         """Every Ψi >= -CONSTRAINT_TOL[i] on the samples and the IGM succeeded (Err = 0)."""
         return self.ok and bool(np.all(self.constraints_min >= -CONSTRAINT_TOL))
+
+
+def _limit_margin(limit: np.ndarray, values: np.ndarray, jac: np.ndarray | None,
+                  n_params: int | None):
+    """limit − |values| (N, 6) over the joints with a finite limit, flattened joint by joint,
+    and its Jacobian (n_params columns, from ``jac`` (N, 6, n_params); None if n_params is)."""
+    joints = np.flatnonzero(np.isfinite(limit))
+    vals = (limit[joints] - np.abs(values[:, joints])).T.reshape(-1)
+    if n_params is None:
+        return vals, None
+    if joints.size == 0:
+        return vals, np.zeros((0, n_params))
+    if jac is None:
+        raise ValueError("actuator limits need motor_torque_jac and theta_dot_jac")
+    sign = np.sign(values[:, joints]).T[:, :, None]  # (joints, N, 1)
+    return vals, (-sign * jac[:, joints].transpose(1, 0, 2)).reshape(-1, jac.shape[-1])
 
 
 def _penalty(violation: np.ndarray) -> np.ndarray:
@@ -286,5 +312,6 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
         swing_toe_z=path[6], path_constraints=path, impact_constraints=impact_c,
         criterion=der.criterion, penalized=_penalized(der.criterion, path, impact_c, t, d),
         motion=motion, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
-        impact_jac=der.impact_constraints_jac,
+        impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
+        theta_dot_jac=der.theta_dot_jac,
     )

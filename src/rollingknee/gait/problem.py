@@ -94,6 +94,14 @@ class GaitProblem:
         """Typical size of each parameter [its unit]."""
         return self.family.scales(self.biped, self.speed_mps)
 
+    def constraint_sizes(self, n_samples: int | None = None) -> tuple[int, ...]:
+        """Number of values of each constraint block of this problem's steps."""
+        from .evaluation import constraint_sizes
+
+        torque, speed = self.biped.params.limits()
+        return constraint_sizes(n_samples or self.n_samples, int(np.isfinite(torque).sum()),
+                                int(np.isfinite(speed).sum()))
+
     def evaluate(self, params: np.ndarray, n_samples: int | None = None,
                  derivatives: bool = False) -> GaitEvaluation:
         """The step given by the parameters: trajectory, dynamics, criterion, constraints; with

@@ -220,11 +220,12 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
             break
         fine = _fine_min(problem, ev)
         failing = fine < -CONSTRAINT_TOL
-        dip = ev.constraints_min - fine  # how far below the samples it goes
+        dip = np.zeros_like(fine)  # how far below the samples it goes (empty blocks: +inf)
+        dip[failing] = ev.constraints_min[failing] - fine[failing]
         stationary = run.kkt_residual is not None and run.kkt_residual <= KKT_TOL
         if not failing.any() and stationary:
             break
-        margins = np.where(failing, margins + dip / CONSTRAINT_TOL + 1.0, margins)
+        margins = margins + np.where(failing, dip / CONSTRAINT_TOL + 1.0, 0.0)
         z = run.x
     return run, iterations
 

@@ -8,7 +8,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..gait.evaluation import IGM_ERROR, GaitEvaluation, constraint_sizes
+from ..gait.evaluation import IGM_ERROR, GaitEvaluation
 from .backend import (
     MARGIN,
     BackendRun,
@@ -27,7 +27,7 @@ def slsqp_constraints(ev: GaitEvaluation) -> np.ndarray:
     """:func:`~rollingknee.optim.backend.scaled_constraints`; −1 everywhere when the step is
     not valid."""
     if not ev.ok:
-        return np.full(sum(constraint_sizes(ev.problem.n_samples)), -1.0)
+        return np.full(sum(ev.problem.constraint_sizes()), -1.0)
     return scaled_constraints(ev)
 
 
@@ -97,7 +97,7 @@ class Slsqp(OptimizerBackend):
             max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from scipy.optimize import minimize
 
-        n, m = z0.size, sum(constraint_sizes(objective.problem.n_samples))
+        n, m = z0.size, sum(objective.problem.constraint_sizes())
         # an invalid step (the IGM cannot reach it): a high value, every constraint violated
         invalid = ScaledPoint(IGM_ERROR, np.zeros(n), np.full(m, -1.0), np.zeros((m, n)))
 

@@ -81,11 +81,15 @@ class Foot:
 
 @dataclass(frozen=True)
 class Actuator:
-    """Losses of one joint's actuator: viscous fv [N·m·s/rad], dry cs [N·m], Joule kJ [W/(N·m)²]."""
+    """One joint's actuator: its losses, viscous fv [N·m·s/rad], dry cs [N·m], Joule kJ
+    [W/(N·m)²], and its limits on the motor torque |Γm| [N·m] and the joint speed |θ̇| [rad/s]
+    (``inf``: none, the default; the gait constraints Ψ13-14 then have no values)."""
 
     fv_Nms_per_rad: float
     cs_Nm: float
     kj_W_per_Nm2: float
+    torque_limit_Nm: float = math.inf
+    speed_limit_radps: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -157,6 +161,13 @@ class RobotParams:
         fv = np.array([a.fv_Nms_per_rad for a in acts])
         return kj, cs, fv
 
+    def limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """(|Γm| limit [N·m], |θ̇| limit [rad/s]), six values each in the paper's θ order
+        (``inf`` where the robot file sets none)."""
+        acts = self.actuators()
+        return (np.array([a.torque_limit_Nm for a in acts]),
+                np.array([a.speed_limit_radps for a in acts]))
+
     def with_radii(self, r1_m: float, r2_m: float) -> RobotParams:
         """The same robot with other knee radii (validated)."""
         return dataclasses.replace(self, r1_m=float(r1_m), r2_m=float(r2_m))
@@ -214,6 +225,11 @@ class RobotParams:
                     "fv_Nms_per_rad": act.fv_Nms_per_rad,
                     "cs_Nm": act.cs_Nm,
                     "kj_W_per_Nm2": act.kj_W_per_Nm2,
+                    # a limit is written only where there is one (TOML has no infinity literal
+                    # that every reader takes, and JSON none)
+                    **{k: v for k, v in (("torque_limit_Nm", act.torque_limit_Nm),
+                                         ("speed_limit_radps", act.speed_limit_radps))
+                       if math.isfinite(v)},
                 }
                 for kind, act in zip(JOINT_KINDS, (self.ankle, self.knee, self.hip))
             },
@@ -279,6 +295,8 @@ def robot_from_dict(data: dict[str, Any], source: str = "<dict>") -> RobotParams
             fv_Nms_per_rad=r.num(f"actuators.{kind}.fv_Nms_per_rad", nonneg=True),
             cs_Nm=r.num(f"actuators.{kind}.cs_Nm", nonneg=True),
             kj_W_per_Nm2=r.num(f"actuators.{kind}.kj_W_per_Nm2", nonneg=True),
+            torque_limit_Nm=r.num(f"actuators.{kind}.torque_limit_Nm", default=math.inf),
+            speed_limit_radps=r.num(f"actuators.{kind}.speed_limit_radps", default=math.inf),
         )
         for kind in JOINT_KINDS
     }
@@ -442,3 +460,7 @@ def _validate(p: RobotParams) -> None:
         for name in ("fv_Nms_per_rad", "cs_Nm", "kj_W_per_Nm2"):
             v = getattr(act, name)
             need(f"actuators.{kind}.{name}", v, math.isfinite(v) and v >= 0, "a finite number >= 0")
+        for name in ("torque_limit_Nm", "speed_limit_radps"):
+            v = getattr(act, name)
+            need(f"actuators.{kind}.{name}", v, v > 0 and not math.isnan(v),
+                 "a number > 0 (leave it out for no limit)")

@@ -118,9 +118,20 @@ def test_constraints_min_from_samples(doc, model):
         z.append(data.oMf[heel].translation[2])
     np.testing.assert_allclose(z, _arr(doc, "swing_heel_z"), atol=1e-12)
     assert cm["swing_heel_height_m"] == pytest.approx(min(z[1:-1]), abs=1e-12)
+    # the friction cones (μ from the file's robot) and the mid-step clearance, from the file
+    mu = doc["robot"]["ground"]["friction_coefficient"]
+    assert cm["friction_cone_margin_N"] == pytest.approx((mu * grf[:, 1] - np.abs(grf[:, 0])).min())
+    impulse = doc["impact"]["impulse"]
+    assert cm["impact_friction_margin_Ns"] == pytest.approx(mu * impulse[1] - abs(impulse[0]))
+    mid = (len(z) - 1) // 2
+    toe_z = _arr(doc, "swing_toe_z")
+    assert cm["mid_step_clearance_m"] == pytest.approx(min(z[mid], toe_z[mid]), abs=1e-12)
+    counts = doc["constraint_counts"]
+    assert counts["motor_torque_margin_Nm"] == 0 and cm["motor_torque_margin_Nm"] is None
     tol = doc["constraint_tolerances"]
     fine = doc["constraints_min_fine_grid"]
-    assert doc["feasible"] is all(cm[k] >= -tol[k] and fine[k] >= -tol[k] for k in cm)
+    assert doc["feasible"] is all(cm[k] >= -tol[k] and fine[k] >= -tol[k]
+                                  for k in cm if counts[k] > 0)
 
 
 def test_impact_and_cyclicity_from_file(doc, model):

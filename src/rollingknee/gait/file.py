@@ -131,6 +131,9 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             n: _finite_or_none(x) for n, x in zip(CONSTRAINT_NAMES, ev.constraints_min)
         },
         "constraint_tolerances": dict(zip(CONSTRAINT_NAMES, CONSTRAINT_TOL.tolist())),
+        # values per block: 0 for a constraint the robot does not have (no actuator limit),
+        # whose minimum is then null, as it is for a step that could not be evaluated
+        "constraint_counts": dict(zip(CONSTRAINT_NAMES, ev.problem.constraint_sizes())),
         "constraints_min_fine_grid": {
             n: _finite_or_none(x) for n, x in zip(CONSTRAINT_NAMES, result.fine_check_min)
         },

@@ -151,3 +151,14 @@ def test_torque_limit_binds_and_holds(params):
     assert res.feasible
     assert float(np.abs(res.evaluation.motor_torque[:, [2, 3]]).max()) <= limit + 1e-4
     assert res.evaluation.criterion >= free.evaluation.criterion * (1 - 1e-6)
+
+
+def test_search_reaches_both_junction_basins(params):
+    """The two-piece family has two basins (junction at either end of its range, here 1.8 %
+    apart): the characteristic starts reach both, and the polish keeps the lower one."""
+    biped = Biped.from_params(params, knee="circle:r1=0.02,r2=0.06")
+    res = optimize_gait(GaitProblem(biped, 0.5, n_samples=61), starts=3)
+    ends = sorted(c for c in res.start_criteria if c is not None)
+    assert ends[-1] > ends[0] * 1.01  # two basins among the ends
+    assert res.is_optimal() and res.evaluation.criterion < ends[-1]
+    assert min(res.evaluation.params[16] - 0.2, 0.8 - res.evaluation.params[16]) < 1e-6

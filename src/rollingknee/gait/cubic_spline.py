@@ -200,10 +200,10 @@ class TwoPieceSpline(TrajectoryFamily):
         return ""
 
     #: junction fractions of :meth:`characteristic_starts`
-    START_JUNCTIONS: ClassVar[tuple[float, ...]] = (0.3, 0.7)
+    START_JUNCTIONS: ClassVar[tuple[float, ...]] = (0.25, 0.75)
 
     def characteristic_starts(self, params: np.ndarray) -> list[np.ndarray]:
-        """The step with its junction early and late (t_m/T = 0.3, 0.7): optima of these
+        """The step with its junction early and late (t_m/T = 0.25, 0.75): optima of these
         families put the junction at one end of its range or the other (two basins, often a few
         % apart in C), and a start at the middle reaches only one of them."""
         out = []

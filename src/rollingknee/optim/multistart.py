@@ -12,7 +12,9 @@ Two strategies, by the backend:
   ±:data:`SEARCH_SPREAD` around it (those the IGM accepts), ``starts`` in all, are each
   optimized on a coarse grid of
   :data:`SEARCH_SAMPLES` samples; the end points are compared (how many reach the best to
-  0.1 %); the best is polished on the problem's own grid.  "Optimal" then means: feasible on the
+  0.1 %); the most promising are polished on the problem's own grid, in order, until one is a
+  verified optimum (at most :data:`MAX_CANDIDATES`), and the lowest feasible polished point is
+  the result.  "Optimal" then means: feasible on the
   fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
   stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
   not a failure when first-order optimality holds, and a success without it is not a success);
@@ -26,6 +28,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -145,8 +148,8 @@ def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_ite
 
 def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_iterations,
                        max_evaluations, progress) -> OptimizationResult:
-    """Coarse runs from Sobol starts, the best end point polished on the full grid (see the
-    module docstring)."""
+    """Coarse runs from the starts, then their end points polished on the full grid in order of
+    promise until one is a verified optimum (see the module docstring)."""
     scale = problem.parameter_scales()
     zbounds = (problem.parameter_bounds() - p_init[:, None]) / scale[:, None]
     coarse = dataclasses.replace(problem, n_samples=min(SEARCH_SAMPLES, problem.n_samples))
@@ -154,7 +157,8 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
     t_start = time.perf_counter()
     objectives: list[Objective] = []
     ends: list[tuple[GaitEvaluation, np.ndarray]] = []  # (coarse end point, its z)
-    total_iter, interrupted, polished = 0, False, None
+    polished: list[_Polished] = []
+    total_iter, interrupted = 0, False
     try:
         for z0 in _sobol_starts(coarse, p_init, scale, zbounds, starts, seed):
             obj = Objective(coarse, p_init, scale, progress=bar.update_from if bar else None)
@@ -162,28 +166,29 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
             end = backend.run(obj, z0, zbounds, max_iterations, max_evaluations, search=True)
             total_iter += end.iterations
             ends.append((obj(end.x), end.x))
-        best_z = min(ends, key=lambda e: _rank(e[0]))[1]
-        polished, iters = _polish(problem, backend, p_init, scale, zbounds, best_z,
-                                  max_iterations, max_evaluations, objectives, bar)
-        total_iter += iters
+        for _, z in sorted(ends, key=lambda e: _search_rank(e[0]))[:MAX_CANDIDATES]:
+            run, iters = _polish(problem, backend, p_init, scale, zbounds, z,
+                                 max_iterations, max_evaluations, objectives, bar)
+            total_iter += iters
+            polished.append(_Polished.of(problem, objectives[-1], run, zbounds))
+            if polished[-1].optimal:
+                break
     except KeyboardInterrupt:
         interrupted = True
     finally:
         if bar:
             bar.close()
     wall = time.perf_counter() - t_start
-    if polished is not None:
-        best = objectives[-1](polished.x)
-        kkt = objectives[-1].kkt_residual(polished.x, zbounds)
-        message = polished.message
-    else:  # interrupted: the best point seen so far, on the full grid
+    if polished:
+        pick = min(polished, key=_Polished.rank)
+        best, kkt, message, fine = pick.evaluation, pick.kkt, pick.message, pick.fine
+    else:  # interrupted before a polish ended: the best point seen so far, on the full grid
         found = [o.best_feasible or o.best_penalized for o in objectives]
         seen = [e for e in found if e is not None] or [coarse.evaluate(p_init)]
         best = problem.evaluate(min(seen, key=_rank).params)
-        kkt, message = None, "interrupted"
-    fine = _fine_min(problem, best)
+        kkt, message, fine = None, "interrupted", _fine_min(problem, best)
     stationary = kkt is not None and kkt <= KKT_TOL
-    if polished is not None and not stationary:
+    if polished and not stationary:
         message += f" (KKT residual {kkt if kkt is None else f'{kkt:.3g}'} > {KKT_TOL:g})"
     return OptimizationResult(
         evaluation=best, optimizer=optimizer, evaluations=sum(o.n_eval for o in objectives),
@@ -193,6 +198,51 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
         start_criteria=tuple(e.criterion if e.is_feasible() else None for e, _ in ends),
         search_samples=coarse.n_samples,
     )
+
+
+#: Coarse end points polished at most, in order of promise, until one is a verified optimum.
+MAX_CANDIDATES = 3
+#: A coarse end point whose worst violation is within this many tolerances ranks by its
+#: criterion like a feasible one: the polish (with its margins) removes such violations.
+NEAR_FEASIBLE_TOLERANCES = 1e3
+
+
+def _search_rank(ev: GaitEvaluation) -> tuple[int, float]:
+    """Feasible or nearly feasible end points first, by criterion; then the others by their
+    penalized criterion; invalid steps last."""
+    if not ev.ok:
+        return (2, math.inf)
+    worst = max(-c.worst_margin / c.tolerance for c in ev.constraints)
+    return (0, ev.criterion) if worst <= NEAR_FEASIBLE_TOLERANCES else (1, ev.penalized)
+
+
+@dataclass(frozen=True)
+class _Polished:
+    """A polished point and its evidence."""
+
+    evaluation: GaitEvaluation
+    kkt: float | None
+    message: str
+    fine: np.ndarray  #: constraint minima on the fine grid
+
+    @classmethod
+    def of(cls, problem: GaitProblem, objective: Objective, run, zbounds) -> _Polished:
+        ev = objective(run.x)
+        return cls(ev, objective.kkt_residual(run.x, zbounds), run.message,
+                   _fine_min(problem, ev))
+
+    @property
+    def feasible(self) -> bool:
+        return self.evaluation.is_feasible() and bool(np.all(self.fine >= -CONSTRAINT_TOL))
+
+    @property
+    def optimal(self) -> bool:
+        return self.feasible and self.kkt is not None and self.kkt <= KKT_TOL
+
+    def rank(self) -> tuple[int, float]:
+        """Feasible points first, by criterion (the lowest feasible gait found is the answer,
+        reported optimal only with its KKT evidence); then the rest."""
+        return (0 if self.feasible else 1, self.evaluation.criterion)
 
 
 #: Polishes of one point at most: the first, then one per widening of the margins or restart.

@@ -1,11 +1,14 @@
-"""Exact first derivatives of a step's criterion and constraints w.r.t. its 17 parameters.
+"""Exact first derivatives of a step's criterion and constraints w.r.t. its 17 parameters (either
+two-piece spline family: the paper's task-coordinate knots or the joint-coordinate ones).
 
 The chain rule through every stage of :meth:`GaitProblem.evaluate <rollingknee.gait.GaitProblem>`
 (no finite differences):
 
-1. knots: θ_f and θ_m come from the IGM, whose derivative is inv(task_jacobian(θ)) (implicit
-   function theorem); ω_f = J(θ_f)⁻¹ ṗ also moves with J, differentiated by
-   :meth:`~rollingknee.dynamics.kinematics.Chain.hessian`;
+1. knots: the family's :meth:`~rollingknee.gait.TwoPieceSpline.boundary` with its Jacobians
+   (the paper's: the IGM, whose derivative is inv(task_jacobian(θ)) by the implicit function
+   theorem, ω_f = J(θ_f)⁻¹ ṗ moving with J through
+   :meth:`~rollingknee.dynamics.kinematics.Chain.hessian`; the joint family's: the ankle-ankle
+   triangle in closed form);
 2. impact: the KKT system K [v⁺; I] = [M v⁻; 0], K = [[M, -Jᵀ], [J, 0]], differentiated as
    K d[v⁺; I] = d rhs - dK [v⁺; I].  d(M x)/dq comes from Pinocchio's RNEA derivatives at zero
    velocity (less gravity's) on the non-mimic model projected by G (``Biped.full_model``);

@@ -1,5 +1,6 @@
 """The studies' runner: pass 1 (each case on its own), pass 2 (continuation from related
-cases' optima), and :func:`run_study` (table, figures, report).
+cases' optima, for the optimizers without exact derivatives only: with the exact ones a case is
+its pass-1 file, one number in every table), and :func:`run_study` (table, figures, report).
 
 Each case is one gait optimization, written as a gait file in ``OUT/gaits/`` (named after the
 case, shared by the studies, written atomically).  A rerun reuses every valid file whose case

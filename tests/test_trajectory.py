@@ -94,11 +94,16 @@ def test_joint_family_gives_the_paper_family_steps(knee, stance, request):
 
 
 def test_joint_family_initial_step_is_the_paper_one(rolling):
+    """The joint family's starting step, evaluated through its own triangle, is the paper
+    family's starting step evaluated through the IGM (the same motion, a second formulation)."""
     for v in (0.2, 0.5, 1.0):
         fam = JointSplineStep()
         p = fam.initial(rolling, v)
-        paper = CubicSplineStep().initial(rolling, v)
-        np.testing.assert_allclose(p, joint_parameters(rolling, paper))
+        mine = GaitProblem(rolling, v, n_samples=41, family=fam).evaluate(p)
+        paper_problem = GaitProblem(rolling, v, n_samples=41, family=CubicSplineStep())
+        theirs = paper_problem.evaluate(paper_problem.initial_parameters())
+        np.testing.assert_allclose(mine.theta, theirs.theta, rtol=0, atol=1e-10)
+        assert mine.criterion == pytest.approx(theirs.criterion, rel=1e-10)
         box = fam.bounds(rolling, v)
         assert np.all((box[:, 0] <= p) & (p <= box[:, 1])) and fam.domain_error(p) == ""
         assert fam.param_names[0] == "step_length_m" and fam.param_names[16] == "junction_fraction"

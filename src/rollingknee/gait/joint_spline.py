@@ -76,11 +76,7 @@ JOINT_PARAMS: tuple[ParamSpec, ...] = (
 def _leg_vector(biped: Biped, phi: float) -> tuple[np.ndarray, np.ndarray]:
     """A − H with the femur vertical (2,) [m] at flexion φ, and its φ-derivative [m/rad]."""
     leg = biped.leg
-    rs, l1p, rho = leg.rod_m, leg.tibia_m, leg.ratio
-    w = np.array(leg.hip_to_ankle(phi))
-    dw = np.array([-rs * rho * math.cos(rho * phi) - l1p * math.cos(phi),
-                   rs * rho * math.sin(rho * phi) + l1p * math.sin(phi)])
-    return w, dw
+    return np.array(leg.hip_to_ankle(phi)), np.array(leg.hip_to_ankle_rate(phi))
 
 
 def _final_pose(biped: Biped, d: float, phi_st: float, phi_sw: float, trunk: float):

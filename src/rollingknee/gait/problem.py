@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..robot.biped import GRAVITY, Biped
 from ..robot.layout import check_side, other_side
-from .evaluation import GaitEvaluation, evaluate
+from .evaluation import GaitEvaluation, constraint_sizes, evaluate
 from .joint_spline import JointSplineStep
 from .trajectory import TrajectoryFamily
 
@@ -96,8 +96,6 @@ class GaitProblem:
 
     def constraint_sizes(self, n_samples: int | None = None) -> tuple[int, ...]:
         """Number of values of each constraint block of this problem's steps."""
-        from .evaluation import constraint_sizes
-
         torque, speed = self.biped.params.limits()
         return constraint_sizes(n_samples or self.n_samples, int(np.isfinite(torque).sum()),
                                 int(np.isfinite(speed).sum()))

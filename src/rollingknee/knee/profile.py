@@ -80,6 +80,12 @@ class LegGeometry:
             -self.femur_m - rs * math.cos(rho * phi) - l1p * math.cos(phi),
         )
 
+    def hip_to_ankle_rate(self, phi: float) -> tuple[float, float]:
+        """d(A − H)/dφ (x, z) [m/rad] of :meth:`hip_to_ankle`."""
+        rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
+        return (-rs * rho * math.cos(rho * phi) - l1p * math.cos(phi),
+                rs * rho * math.sin(rho * phi) + l1p * math.sin(phi))
+
     def ik(self, hip_xz, ankle_xz, what: str = "leg") -> tuple[float, float]:
         """Inverse geometric model: (q_femur, q_tibia) absolute [rad] putting the ankle at
         ``ankle_xz`` from the hip at ``hip_xz`` (world x, z [m]).
@@ -108,7 +114,7 @@ class LegGeometry:
 
     def _flexion(self, dist2: float) -> float:
         """The φ with |A − H|² = dist2 (inside the reach, checked by the caller)."""
-        rs, l1p, rho, l2p = self.rod_m, self.tibia_m, self.ratio, self.femur_m
+        rs, l1p, l2p = self.rod_m, self.tibia_m, self.femur_m
         lo, hi = 0.0, MAX_KNEE_FLEXION_RAD
         # start from the hinge knee's law of cosines
         c = (l1p * l1p + (l2p + rs) ** 2 - dist2) / (2.0 * l1p * (l2p + rs))
@@ -120,8 +126,7 @@ class LegGeometry:
                 lo = phi
             else:
                 hi = phi
-            dwx = -rs * rho * math.cos(rho * phi) - l1p * math.cos(phi)
-            dwz = rs * rho * math.sin(rho * phi) + l1p * math.sin(phi)
+            dwx, dwz = self.hip_to_ankle_rate(phi)
             df = 2.0 * (wx * dwx + wz * dwz)
             step = phi - f / df if df < 0.0 else 0.5 * (lo + hi)
             new = step if lo < step < hi else 0.5 * (lo + hi)

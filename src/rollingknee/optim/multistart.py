@@ -107,7 +107,6 @@ def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_ite
     total_iter = 0
     interrupted = False
     finals: list[tuple[GaitEvaluation, bool, str]] = []  # (last iterate, converged, message)
-    kkts: dict[int, float | None] = {}  # id(last iterate) -> its KKT residual
     objectives: list[Objective] = []
     try:
         for z0 in z_starts:
@@ -115,13 +114,8 @@ def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_ite
             objectives.append(obj)
             run = backend.run(obj, z0, zbounds, max_iterations, max_evaluations)
             total_iter += run.iterations
-            converged, message = run.converged, run.message
-            if run.kkt_residual is not None and not run.kkt_residual <= KKT_TOL:
-                # a backend's "success" is an optimum only where first-order optimality holds
-                converged = False
-                message += f" (KKT residual {run.kkt_residual:.3g} > {KKT_TOL:g})"
-            finals.append((obj(run.x), converged, message))
-            kkts[id(finals[-1][0])] = run.kkt_residual
+            # these backends do not measure first-order optimality (no KKT residual)
+            finals.append((obj(run.x), run.converged, run.message))
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -141,7 +135,6 @@ def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_ite
         interrupted=interrupted,
         message="interrupted" if interrupted else message,
         fine_check_min=fine,
-        kkt_residual=kkts.get(id(best)),
         start_criteria=tuple(f.criterion if f.is_feasible() else None for f, _, _ in finals),
     )
 
@@ -167,11 +160,11 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
             total_iter += end.iterations
             ends.append((obj(end.x), end.x))
         for _, z in sorted(ends, key=lambda e: _search_rank(e[0]))[:MAX_CANDIDATES]:
-            run, iters = _polish(problem, backend, p_init, scale, zbounds, z,
-                                 max_iterations, max_evaluations, objectives, bar)
+            result, iters = _polish(problem, backend, p_init, scale, zbounds, z,
+                                    max_iterations, max_evaluations, objectives, bar)
             total_iter += iters
-            polished.append(_Polished.of(problem, objectives[-1], run, zbounds))
-            if polished[-1].optimal:
+            polished.append(result)
+            if result.optimal:
                 break
     except KeyboardInterrupt:
         interrupted = True
@@ -225,15 +218,9 @@ class _Polished:
     message: str
     fine: np.ndarray  #: constraint minima on the fine grid
 
-    @classmethod
-    def of(cls, problem: GaitProblem, objective: Objective, run, zbounds) -> _Polished:
-        ev = objective(run.x)
-        return cls(ev, objective.kkt_residual(run.x, zbounds), run.message,
-                   _fine_min(problem, ev))
-
     @property
     def feasible(self) -> bool:
-        return self.evaluation.is_feasible() and bool(np.all(self.fine >= -CONSTRAINT_TOL))
+        return _passes(self.evaluation, self.fine)
 
     @property
     def optimal(self) -> bool:
@@ -256,7 +243,8 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
     fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
     A run that stops short of first-order optimality (SLSQP's quasi-Newton matrix gone bad, e.g.
     with many nearly active constraints) is restarted from where it stopped.  At most
-    :data:`MAX_POLISHES` runs; returns (the last run, iterations of all)."""
+    :data:`MAX_POLISHES` runs; returns (the last one's point with its evidence, iterations of
+    all).  The KKT residual is the backend's, measured on the same objective."""
     margins = np.full(CONSTRAINT_TOL.size, MARGIN)
     iterations = 0
     for _ in range(MAX_POLISHES):
@@ -266,23 +254,26 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         run = backend.run(obj, z, zbounds, max_iterations, max_evaluations)
         iterations += run.iterations
         ev = obj(run.x)
-        if not ev.ok:
-            break
         fine = _fine_min(problem, ev)
+        last = _Polished(ev, run.kkt_residual, run.message, fine)
+        if not ev.ok or last.optimal:
+            break
         failing = fine < -CONSTRAINT_TOL
         dip = np.zeros_like(fine)  # how far below the samples it goes (empty blocks: +inf)
         dip[failing] = ev.constraints_min[failing] - fine[failing]
-        stationary = run.kkt_residual is not None and run.kkt_residual <= KKT_TOL
-        if not failing.any() and stationary:
-            break
         margins = margins + np.where(failing, dip / CONSTRAINT_TOL + 1.0, 0.0)
         z = run.x
-    return run, iterations
+    return last, iterations
 
 
 def _rank(ev: GaitEvaluation) -> tuple[int, float]:
     """Feasible points first, by criterion; then the others by penalized criterion."""
     return (0, ev.criterion) if ev.is_feasible() else (1, ev.penalized)
+
+
+def _passes(ev: GaitEvaluation, fine: np.ndarray) -> bool:
+    """Feasible on the samples and on the fine grid (minima ``fine``)."""
+    return ev.is_feasible() and bool(np.all(fine >= -CONSTRAINT_TOL))
 
 
 def _fine_min(problem: GaitProblem, ev: GaitEvaluation) -> np.ndarray:
@@ -325,9 +316,6 @@ def _select(problem: GaitProblem, finals, objectives, p_init):
     """The result: the least-criterion point that is feasible on the samples *and* on the
     4x finer check grid; else the least penalized point.  Returns (evaluation, converged,
     message, fine-grid minima)."""
-    def fine_min(ev: GaitEvaluation) -> np.ndarray:
-        return _fine_min(problem, ev)
-
     # each candidate with the outcome of its start: a point of a converged start counts as
     # converged (SLSQP's last iterate keeps a safety margin inside the bounds; the best
     # point of the same run may use the tolerance and cost a little less)
@@ -340,8 +328,8 @@ def _select(problem: GaitProblem, finals, objectives, p_init):
                 feasible.append(ev)
     feasible.sort(key=lambda e: e.criterion)
     for ev in feasible:
-        fm = fine_min(ev)
-        if np.all(fm >= -CONSTRAINT_TOL):
+        fm = _fine_min(problem, ev)
+        if _passes(ev, fm):
             ok, msg, _ = origin.get(id(ev), (False, "stopped", math.inf))
             return ev, ok, msg, fm
     candidates = [o.best_penalized for o in objectives if o.best_penalized is not None]
@@ -351,7 +339,7 @@ def _select(problem: GaitProblem, finals, objectives, p_init):
         candidates = [problem.evaluate(p_init)]
     ev = min(candidates, key=lambda e: e.criterion if e.is_feasible() else e.penalized)
     messages = "; ".join(dict.fromkeys(msg for _, _, msg in finals))
-    return ev, False, f"no point feasible on the fine grid ({messages})", fine_min(ev)
+    return ev, False, f"no point feasible on the fine grid ({messages})", _fine_min(problem, ev)
 
 
 def _start_points(problem: GaitProblem, p_init: np.ndarray, scale: np.ndarray,

@@ -11,7 +11,9 @@
    |θ̇|), exact SLSQP in the paper's coordinates and IPOPT, at 0.5 m/s; the default and the old
    one three times each, interleaved, for their median wall time; seeds 0-4 at 0.2, 0.5 and
    1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the same case.
-3. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
+3. simulate: 10 steps of the default optimal gait with the tracking controller, simulated time
+   per wall-clock time, beside one criterion evaluation.
+4. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
    resolution (time, cases not optimal, one number per case), and the radii study with another
    seed, cell by cell.
 """
@@ -261,6 +263,35 @@ def _study_lines(st: dict) -> list[str]:
     return lines
 
 
+def bench_simulation(result, quick: bool) -> dict:
+    """Simulated time per wall-clock time of the tracking controller (10 steps of the default
+    optimal gait, median of 3), beside one criterion evaluation's cost in the same run."""
+    from rollingknee.gait.file import save_gait
+    from rollingknee.sim import simulate
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = save_gait(result, Path(tmp) / "gait.json")
+        runs = [simulate(path, steps=10) for _ in range(1 if quick else 3)]
+        ev = result.evaluation
+        crit = _median_time(lambda: ev.problem.evaluate(ev.params), 3, 10)
+    sims = [r.stop_time_s for r in runs]
+    walls = [r.wall_time_s for r in runs]
+    return {"simulated_s": statistics.median(sims), "wall_s": statistics.median(walls),
+            "ratio": statistics.median(s / w for s, w in zip(sims, walls)),
+            "walked": all(r.walked for r in runs), "criterion_ms": crit * 1e3,
+            "crit_sim": runs[0].energy()["criterion"], "crit_gait": ev.criterion}
+
+
+def _simulation_lines(sim: dict) -> list[str]:
+    return [
+        f"| simulate 10 steps, tracking controller, 0.5 m/s optimal gait: simulated / wall time "
+        f"| {sim['simulated_s']:.2f} s / {sim['wall_s']:.2f} s = **{sim['ratio']:.2f}x real "
+        f"time** (walked: {sim['walked']}; criterion {sim['crit_sim']:.4f} J/m simulated vs "
+        f"{sim['crit_gait']:.4f} J/m gait; one criterion evaluation {sim['criterion_ms']:.2f} ms) "
+        "| >= 1x |",
+    ]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
@@ -275,6 +306,7 @@ def main(argv=None) -> int:
     best = opt[METHODS[0].label][0].evaluation
     crit = bench_criterion(best.problem, best.params, repeat=5)
     der = bench_derivatives(best.problem, best.params, repeat=5)
+    sim = bench_simulation(opt[METHODS[0].label][0], args.quick)
     seeds = {} if args.quick else bench_seeds(biped)
     studies = None if args.skip_studies else bench_studies(args.quick)
     lines = [
@@ -298,6 +330,7 @@ def main(argv=None) -> int:
         f"{der['derivatives_ms']:.3f} ms / {der['rnea_ms']:.3f} ms = "
         f"**{der['derivatives_ratio']:.2f}x** | <= 6x |",
         *_optimize_lines(opt),
+        *_simulation_lines(sim),
         *_seed_lines(seeds),
         *(_study_lines(studies) if studies else []),
     ]

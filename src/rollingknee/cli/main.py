@@ -219,8 +219,16 @@ def _cmd_study(args: argparse.Namespace) -> int:
     settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
                              starts=args.starts, samples=args.samples,
                              dry_friction_rule=args.dry_friction_rule,
-                             trajectory=args.trajectory)
+                             trajectory=args.trajectory, min_clearance_m=args.min_clearance)
     out = Path(args.out)
+    if args.study == "robustness":
+        from ..studies import ROBUSTNESS_SPEEDS, run_robustness
+
+        rows = run_robustness(out, speeds=args.speeds or ROBUSTNESS_SPEEDS, settings=settings,
+                              workers=args.workers, scheduler=args.scheduler,
+                              progress=not args.quiet)
+        print(f"robustness {len(rows)} gaits: {out / 'robustness' / 'report.md'}")
+        return 0
     results = run_study(
         args.study, out,
         speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or None, flat_r1=args.flat_r1,
@@ -274,7 +282,7 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
     from ..optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS, OPTIMIZERS
-    from ..studies.cases import STUDIES
+    from ..studies import STUDY_COMMANDS
 
     parser = _Parser(
         prog="rollingknee",
@@ -330,12 +338,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_show)
 
     p = sub.add_parser(
-        "study", help="the paper's studies: speed, radii, knee, or all",
+        "study", help="the paper's studies (speed, radii, knee, or all) and robustness",
         description="speed: criterion vs speed with and without dry friction; radii: the "
                     "(r1, r2) map at 0.5 m/s; knee: rolling (default and best radii) vs revolute "
                     "knee across speeds (runs the radii study first, for its best radii); all: "
-                    "the three.  Resumable: rerun the same command after an interruption.")
-    p.add_argument("study", choices=STUDIES)
+                    "the three; robustness: the largest initial velocity and mass errors the "
+                    "tracking controller survives for 20 steps, rolling against revolute knee "
+                    "(not part of all).  Resumable: rerun the same command after an interruption.")
+    p.add_argument("study", choices=STUDY_COMMANDS)
     p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
     p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",
                    help="walking speeds [m/s] (default 0.2,0.3,...,1.0); the radii study runs "
@@ -352,6 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS)
     p.add_argument("--samples", type=int, default=201)
     _add_method_options(p)
+    p.add_argument("--min-clearance", type=float, default=0.0, metavar="M",
+                   help="least swing heel and toe height at mid-step [m] (default 0: the paper's)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the cases on this Dask distributed scheduler")
@@ -365,8 +377,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="ROBOT.toml")
     p.set_defaults(func=_cmd_reduce)
 
+    from .simulate import add_simulate_command
     from .viz import add_animate_command, add_plot_command
 
+    add_simulate_command(sub)
     add_plot_command(sub)
     add_animate_command(sub)
     return parser

@@ -107,6 +107,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         "stance_side": pr.stance,
         "dry_friction": pr.dry_friction,
         "dry_friction_rule": pr.dry_friction_rule,
+        "min_clearance_m": pr.min_clearance_m,
         "gravity": GRAVITY,
         "foot": {
             "heel": f.heel_m,

@@ -5,10 +5,12 @@
 * ``radii``: criterion over a grid of (r1, r2) at 0.5 m/s, plus larger r1 toward a flat tibia.
 * ``knee``: rolling knee (0.05/0.05 and the best radii of the radii study) against the revolute
   knee across speeds: energy gain in %.
+* ``robustness`` (not part of ``all``): the largest initial velocity error and mass error the
+  tracking controller survives for 20 steps, rolling against revolute knee, across speeds.
 
 Modules: ``cases`` (the case grid and settings), ``cache`` (reuse of finished files),
 ``executors`` (processes, Dask), ``runner`` (the two passes, :func:`run_study`), ``table``
-(typed rows, CSV), ``report`` (figures and the Markdown report).
+(typed rows, CSV), ``report`` (figures and the Markdown report), ``robustness`` (simulations).
 """
 
 from .cases import (
@@ -22,17 +24,24 @@ from .cases import (
     cases_for,
     default_grids,
 )
+from .robustness import ROBUSTNESS_SPEEDS, RobustnessRow, run_robustness
 from .runner import donors, run_cases, run_study
 from .table import TABLE_COLUMNS, StudyRow, best_radii, read_table
+
+#: Every ``rollingknee study`` command: the paper's studies, ``all`` of them, and robustness.
+STUDY_COMMANDS = (*STUDIES, "robustness")
 
 __all__ = [
     "DEFAULT_FLAT_R1",
     "DEFAULT_RADII",
     "DEFAULT_SPEEDS",
     "PAPER_GAIN",
+    "ROBUSTNESS_SPEEDS",
     "STUDIES",
+    "STUDY_COMMANDS",
     "TABLE_COLUMNS",
     "Case",
+    "RobustnessRow",
     "StudyRow",
     "StudySettings",
     "best_radii",
@@ -41,5 +50,6 @@ __all__ = [
     "donors",
     "read_table",
     "run_cases",
+    "run_robustness",
     "run_study",
 ]

@@ -55,6 +55,7 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
         or d.get("dry_friction_rule", "sampled") != settings.dry_friction_rule
         or d.get("trajectory", "spline") != settings.trajectory
+        or d.get("min_clearance_m", 0.0) != settings.min_clearance_m
         or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
         or not math.isclose(d["speed"], case.speed)
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)

@@ -70,6 +70,7 @@ class StudySettings:
     samples: int = 201
     dry_friction_rule: str = "total-variation"
     trajectory: str = "joint-spline"
+    min_clearance_m: float = 0.0  #: least swing heel/toe height at mid-step (Ψ12) [m]
 
 
 def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
@@ -133,4 +134,5 @@ def gait_problem(case: Case, settings: StudySettings):
     biped = Biped.from_params(load_robot(settings.robot), knee=case.profile)
     return GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
                        n_samples=settings.samples, dry_friction_rule=settings.dry_friction_rule,
-                       family=trajectory_family(settings.trajectory))
+                       family=trajectory_family(settings.trajectory),
+                       min_clearance_m=settings.min_clearance_m)

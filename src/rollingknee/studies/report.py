@@ -18,11 +18,12 @@ from ..knee import Revolute
 from .cases import PAPER_GAIN
 from .table import StudyRow
 
-__all__ = ["speed_gains", "write_report"]
+__all__ = ["pyplot", "save_figure", "speed_gains", "write_report"]
 
 
 
-def _figure():
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no screen)."""
     import matplotlib
 
     matplotlib.use("Agg", force=True)
@@ -31,7 +32,8 @@ def _figure():
     return plt
 
 
-def _save(fig, out: Path, name: str) -> list[str]:
+def save_figure(fig, out: Path, name: str) -> list[str]:
+    """``fig`` as ``name``.png and .svg in ``out`` (atomic writes); the file names."""
     names = []
     for ext in ("png", "svg"):
         buf = io.BytesIO()
@@ -98,7 +100,7 @@ def _plot_lines(plt, ax, series: dict[str, list[StudyRow]], x: str) -> None:
 
 
 def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
-    plt = _figure()
+    plt = pyplot()
     files, text = [], []
     fig, ax = plt.subplots(figsize=(6, 4))
     _plot_lines(
@@ -116,7 +118,7 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
         "criterion C [J/m]",
         "Criterion vs speed, r1 = r2 = 0.05 m (paper fig. 3, left)",
     )
-    files += _save(fig, out, "criterion_vs_speed")
+    files += save_figure(fig, out, "criterion_vs_speed")
     plt.close(fig)
 
     gains = speed_gains(rows)
@@ -138,7 +140,7 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
         "Energy share of dry friction",
     )
     ax.set_ylim(0, 100)
-    files += _save(fig, out, "dry_friction_gain")
+    files += save_figure(fig, out, "dry_friction_gain")
     plt.close(fig)
 
     text.append("| speed [m/s] | C dry [J/m] | C no-dry [J/m] | gain [%] | paper [%] |")
@@ -176,7 +178,7 @@ def _c(r) -> str:
 
 
 def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
-    plt = _figure()
+    plt = pyplot()
     files, text = [], []
     # the square grid: radii that occur several times as r1 and as r2 (the flat-tibia line's
     # r1 values and its r2 = 0.05 m do not)
@@ -226,7 +228,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
     ax.set_ylabel("femur radius r2 [m]")
     speed = rows[0]["speed"] if rows else float("nan")
     ax.set_title(f"Criterion over knee radii at {speed:g} m/s (paper fig. 3, right)")
-    files += _save(fig, out, "criterion_radii_map")
+    files += save_figure(fig, out, "criterion_radii_map")
     plt.close(fig)
 
     # toward the flat tibia: criterion vs r1 at the most common r2 outside the grid
@@ -242,7 +244,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
             "criterion C [J/m]",
             "Toward the flat-tibia limit",
         )
-        files += _save(fig, out, "criterion_flat_tibia")
+        files += save_figure(fig, out, "criterion_flat_tibia")
         plt.close(fig)
 
     ok = [r for r in rows if _ok(r) and r["r1"] in grid_r1 and r["r2"] in grid_r2]
@@ -329,7 +331,7 @@ def _knee_label(r) -> str:
 
 
 def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
-    plt = _figure()
+    plt = pyplot()
     files, text = [], []
     series: dict[str, list[StudyRow]] = {}
     for r in rows:
@@ -337,7 +339,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
     fig, ax = plt.subplots(figsize=(6, 4))
     _plot_lines(plt, ax, series, "speed")
     _label(ax, "walking speed v [m/s]", "criterion C [J/m]", "Rolling vs revolute knee", fontsize=8)
-    files += _save(fig, out, "criterion_knee")
+    files += save_figure(fig, out, "criterion_knee")
     plt.close(fig)
 
     rev = {r["speed"]: r for r in rows if r.profile == Revolute()}  # the baseline
@@ -371,7 +373,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         "Energy gain of the rolling knee",
         fontsize=8,
     )
-    files += _save(fig, out, "knee_gain")
+    files += save_figure(fig, out, "knee_gain")
     plt.close(fig)
     if summary:
         text.append("")

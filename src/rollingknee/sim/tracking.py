@@ -1,0 +1,101 @@
+"""Computed torque on the constrained model plus PD on the gait's joint angles, by phase.
+
+Phase τ = τ(x_H − x_O): the reference time at which the gait's hip is where the robot's is
+(:class:`~rollingknee.sim.reference.GaitReference`), so that an early or late robot is tracked by
+where it is, not by the clock (as for such gaits in the hybrid-zero-dynamics literature).  Its
+rate is τ̇ = ẋ_H / ẋ_H,g(τ); a speed law τ̈* = k_τ (1 − τ̇) brings it back to the gait's pace.
+The desired joint accelerations
+
+    θ̈* = θ̈_g(τ) τ̇² + θ̇_g(τ) τ̈* + Kd (θ̇_g(τ) τ̇ − θ̇) + Kp (θ_g(τ) − θ)
+
+are realized by feedback linearization on the nominal model with the stance foot held: the base
+accelerations follow from J_c a = −J̇_c v, then (Γ, λ) from M a + h = Sᵀ Γ + J_cᵀ λ, and the
+motors add the modelled friction, Γm = Γ + Fv θ̇ + Cs sgn_ε(θ̇), clipped to the torque limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..errors import ParameterError
+from .contact import ContactModel
+from .controller import Controller, RobotState
+from .friction import JointFriction
+from .reference import GaitReference
+
+__all__ = ["DEFAULT_GAINS", "Tracking", "TrackingGains"]
+
+_BASE = np.array([0, 1, 2])
+
+
+@dataclass(frozen=True)
+class TrackingGains:
+    """Kp [1/s²] and Kd [1/s] on every joint, k_τ [1/s] of the speed law, and optional torque
+    limits [N·m] (inf: none)."""
+
+    kp: float = 400.0
+    kd: float = 40.0
+    phase_rate: float = 10.0
+    torque_limit_Nm: float = float("inf")
+
+    def __post_init__(self) -> None:
+        for name in ("kp", "kd", "phase_rate", "torque_limit_Nm"):
+            x = getattr(self, name)
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not x >= 0:
+                raise ParameterError(name, x, "a number >= 0")
+            object.__setattr__(self, name, float(x))
+
+
+DEFAULT_GAINS = TrackingGains()
+
+
+class Tracking(Controller):
+    """See the module docstring; ``model`` is the controller's (nominal) robot."""
+
+    name: ClassVar[str] = "tracking"
+
+    def __init__(self, reference: GaitReference, model: ContactModel, friction: JointFriction,
+                 gains: TrackingGains = DEFAULT_GAINS,
+                 torque_limits_Nm: np.ndarray | None = None) -> None:
+        self.reference, self.model, self.friction, self.gains = reference, model, friction, gains
+        limit = np.full(6, gains.torque_limit_Nm)
+        if torque_limits_Nm is not None:
+            limit = np.minimum(limit, torque_limits_Nm)
+        self.limits = limit
+
+    def desired_acceleration(self, state: RobotState) -> np.ndarray:
+        """θ̈* (6,) [rad/s²] (module docstring)."""
+        g, ref = self.gains, self.reference
+        tau = ref.phase(state.hip_progress_m)
+        rate = float(state.v[0]) / ref.hip_velocity(tau)
+        th, dth, ddth = ref.theta(tau)
+        tau_dd = g.phase_rate * (1.0 - rate)
+        return (ddth * rate**2 + dth * tau_dd + g.kd * (dth * rate - state.theta_dot)
+                + g.kp * (th - state.theta))
+
+    def __call__(self, state: RobotState) -> np.ndarray:
+        idx = state.actuated
+        terms = self.model.terms(state.q, state.v, state.stance)
+        a = np.zeros(9)
+        a[idx] = self.desired_acceleration(state)
+        J = terms.J
+        a[_BASE] = np.linalg.solve(J[:, _BASE], -terms.Jdot_v - J[:, idx] @ a[idx])
+        A = np.zeros((9, 9))
+        A[idx, np.arange(6)] = 1.0
+        A[:, 6:] = J.T
+        gamma = np.linalg.solve(A, terms.M @ a + terms.h)[:6]
+        gamma_m = gamma + self.friction.torque(state.theta_dot)
+        return np.clip(gamma_m, -self.limits, self.limits)
+
+    def to_dict(self) -> dict[str, Any]:
+        g = self.gains
+        return {"name": self.name,
+                "description": "computed torque on the constrained nominal model + PD on the "
+                               "gait's joint angles, indexed by the hip's progress",
+                "kp_per_s2": g.kp, "kd_per_s": g.kd, "phase_rate_per_s": g.phase_rate,
+                "torque_limits_Nm": [None if not np.isfinite(x) else float(x)
+                                     for x in self.limits],
+                "phase": "tau(x_H - x_sole): the gait's time at the robot's hip progress"}

@@ -113,18 +113,23 @@ def test_exported_html_shows_the_robot(page, tmp_path):
 
 
 def test_exported_html_autoplays_and_walks_forward(page, gait, tmp_path):
-    # half of the 4-step loop later (the page loops: a full loop would come back)
-    loop_ms = 4 * 1000 * gait.doc["step_length"] / gait.doc["speed"]
+    # half a step later (the gait repeats every two steps, and the camera follows the hip, so
+    # whole steps later the picture would look the same)
+    step_ms = 1000 * gait.doc["step_length"] / gait.doc["speed"]
     early = screenshot(page.as_uri(), tmp_path / "early.png", 400)
-    late = screenshot(page.as_uri(), tmp_path / "late.png", int(400 + 0.5 * loop_ms))
+    late = screenshot(page.as_uri(), tmp_path / "late.png", int(400 + 0.5 * step_ms))
     m0, m1 = robot_mask(early), robot_mask(late)
     assert m0.sum() > 2000 and m1.sum() > 2000
     changed = (m0 ^ m1).sum()
     assert changed > 1000, changed  # the robot region differs: the animation advanced
-    # the trunk moved to the right of the picture (x forward points right from this camera)
+    # the side camera follows the hip: the trunk stays in the middle of the picture ...
     x0 = np.argwhere(part_masks(early)["trunk"])[:, 1].mean()
     x1 = np.argwhere(part_masks(late)["trunk"])[:, 1].mean()
-    assert x1 - x0 > 40, (x0, x1)
+    assert abs(x0 - SIZE[0] / 2) < 60 and abs(x1 - SIZE[0] / 2) < 60, (x0, x1)
+    # ... and the ground's tiles slide by under the robot (the background does not change)
+    still = ~(m0 | m1)
+    moved = (np.abs(early.astype(int) - late.astype(int)).sum(axis=2) > 30) & still
+    assert moved.sum() > 1000, moved.sum()
 
 
 def test_live_viewer_page_renders(gait, tmp_path):

@@ -343,3 +343,39 @@ def test_cli_simulate_warns_on_a_non_optimal_gait(gait_path, tmp_path, capsys):
     assert main(["simulate", str(bad), "--steps", "1", "--out", str(tmp_path / "s.json"),
                  "--quiet"]) == 0
     assert "not a verified optimum" in capsys.readouterr().err
+
+
+def test_ctrl_c_writes_what_was_simulated(gait_path, tmp_path, monkeypatch, capsys):
+    """Ctrl-C during the run: the file holds the samples so far, marked interrupted, exit 130."""
+    from rollingknee.cli.main import main
+    from rollingknee.sim.plant import Plant
+
+    calls = {"n": 0}
+    original = Plant.response
+
+    def interrupting(self, *args):
+        calls["n"] += 1
+        if calls["n"] > 3000:
+            raise KeyboardInterrupt
+        return original(self, *args)
+
+    monkeypatch.setattr(Plant, "response", interrupting)
+    out = tmp_path / "sim.json"
+    assert main(["simulate", str(gait_path), "--steps", "10", "--out", str(out), "--quiet"]) == 130
+    doc = load_simulation(out).doc
+    assert doc["outcome"]["interrupted"] and doc["outcome"]["reason"] == "interrupted"
+    assert 0 < doc["outcome"]["time_s"] < 10 * doc["gait"]["step_duration"]
+
+
+def test_file_impacts_balance_momentum(tracked, tmp_path):
+    """Each touchdown in the file: M(q)(v⁺ − v⁻) = J_landingᵀ I and J_landing v⁺ = 0."""
+    path = save_simulation(tracked, tmp_path / "sim.json")
+    doc = load_simulation(path).doc
+    biped = tracked.plant.biped
+    data = biped.model.createData()
+    for ev in (e for e in doc["events"] if e["type"] == "touchdown"):
+        q, vm, vp = (np.array(ev[k]) for k in ("q", "v_minus", "v_plus"))
+        J = biped.frame_jacobian_xz(data, q, f"{ev['landing_side']}_sole")
+        np.testing.assert_allclose(biped.mass_matrix(q) @ (vp - vm), J.T @ ev["impulse"],
+                                   atol=1e-9)
+        np.testing.assert_allclose(J @ vp, 0.0, atol=1e-10)

@@ -1,6 +1,6 @@
 """Meshcat plumbing: the robot's URDF scene, an in-process window for static HTML, a local
-server bound to 127.0.0.1, the camera, the ground.  The gait viewer is built on it
-(:mod:`rollingknee.viz.viewer`).
+server bound to 127.0.0.1, the side camera that follows the hip, the ground.  The gait viewer is
+built on it (:mod:`rollingknee.viz.viewer`).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ LOCALHOST = "127.0.0.1"
 
 ROOT = "rollingknee"  # meshcat path of everything this module draws
 GROUND_RGBA = (0.78, 0.78, 0.76, 1.0)
+GROUND_TILE_RGBA = (0.66, 0.66, 0.64, 1.0)
 ZMP_RGBA = (0.90, 0.05, 0.05, 1.0)
 GRF_RGBA = (0.90, 0.05, 0.05, 1.0)
 SPOKE_RGBA = (0.08, 0.08, 0.08, 1.0)
@@ -306,31 +307,51 @@ def scene_defaults(vis) -> None:
     vis["/Background"].set_property("bottom_color", [0.86, 0.89, 0.93])
 
 
-def set_camera(vis, x0: float, x1: float, height: float) -> np.ndarray:
-    """Point the camera at the walk [x0, x1] (robot ``height`` [m] tall); returns the shift to
-    apply to the scene root.
+CAMERA_TARGET_HEIGHT = 0.45  #: the camera looks at this fraction of the robot's height [-]
+GROUND_TILE_M = 0.2  #: length of the ground's alternating tiles [m] (they show the motion)
+_MAX_TILES = 400
 
-    meshcat's orbit controls look at the world origin, so the scene (everything under ``ROOT``)
-    is shifted to put the middle of the walk, at mid-height, there.  The camera position
-    (a, b, c) is in meshcat's y-up camera frame, i.e. world (a, -c, b): from the robot's right
-    side (-y), a little from the front and above.
+
+def set_side_camera(vis, height: float) -> np.ndarray:
+    """Put the camera on the world's −y axis (the robot's right side), looking along +y at the
+    world origin, far enough to frame a robot ``height`` [m] tall; returns the camera's position
+    in the world [m].
+
+    The position (a, b, c) of ``/Cameras/default/rotated/<object>`` is in meshcat's y-up camera
+    frame, i.e. world (a, −c, b).  meshcat's orbit controls keep looking at the world origin
+    (three.js ``lookAt`` takes it in world coordinates), so the camera itself stays put and the
+    scene is moved instead: see :func:`follow_transform`.
     """
-    shift = homogeneous(p=(-0.5 * (x0 + x1), 0.0, -0.45 * height))
-    span = max(x1 - x0, 0.0) + 0.6
-    dist = max(1.4, 0.55 * span + 0.5 * height)
+    dist = max(1.4, 1.1 * float(height))
     vis["/Cameras/default"].set_transform(np.eye(4))
-    vis["/Cameras/default/rotated/<object>"].set_property(
-        "position", [0.35 * dist, 0.25 * dist, dist])
-    return shift
+    vis["/Cameras/default/rotated/<object>"].set_property("position", [0.0, 0.0, dist])
+    return np.array([0.0, -dist, 0.0])
 
 
-def add_ground(node, x0: float, x1: float) -> None:
+def follow_transform(x_m: float, height: float) -> np.ndarray:
+    """Transform of the scene root (``ROOT``) that brings the world point (``x_m``, 0,
+    0.45 ``height``) [m] to the origin, where the camera looks: set per frame with the hip's x,
+    the camera follows the hip (the ground slides by under the robot)."""
+    return homogeneous(p=(-float(x_m), 0.0, -CAMERA_TARGET_HEIGHT * float(height)))
+
+
+def add_ground(node, x0: float, x1: float, thick: float = 0.03) -> None:
+    """The ground from ``x0`` to ``x1`` [m], top at z = 0, with darker tiles every other
+    :data:`GROUND_TILE_M` (longer on very long walks) so that a following camera shows motion."""
     import meshcat.geometry as mg
 
-    thick = 0.01
     node.set_object(mg.Box([x1 - x0, 0.8, thick]),
                     mg.MeshLambertMaterial(color=hex_color(GROUND_RGBA)))
     node.set_transform(homogeneous(p=(0.5 * (x0 + x1), 0.0, -0.5 * thick)))
+    tile = max(GROUND_TILE_M, (x1 - x0) / (2 * _MAX_TILES))
+    dark = mg.MeshLambertMaterial(color=hex_color(GROUND_TILE_RGBA))
+    first = math.floor(x0 / (2 * tile))
+    for i in range(first, math.ceil(x1 / (2 * tile))):
+        a, b = max(x0, 2 * i * tile), min(x1, (2 * i + 1) * tile)
+        if b > a:  # slightly proud of the ground box on every face, so no z-fighting
+            node[f"tile_{i - first}"].set_object(mg.Box([b - a, 0.802, thick + 0.002]), dark)
+            node[f"tile_{i - first}"].set_transform(
+                homogeneous(p=(0.5 * (a + b) - 0.5 * (x0 + x1), 0.0, 0.0)))
 
 
 def iframe_html(page: str, height: int):
@@ -349,7 +370,9 @@ def robot_scene(vis, biped, q: np.ndarray | None) -> None:
     scene_defaults(vis)
     root = vis[ROOT]
     root.delete()
-    root.set_transform(set_camera(vis, float(q[0]), float(q[0]), biped.params.standing_height_m))
+    height = biped.params.standing_height_m
+    set_side_camera(vis, height)
+    root.set_transform(follow_transform(float(q[0]), height))
     add_ground(root["ground"], float(q[0]) - 0.6, float(q[0]) + 0.6)
     scene = RobotScene(biped)
     scene.load(root["robot"])

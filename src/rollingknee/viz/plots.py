@@ -1,5 +1,6 @@
-"""Figures of one gait file: joint angles, torques, ground reaction, ZMP, clearance, power, stick
-diagram.
+"""Figures of one gait file (joint angles, torques, ground reaction, ZMP, clearance, power, stick
+diagram) and of one simulation file (tracking error, contact forces, ZMP on the sole, motor
+torques, criterion per step).
 
 Matplotlib's Agg canvas only (``matplotlib.figure.Figure`` + ``FigureCanvasAgg``): no pyplot, no
 window, no change of the global backend, so it is safe in scripts, tests and notebooks alike.  Each
@@ -9,6 +10,8 @@ figure is written as PNG and SVG, atomically (rendered to bytes first).
 >>> from rollingknee.viz.plots import plot_gait
 >>> plot_gait(load_gait("gait.json"), "figures")               # doctest: +SKIP
 [PosixPath('figures/joint_angles.png'), PosixPath('figures/joint_angles.svg'), ...]
+>>> from rollingknee.viz.plots import plot_simulation
+>>> plot_simulation("sim.json", "sim_figures")                 # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ import os
 from collections.abc import Callable
 from io import BytesIO
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,7 +29,11 @@ from ..gait.file import GaitFile, as_gait
 from ..io import atomic_write_bytes
 from ..robot.layout import SIDES, other_side
 
-__all__ = ["FIGURES", "figure_data", "gait_figures", "plot_gait", "stick_points"]
+if TYPE_CHECKING:
+    from ..sim.file import SimFile
+
+__all__ = ["FIGURES", "SIM_FIGURES", "figure_data", "gait_figures", "plot_gait",
+           "plot_simulation", "simulation_figures", "stick_points"]
 
 #: figure name -> what it shows (the files are NAME.png and NAME.svg)
 FIGURES = {
@@ -36,6 +44,14 @@ FIGURES = {
     "swing_clearance": "height of the swing foot's heel and toe above the ground",
     "joint_power": "joint power Γ·θ̇ of each joint and in total",
     "stick_diagram": "the robot drawn at ~10 instants of the step",
+}
+#: simulation figure name -> what it shows (NAME.png and NAME.svg)
+SIM_FIGURES = {
+    "sim_tracking_error": "joint tracking error θ − θ_ref of the six joints",
+    "sim_contact_forces": "stance contact forces F1x, F1z and the friction cone ±μ F1z",
+    "sim_zmp": "zero-moment point against the stance sole's heel and toe",
+    "sim_motor_torques": "motor torque Γm of the six joints",
+    "sim_criterion": "criterion (eq. 15) of each simulated step against the gait's",
 }
 STICK_INSTANTS = 10
 _DPI = 110
@@ -328,13 +344,188 @@ def plot_gait(gait: GaitFile | str | os.PathLike, out_dir: str | os.PathLike,
               formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
     """Write every figure of :data:`FIGURES` to ``out_dir`` as PNG and SVG; returns the paths."""
     g = as_gait(gait, "plot")
+    return _write_all(_BUILDERS, g, out_dir, formats)
+
+
+def _write_all(builders: dict[str, Callable], source, out_dir: str | os.PathLike,
+               formats: tuple[str, ...]) -> list[Path]:
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise ParameterError("out_dir", str(out), "a folder (it is a file)")
     paths: list[Path] = []
-    for name, build in _BUILDERS.items():
-        fig = build(g)
+    for name, build in builders.items():
+        fig = build(source)
         for fmt in formats:
             paths.append(atomic_write_bytes(out / f"{name}.{fmt}", figure_data(fig, fmt)))
         fig.clear()
     return paths
+
+
+# -- simulation figures ------------------------------------------------------------------------
+def _sim_subtitle(sim: SimFile) -> str:
+    d = sim.doc
+    crit = d["energy"].get("criterion")
+    crit_s = f"C = {crit:.2f} J/m" if isinstance(crit, (int, float)) else "C = n/a"
+    out = d["outcome"]
+    done = "" if out["walked"] else f" (completed steps: {out['completed_steps']})"
+    return (f"{d['robot']['robot']['name']}, {d['controller'].get('name', '?')} controller, "
+            f"μ = {d['settings']['friction_coefficient']:g}; {out['message']}{done}, {crit_s}")
+
+
+def _by_step(sim: SimFile, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """t and ``y`` with a NaN row between steps, so that a line is not drawn across an impact."""
+    t, step = sim.samples["t"], sim.samples["step"]
+    cut = np.flatnonzero(np.diff(step) != 0) + 1
+    return (np.insert(t, cut, np.nan),
+            np.insert(np.asarray(y, dtype=float), cut, np.nan, axis=0))
+
+
+def _mark_events(ax, sim: SimFile, label: bool = False) -> None:
+    """Touchdowns (grey dotted lines) and the end of the run (red line, with its reason)."""
+    touchdowns = [e["t"] for e in sim.doc["events"] if e["type"] == "touchdown"]
+    for i, t in enumerate(touchdowns):
+        ax.axvline(t, color="0.45", lw=0.8, ls=":", label="touchdown" if label and i == 0
+                   else None)
+    stops = [e for e in sim.doc["events"] if e["type"] == "stop"]
+    out = sim.doc["outcome"]
+    t_end, reason = (stops[-1]["t"], stops[-1]["reason"]) if stops else \
+        (out["time_s"], out["reason"])
+    ax.axvline(t_end, color="C3", lw=1.2, label=f"stop: {reason}" if label else None)
+    ax.annotate(reason, (t_end, 0.5), xycoords=("data", "axes fraction"), xytext=(-3, 0),
+                textcoords="offset points", ha="right", va="center", rotation=90, fontsize=7,
+                color="C3")
+
+
+def _joint_grid(sim: SimFile, title: str, ylabel: str, values: Callable) -> object:
+    """2 x 3 panels, one per joint (file column order), ``values(col)`` against t."""
+    names = sim.doc["columns"]["torque"]
+    fig = _figure()
+
+    def build(ax, i):
+        ax.plot(*_by_step(sim, values(i)), color="C0", lw=1.2)
+        ax.axhline(0.0, color="k", lw=0.5)
+        _mark_events(ax, sim)
+
+    _grid(fig, names, build, ylabel)
+    fig.suptitle(f"{title}\n{_sim_subtitle(sim)}", fontsize=10)
+    return fig
+
+
+def fig_sim_tracking_error(sim: SimFile):
+    s, cols = sim.samples, sim.doc["columns"]
+    q_idx = [cols["q"].index(n) for n in cols["theta_ref"]]
+    err = s["q"][:, q_idx] - s["theta_ref"]
+    return _joint_grid(sim, "Joint tracking error θ − θ_ref (the gait's angles at the phase)",
+                       "θ − θ_ref [rad]", lambda i: err[:, i])
+
+
+def fig_sim_motor_torques(sim: SimFile):
+    s = sim.samples
+    return _joint_grid(sim, "Motor torque Γm of each joint", "Γm [N·m]",
+                       lambda i: s["motor_torque"][:, i])
+
+
+def fig_sim_contact_forces(sim: SimFile):
+    grf, mu = sim.samples["grf"], float(sim.doc["settings"]["friction_coefficient"])
+    fig = _figure(9.0, 5.0)
+    ax = fig.subplots()
+    ax.plot(*_by_step(sim, grf[:, 1]), color="C0", lw=1.5, label="F1z (normal)")
+    ax.plot(*_by_step(sim, grf[:, 0]), color="C1", lw=1.5, label="F1x (tangential)")
+    ax.plot(*_by_step(sim, mu * grf[:, 1]), color="C2", ls="--", lw=1.0,
+            label=f"±μ F1z (friction cone, μ = {mu:g})")
+    ax.plot(*_by_step(sim, -mu * grf[:, 1]), color="C2", ls="--", lw=1.0)
+    ax.axhline(0.0, color="k", lw=0.6)
+    _mark_events(ax, sim, label=True)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("force [N]")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, ncols=3, loc="lower right")
+    ax.set_title("Stance contact forces: F1z > 0 and |F1x| ≤ μ F1z hold the foot", fontsize=10)
+    fig.suptitle(_sim_subtitle(sim), fontsize=9)
+    return fig
+
+
+def _stance_sole_x(sim: SimFile) -> np.ndarray:
+    """(N,) x [m] of the stance sole point of each sample's step."""
+    sole = {r["index"]: float(r["stance_sole_x_m"]) for r in sim.doc["steps"]}
+    return np.array([sole.get(int(k), np.nan) for k in sim.samples["step"]])
+
+
+def fig_sim_zmp(sim: SimFile):
+    from ..robot.params import robot_from_dict
+
+    foot = robot_from_dict(sim.doc["robot"], source=f"{sim.path}:robot").foot
+    heel, toe = float(foot.heel_m), float(foot.toe_m)
+    rel = sim.samples["zmp_x"] - _stance_sole_x(sim)
+    fig = _figure(9.0, 4.5)
+    ax = fig.subplots()
+    ax.axhspan(-heel, toe, color="C2", alpha=0.12, label="stance foot sole")
+    ax.axhline(-heel, color="C2", lw=1.2, ls="--", label=f"heel −{heel:g} m")
+    ax.axhline(toe, color="C2", lw=1.2, ls=":", label=f"toe +{toe:g} m")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.plot(*_by_step(sim, rel), color="C3", lw=2, label="ZMP x")
+    _mark_events(ax, sim, label=True)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("x from the stance sole point [m]")
+    ax.set_ylim(-heel - 0.25 * (heel + toe), toe + 0.25 * (heel + toe))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right", ncols=3)
+    ax.set_title("Zero-moment point on the stance sole: it must stay in [−heel, toe]",
+                 fontsize=10)
+    fig.suptitle(_sim_subtitle(sim), fontsize=9)
+    return fig
+
+
+def fig_sim_criterion(sim: SimFile):
+    e = sim.doc["energy"]
+    per = e.get("per_step") or []
+    fig = _figure(9.0, 4.5)
+    ax = fig.subplots()
+    from matplotlib.ticker import MaxNLocator
+
+    ax.plot([p["step"] for p in per], [p["criterion"] for p in per], color="C0", marker="o",
+            lw=1.2, label="simulated step")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.ticklabel_format(axis="y", useOffset=False)
+    gait_c = e.get("gait_criterion")
+    if isinstance(gait_c, (int, float)):
+        ax.axhline(gait_c, color="C3", lw=1.5, ls="--", label=f"gait: {gait_c:.3f} J/m")
+    if isinstance(e.get("criterion"), (int, float)):
+        ax.axhline(e["criterion"], color="k", lw=1.0, ls=":",
+                   label=f"over the run: {e['criterion']:.3f} J/m")
+    if not per:
+        ax.text(0.5, 0.5, "no completed step", transform=ax.transAxes, ha="center")
+    ax.set_xlabel("step index")
+    ax.set_ylabel("criterion C [J/m]")
+    ax.grid(True, alpha=0.3, axis="y")
+    ax.legend(fontsize=8, loc="best")
+    ax.set_title("Criterion (eq. 15: twice the energy lost per metre) of each completed step",
+                 fontsize=10)
+    fig.suptitle(_sim_subtitle(sim), fontsize=9)
+    return fig
+
+
+_SIM_BUILDERS: dict[str, Callable] = {
+    "sim_tracking_error": fig_sim_tracking_error,
+    "sim_contact_forces": fig_sim_contact_forces,
+    "sim_zmp": fig_sim_zmp,
+    "sim_motor_torques": fig_sim_motor_torques,
+    "sim_criterion": fig_sim_criterion,
+}
+
+
+def simulation_figures(sim_file: SimFile | str | os.PathLike) -> dict:
+    """Every simulation figure as a ``matplotlib.figure.Figure`` (Agg canvas), by name."""
+    from .walk import as_simulation
+
+    sim = as_simulation(sim_file, "plot")
+    return {name: build(sim) for name, build in _SIM_BUILDERS.items()}
+
+
+def plot_simulation(sim_file: SimFile | str | os.PathLike, out_dir: str | os.PathLike,
+                    formats: tuple[str, ...] = ("png", "svg")) -> list[Path]:
+    """Write every figure of :data:`SIM_FIGURES` to ``out_dir`` as PNG and SVG; returns the
+    paths."""
+    from .walk import as_simulation
+
+    return _write_all(_SIM_BUILDERS, as_simulation(sim_file, "plot"), out_dir, formats)

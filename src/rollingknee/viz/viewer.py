@@ -1,10 +1,14 @@
-"""Meshcat animation of a gait: several consecutive steps, legs alternating, robot moving forward.
+"""Meshcat animation of a gait (several consecutive steps, legs alternating, robot moving forward)
+or of a simulation file (every simulated step, as integrated).
 
 The scene holds the robot's URDF visual geometry (boxes and the two knee cylinders of each leg,
-parsed by Pinocchio from the gait file's own ``urdf_xml``, in the URDF's colours), a dark spoke on
-every knee cylinder so that one sees them roll on each other, the ground (a thin box with its top
-at z = 0), the zero-moment point (a small sphere) and the ground reaction force (an arrow from the
-ZMP along F, its length proportional to |F|).
+parsed by Pinocchio from the file's own ``urdf_xml``, in the URDF's colours), a dark spoke on
+every knee cylinder so that one sees them roll on each other, the ground (a box with its top at
+z = 0, in alternating tiles), the zero-moment point (a small sphere) and the ground reaction
+force (an arrow from the ZMP along F, its length proportional to |F|).  The camera looks at the
+sagittal plane from the robot's right side (−y) and follows the hip: the scene root is moved by
+−x_H every frame (meshcat's orbit controls always look at the world origin), so the orbit
+controls still work, around the hip.
 
 Two ways to look at it:
 
@@ -21,6 +25,7 @@ Two ways to look at it:
 >>> from rollingknee.viz import GaitViewer, export_html
 >>> export_html(load_gait("gait.json"), "walk.html", steps=4)        # doctest: +SKIP
 >>> GaitViewer(load_gait("gait.json")).show()                         # doctest: +SKIP
+>>> GaitViewer("sim.json").export_html("sim.html")       # a simulation file  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ from .meshcat import (
     RobotScene,
     add_ground,
     connect,
+    follow_transform,
     hex_color,
     homogeneous,
     iframe_html,
@@ -55,33 +61,78 @@ from .meshcat import (
     rot_x,
     rot_y,
     scene_defaults,
-    set_camera,
+    set_side_camera,
 )
-from .walk import DEFAULT_FPS, check_steps, walk_trajectory
+from .walk import (
+    DEFAULT_FPS,
+    SimulatedWalk,
+    WalkTrajectory,
+    as_simulation,
+    check_steps,
+    load_motion,
+    simulated_walk,
+    walk_trajectory,
+)
 
 __all__ = ["GRF_SCALE_M_PER_N", "GaitViewer", "decode_static_html", "export_html"]
 
 GRF_SCALE_M_PER_N = 1.0e-3  #: drawn arrow length per newton of ground reaction [m/N]
+GROUND_MARGIN_M = 2.5  #: ground drawn beyond the hip's first and last x [m]
 
 
 class GaitViewer:
-    """Meshcat scene of ``steps`` consecutive steps of a gait.
+    """Meshcat scene of ``steps`` consecutive steps of a gait, or of a simulation file's motion
+    (a ``SimFile`` or the path of a ``rollingknee.sim/1`` file: ``steps`` is then ignored, every
+    simulated step is shown).
 
     ``GaitViewer(gait).show()`` starts a local server (127.0.0.1), sends the scene and plays it;
     ``.jupyter_cell()`` shows it in a notebook; ``.static_html()`` / ``.export_html(path)`` give
-    the self-contained page.
+    the self-contained page.  :meth:`from_trajectory` animates any :class:`WalkTrajectory`.
     """
 
-    def __init__(self, gait: GaitFile | str | os.PathLike, steps: int = 4,
-                 fps: float = DEFAULT_FPS, grf_scale: float = GRF_SCALE_M_PER_N) -> None:
-        self.gait = as_gait(gait, "animate")
-        self.steps = check_steps(steps)
+    def __init__(self, gait, steps: int = 4, fps: float = DEFAULT_FPS,
+                 grf_scale: float = GRF_SCALE_M_PER_N, title: str | None = None) -> None:
+        from ..sim.file import SimFile
+
+        source = load_motion(gait) if isinstance(gait, (str, os.PathLike)) else gait
+        if isinstance(source, SimFile):
+            sim = simulated_walk(as_simulation(source), fps)
+            self.gait: GaitFile | None = None
+            self.steps = sim.walk.steps
+            walk, biped, title = sim.walk, sim.biped, title or sim.title
+        else:
+            self.gait = as_gait(source, "animate")
+            self.steps = check_steps(steps)
+            walk = walk_trajectory(self.gait, self.steps, fps)
+            biped = self.gait.biped()
+            title = title or f"{Path(self.gait.path).name}: {self.steps} steps"
+        self._setup(walk, biped, grf_scale, title)
+
+    @classmethod
+    def from_trajectory(cls, traj: WalkTrajectory | SimulatedWalk, biped=None, *,
+                        title: str | None = None,
+                        grf_scale: float = GRF_SCALE_M_PER_N) -> GaitViewer:
+        """A viewer of any walk: a :class:`SimulatedWalk` (it carries its biped and title), or a
+        :class:`WalkTrajectory` with the ``biped`` it moves."""
+        if isinstance(traj, SimulatedWalk):
+            biped, title, traj = biped or traj.biped, title or traj.title, traj.walk
+        if not isinstance(traj, WalkTrajectory) or biped is None:
+            raise ParameterError("trajectory", type(traj).__name__,
+                                 "a SimulatedWalk, or a WalkTrajectory and its biped")
+        viewer = cls.__new__(cls)
+        viewer.gait, viewer.steps = None, traj.steps
+        viewer._setup(traj, biped, grf_scale, title or "rollingknee walk")
+        return viewer
+
+    def _setup(self, walk: WalkTrajectory, biped, grf_scale: float, title: str) -> None:
         if not (isinstance(grf_scale, (int, float)) and math.isfinite(grf_scale)
                 and grf_scale > 0):
             raise ParameterError("grf_scale", grf_scale, "a length per newton > 0 [m/N]")
         self.grf_scale = float(grf_scale)
-        self.walk = walk_trajectory(self.gait, self.steps, fps)
-        self.biped = self.gait.biped()
+        self.walk = walk
+        self.biped = biped
+        self.robot = biped.params
+        self.title = str(title)
         self.scene = RobotScene(self.biped)
         self._server: LocalServer | None = None
         self._vis = None
@@ -100,7 +151,11 @@ class GaitViewer:
         """y [m] of the plane the ZMP and the ground reaction are drawn in: just outside the right
         foot, towards the camera (the model is planar: y carries no physics), so that the stance
         leg never hides the arrow."""
-        return -(0.5 * float(self.gait.robot.hip_width_m) + 0.07)
+        return -(0.5 * float(self.robot.hip_width_m) + 0.07)
+
+    def camera_transform(self, f: int) -> np.ndarray:
+        """Transform of the scene root at frame ``f``: the hip's x [m] at the camera's target."""
+        return follow_transform(float(self.walk.q[f, 0]), float(self.robot.standing_height_m))
 
     def force_transforms(self, f: int) -> dict[str, tuple[np.ndarray, list[float] | None]]:
         """Transforms (and scale, for the arrow's parts) of the ZMP sphere and the ground
@@ -130,9 +185,10 @@ class GaitViewer:
         root = vis[ROOT]
         root.delete()
         scene_defaults(vis)
-        x0, x1 = float(self.walk.q[0, 0]), float(self.walk.q[-1, 0])
-        root.set_transform(set_camera(vis, x0, x1, float(self.gait.robot.standing_height_m)))
-        add_ground(root["ground"], x0 - 0.6, x1 + 0.6)
+        x0, x1 = float(self.walk.q[:, 0].min()), float(self.walk.q[:, 0].max())
+        set_side_camera(vis, float(self.robot.standing_height_m))
+        # the camera follows the hip: the ground reaches beyond the view at both ends
+        add_ground(root["ground"], x0 - GROUND_MARGIN_M, x1 + GROUND_MARGIN_M)
         self.scene.load(root["robot"])
         root["zmp"].set_object(mg.Sphere(0.018), mg.MeshLambertMaterial(color=hex_color(ZMP_RGBA)))
         root["grf/shaft"].set_object(mg.Cylinder(1.0, 0.008),
@@ -142,8 +198,9 @@ class GaitViewer:
         self.apply_frame(vis, 0)
 
     def apply_frame(self, vis, f: int) -> None:
-        """Set every animated transform to frame ``f`` (a still picture)."""
+        """Set every animated transform to frame ``f`` (a still picture), the camera's too."""
         root = vis[ROOT]
+        root.set_transform(self.camera_transform(f))
         for name, T in zip(self.scene.names, self.placements[f]):
             root["robot"][name].set_transform(T)
         for path, (T, scale) in self.force_transforms(f).items():
@@ -153,7 +210,8 @@ class GaitViewer:
             root[path].set_transform(T if scale is None else T @ np.diag([*scale, 1.0]))
 
     def animation(self):
-        """The ``meshcat.animation.Animation`` of the walk (key frames at ``fps``)."""
+        """The ``meshcat.animation.Animation`` of the walk (key frames at ``fps``); the scene
+        root's track is the camera following the hip."""
         import_meshcat()
         from meshcat.animation import Animation
 
@@ -162,6 +220,7 @@ class GaitViewer:
         for f in range(len(self.walk.t)):
             frame = float(self.walk.t[f] * self.walk.fps)  # key time, in frames
             with anim.at_frame(_PathOnly(ROOT), frame) as fv:
+                fv.set_transform(self.camera_transform(f))
                 for name, T in zip(self.scene.names, P[f]):
                     fv["robot"][name].set_transform(T)
                 for path, (T, scale) in self.force_transforms(f).items():
@@ -186,7 +245,13 @@ class GaitViewer:
 
         vis = meshcat.Visualizer(window=OfflineWindow())
         self.play(vis, repetitions=repetitions)
-        return vis.static_html()
+        return self._titled(vis.static_html())
+
+    def _titled(self, page: str) -> str:
+        import html
+
+        return page.replace("<title>MeshCat</title>",
+                            f"<title>{html.escape(self.title)}</title>", 1)
 
     def still_html(self, f: int) -> str:
         """Self-contained HTML page of frame ``f`` alone (no animation): for pictures."""
@@ -196,7 +261,7 @@ class GaitViewer:
         vis = meshcat.Visualizer(window=OfflineWindow())
         self.load(vis)
         self.apply_frame(vis, int(f))
-        return vis.static_html()
+        return self._titled(vis.static_html())
 
     def export_html(self, path: str | os.PathLike, repetitions: float = math.inf) -> Path:
         """Write :meth:`static_html` atomically to ``path``."""
@@ -285,9 +350,10 @@ class _PathOnly:
         self.path = MeshcatPath(("meshcat", root))
 
 
-def export_html(gait: GaitFile | str | os.PathLike, path: str | os.PathLike, steps: int = 4,
+def export_html(gait, path: str | os.PathLike, steps: int = 4,
                 fps: float = DEFAULT_FPS) -> Path:
-    """Write one self-contained HTML file that plays ``steps`` steps of the gait in a loop."""
+    """Write one self-contained HTML file that plays ``steps`` steps of the gait in a loop (or,
+    for a simulation file, every simulated step)."""
     return GaitViewer(gait, steps=steps, fps=fps).export_html(path)
 
 

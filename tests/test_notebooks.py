@@ -19,7 +19,7 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
 NOTEBOOKS = Path(__file__).resolve().parent.parent / "notebooks"
-NAMES = ("01_model", "02_one_gait", "03_studies")
+NAMES = ("01_model", "02_one_gait", "03_studies", "04_simulation")
 KERNEL = "rollingknee-test-python"
 
 
@@ -135,3 +135,14 @@ def test_03_studies_reads_a_study_folder(run_notebook, tmp_path):
     assert "v = 0.20 m/s: removing dry friction saves 85 % of the energy" in text
     assert "v = 0.50 m/s: removing dry friction saves 50 % of the energy" in text
     assert "rolling 40.00 J/m, revolute 50.00 J/m, rolling saves +20 %" in text
+
+
+def test_04_simulation(run_notebook, tmp_path):
+    nb = run_notebook("04_simulation")
+    text, rich = _outputs(nb)
+    assert "outcome: walked 4 steps" in text and "criterion: simulated" in text
+    assert "largest tracking error" in text and "replay:" in text
+    assert sum("image/png" in d for d in rich) >= 5
+    html = [d["text/html"] for d in rich if "text/html" in d]
+    assert html and "<iframe srcdoc=" in html[-1]
+    assert (tmp_path / "out" / "sim.json").is_file() and (tmp_path / "out" / "sim.html").is_file()

@@ -22,7 +22,7 @@ import pinocchio as pin
 from ..robot.biped import Biped
 from ..robot.layout import other_side, swap_sides
 
-__all__ = ["ImpactResult", "plastic_impact", "swap_legs"]
+__all__ = ["ImpactMatrices", "ImpactResult", "impact_matrices", "plastic_impact", "swap_legs"]
 
 
 @dataclass(frozen=True)
@@ -48,32 +48,54 @@ class ImpactResult:
         return self.lift_off_velocity_mps >= 0.0
 
 
-def plastic_impact(
-    biped: Biped, q: np.ndarray, v_minus: np.ndarray, landing_side: str
-) -> ImpactResult:
-    """Solve eq. 12-13 for the foot ``landing_side`` landing flat at configuration ``q``."""
+@dataclass(frozen=True, eq=False)
+class ImpactMatrices:
+    """What the impact at one configuration is solved with: M (9, 9) and the (vx, vz, ωy) rows
+    of the Jacobians (3, 3, 9) of the landing sole and the leaving heel and toe
+    (LOCAL_WORLD_ALIGNED), and the landing sole's abscissa [m].  Computed once per step: the
+    impact and its derivatives share them."""
+
+    mass: np.ndarray
+    jacobians: np.ndarray
+    sole_x: float
+
+
+def impact_matrices(biped: Biped, q: np.ndarray, landing_side: str) -> ImpactMatrices:
+    """:class:`ImpactMatrices` at configuration ``q`` with the foot ``landing_side`` landing."""
     q = np.asarray(q, dtype=float)
-    v_minus = np.asarray(v_minus, dtype=float)
-    M = biped.mass_matrix(q)
     model, data = biped.model, biped.work_data
     pin.computeJointJacobians(model, data, q)
     pin.updateFramePlacements(model, data)
+    old = other_side(landing_side)
+    frames = [biped.frame_id(f) for f in
+              (f"{landing_side}_sole", f"{old}_heel", f"{old}_toe")]
+    J = np.empty((3, 3, model.nv))
+    for k, fid in enumerate(frames):
+        J[k] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
+    sole_x = float(data.oMf[frames[0]].translation[0])
+    return ImpactMatrices(biped.mass_matrix(q), J, sole_x)
 
-    def jac(frame: str) -> np.ndarray:
-        J = pin.getFrameJacobian(model, data, biped.frame_id(frame), pin.LOCAL_WORLD_ALIGNED)
-        return J[[0, 2, 4], :]
 
-    J = jac(f"{landing_side}_sole")
+def plastic_impact(
+    biped: Biped, q: np.ndarray, v_minus: np.ndarray, landing_side: str,
+    matrices: ImpactMatrices | None = None,
+) -> ImpactResult:
+    """Solve eq. 12-13 for the foot ``landing_side`` landing flat at configuration ``q``
+    (``matrices``: :func:`impact_matrices` at the same ``q`` and side, if already computed)."""
+    q = np.asarray(q, dtype=float)
+    v_minus = np.asarray(v_minus, dtype=float)
+    if matrices is None:
+        matrices = impact_matrices(biped, q, landing_side)
+    M, J = matrices.mass, matrices.jacobians
     kkt = np.zeros((12, 12))
     kkt[:9, :9] = M
-    kkt[:9, 9:] = -J.T
-    kkt[9:, :9] = J
-    rhs = np.concatenate([M @ v_minus, np.zeros(3)])
+    kkt[:9, 9:] = -J[0].T
+    kkt[9:, :9] = J[0]
+    rhs = np.zeros(12)
+    rhs[:9] = M @ v_minus
     sol = np.linalg.solve(kkt, rhs)
     v_plus, impulse = sol[:9], sol[9:]
-    old = other_side(landing_side)
-    vz = [float(jac(f"{old}_{corner}")[1] @ v_plus) for corner in ("heel", "toe")]
-    sole_x = float(data.oMf[biped.frame_id(f"{landing_side}_sole")].translation[0])
+    vz = [float(J[k, 1] @ v_plus) for k in (1, 2)]  # the leaving heel's and toe's
     return ImpactResult(
         q=q,
         v_minus=v_minus,
@@ -81,7 +103,7 @@ def plastic_impact(
         impulse=impulse,
         landing_side=landing_side,
         lift_off_velocity_mps=min(vz),
-        sole_x=sole_x,
+        sole_x=matrices.sole_x,
     )
 
 

@@ -158,9 +158,11 @@ class Chain:
         dda = ddtheta @ self.coeffs.T
         s, c = np.sin(a), np.cos(a)
         L = self.lengths
-        pos = self.origin + np.stack([s @ L, -c @ L], axis=-1)
-        vel = np.stack([(c * da) @ L, (s * da) @ L], axis=-1)
-        acc = np.stack([(c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L], axis=-1)
+        pos, vel, acc = (np.empty((*a.shape[:-1], 2)) for _ in range(3))
+        pos[..., 0], pos[..., 1] = s @ L, -c @ L
+        pos += self.origin
+        vel[..., 0], vel[..., 1] = (c * da) @ L, (s * da) @ L
+        acc[..., 0], acc[..., 1] = (c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L
         return pos, vel, acc
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:

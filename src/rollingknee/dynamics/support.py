@@ -62,7 +62,9 @@ def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, np.nda
     g1 = rho * q1 + (1 - rho) * q2
 
     def u(a: np.ndarray) -> np.ndarray:
-        return np.stack([np.sin(a), -np.cos(a)], axis=-1)
+        out = np.empty((a.shape[0], 2))
+        out[:, 0], out[:, 1] = np.sin(a), -np.cos(a)
+        return out
 
     hip = q[:, 0:2]
     c2 = hip + biped.femur_m * u(q2)

@@ -95,21 +95,23 @@ PAPER_PARAMS: tuple[ParamSpec, ...] = (
 
 def _pieces(knots, values, slope_start, slope_end):
     """The two cubics c0 + c1 τ + c2 τ² + c3 τ³ (τ = t − ta on [ta, ta + h]) of the clamped C2
-    spline through (0, t_m, T): tuples (ta, h, c0, c1, c2, c3), coefficients per joint."""
+    spline through (0, t_m, T), both pieces at once: (ta (2,), h (2, 1), c0, c1, c2, c3), the
+    coefficients (2 pieces, joints)."""
     t0, tm, tf = (float(k) for k in knots)
     h1, h2 = tm - t0, tf - tm
+    values = np.asarray(values, dtype=float)
     y0, ym, yf = values
     # C2 at the junction fixes its slope (clamped cubic spline with one interior knot)
     sm = (3.0 * (ym - y0) / h1**2 + 3.0 * (yf - ym) / h2**2 - slope_start / h1 - slope_end / h2) / (
         2.0 * (1.0 / h1 + 1.0 / h2)
     )
-    out = []
-    pieces = ((t0, h1, y0, ym, slope_start, sm), (tm, h2, ym, yf, sm, slope_end))
-    for ta, h, ya, yb, sa, sb in pieces:
-        c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
-        c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
-        out.append((ta, h, ya, sa, c2, c3))
-    return out
+    h = np.array([[h1], [h2]])
+    ya, yb = values[0:2], values[1:3]
+    sa, sb = np.empty_like(ya), np.empty_like(ya)
+    sa[0], sa[1], sb[0], sb[1] = slope_start, sm, sm, slope_end
+    c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
+    c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
+    return np.array([t0, tm]), h, ya, sa, c2, c3
 
 
 def clamped_spline(
@@ -128,37 +130,38 @@ def clamped_spline(
     constructor costs as much as the dynamics of a whole step.
     """
     t = np.asarray(t, dtype=float)
-    n, m = t.size, values.shape[1]
-    pos, vel, acc = np.empty((n, m)), np.empty((n, m)), np.empty((n, m))
-    k = int(np.searchsorted(t, float(knots[1]), side="right"))  # [0, k) left piece, [k, n) right
-    for sl, (ta, _h, ya, sa, c2, c3) in zip((slice(0, k), slice(k, n)),
-                                             _pieces(knots, values, slope_start, slope_end)):
-        tau = (t[sl] - ta)[:, None]
-        pos[sl] = ya + tau * (sa + tau * (c2 + tau * c3))
-        vel[sl] = sa + tau * (2.0 * c2 + 3.0 * tau * c3)
-        acc[sl] = 2.0 * c2 + 6.0 * tau * c3
+    ta, _h, c0, c1, c2, c3 = _pieces(knots, values, slope_start, slope_end)
+    # each sample's piece: [0, k) the left one, [k, n) the right one
+    piece = np.zeros(t.size, dtype=np.intp)
+    piece[int(np.searchsorted(t, float(knots[1]), side="right")):] = 1
+    c0, c1, c2, c3 = c0[piece], c1[piece], c2[piece], c3[piece]  # per sample (n, joints)
+    tau = (t - ta[piece])[:, None]
+    pos = c0 + tau * (c1 + tau * (c2 + tau * c3))
+    vel = c1 + tau * (2.0 * c2 + 3.0 * tau * c3)
+    acc = 2.0 * c2 + 6.0 * tau * c3
     return pos, vel, acc
 
 
 def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
     """∫₀ᵀ |θ̇ᵢ| dt of each joint (n,) [rad]: on each piece θ̇ is a quadratic, so the total
-    variation is Σ |θ(b) − θ(a)| over the intervals between its roots (exact)."""
-    total = np.zeros(values.shape[1])
-    for _ta, h, c0, c1, c2, c3 in _pieces(knots, values, slope_start, slope_end):
-        a, b = 3.0 * c3, 2.0 * c2  # θ̇ = a τ² + b τ + c1
-        disc = b * b - 4.0 * a * c1
-        sq = np.sqrt(np.where(disc > 0.0, disc, 0.0))
-        with np.errstate(divide="ignore", invalid="ignore"):
-            quad = a != 0.0
-            r1 = np.where(quad, (-b - sq) / (2.0 * a), -c1 / b)  # a = 0: θ̇ is linear
-            r2 = np.where(quad, (-b + sq) / (2.0 * a), np.nan)
-        # a root strictly inside the piece where θ̇ changes sign; others collapse onto τ = h
-        r1, r2 = (np.where((r > 0.0) & (r < h) & (disc > 0.0), r, h) for r in (r1, r2))
-        tau = np.stack([np.zeros_like(r1), np.minimum(r1, r2), np.maximum(r1, r2),
-                        np.full_like(r1, h)])
-        theta = c0 + tau * (c1 + tau * (c2 + tau * c3))
-        total += np.abs(np.diff(theta, axis=0)).sum(axis=0)
-    return total
+    variation is Σ |θ(b) − θ(a)| over the intervals between its roots (exact).  Both pieces at
+    once (arrays (2 pieces, joints))."""
+    _ta, h, c0, c1, c2, c3 = _pieces(knots, values, slope_start, slope_end)
+    a, b = 3.0 * c3, 2.0 * c2  # θ̇ = a τ² + b τ + c1
+    disc = b * b - 4.0 * a * c1
+    sq = np.sqrt(np.where(disc > 0.0, disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = a != 0.0
+        r1 = np.where(quad, (-b - sq) / (2.0 * a), -c1 / b)  # a = 0: θ̇ is linear
+        r2 = np.where(quad, (-b + sq) / (2.0 * a), np.nan)
+    # a root strictly inside the piece where θ̇ changes sign; others collapse onto τ = h
+    inside = disc > 0.0
+    r1, r2 = (np.where((r > 0.0) & (r < h) & inside, r, h) for r in (r1, r2))
+    tau = np.empty((4, *r1.shape))  # interval ends: 0, the roots in order, h
+    tau[0], tau[1], tau[2], tau[3] = 0.0, np.minimum(r1, r2), np.maximum(r1, r2), h
+    theta = c0 + tau * (c1 + tau * (c2 + tau * c3))
+    per_piece = np.abs(np.diff(theta, axis=0)).sum(axis=0)
+    return per_piece[0] + per_piece[1]
 
 
 @dataclass(frozen=True, eq=False)

@@ -56,7 +56,13 @@ import numpy as np
 import pinocchio as pin
 
 from ..dynamics import kinematics as kin
-from ..dynamics.impact import ImpactResult, plastic_impact, swap_legs
+from ..dynamics.impact import (
+    ImpactMatrices,
+    ImpactResult,
+    impact_matrices,
+    plastic_impact,
+    swap_legs,
+)
 from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .cubic_spline import TwoPieceSpline
@@ -214,8 +220,9 @@ def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
     d_mid, d_final, d_omega = b.theta_mid_jac, b.theta_final_jac, b.omega_final_jac
     if dq is None or dv is None or d_mid is None or d_final is None or d_omega is None:
         raise TypeError(f"{family.name}.boundary(derivatives=True) must give every Jacobian")
-    impact = plastic_impact(biped, b.q_final, b.v_final, landing_side=problem.swing)
-    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, dq, dv)
+    mats = impact_matrices(biped, b.q_final, problem.swing)  # one M and J for both below
+    impact = plastic_impact(biped, b.q_final, b.v_final, problem.swing, matrices=mats)
+    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, mats, dq, dv)
     q0, v0 = swap_legs(b.q_final, impact.v_plus, problem.family.step_length_m(p))
     # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
     idx = problem.actuated_index
@@ -267,33 +274,17 @@ def _mass_product_dq(biped: Biped, q: np.ndarray, x: np.ndarray) -> np.ndarray:
     return G.T @ (with_x - gravity) @ G
 
 
-def _impact_jacobians(biped: Biped, impact: ImpactResult, leaving: str) -> np.ndarray:
-    """(vx, vz, ωy) Jacobians (3, 3, 9) of the landing sole and the leaving heel and toe at the
-    impact, computed as :func:`plastic_impact` does (so the lift-off values are its own)."""
-    model, data = biped.model, biped.work_data
-    pin.computeJointJacobians(model, data, impact.q)
-    pin.updateFramePlacements(model, data)
-    frames = [f"{impact.landing_side}_sole", f"{leaving}_heel", f"{leaving}_toe"]
-    return np.stack(
-        [
-            pin.getFrameJacobian(model, data, biped.frame_id(f), pin.LOCAL_WORLD_ALIGNED)[
-                [0, 2, 4], :
-            ]
-            for f in frames
-        ]
-    )
-
-
 def _impact_derivatives(
-    biped: Biped, leaving: str, impact: ImpactResult, dq: np.ndarray, dv_minus: np.ndarray
+    biped: Biped, leaving: str, impact: ImpactResult, mats: ImpactMatrices, dq: np.ndarray,
+    dv_minus: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """dv⁺/dp (9, 17), and (I_F1z, heel vz, toe vz, I_F1x) with their Jacobian (4, 17), from the
-    derivative of the KKT system: K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺]."""
+    derivative of the KKT system: K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺], with
+    the M and the Jacobians (landing sole, leaving heel and toe) the impact was solved with."""
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
-    J = _impact_jacobians(biped, impact, leaving)
+    M, J = mats.mass, mats.jacobians
     # d(J x)/dq: the Hessian of the point's (x, z); ωy is linear in q
     H = np.stack([c.hessian(q) for c in _foot_chains(biped, leaving)])
-    M = biped.mass_matrix(q)
     kkt = np.zeros((12, 12))
     kkt[:9, :9] = M
     kkt[:9, 9:] = -J[0].T
@@ -305,7 +296,7 @@ def _impact_derivatives(
     dsol = np.linalg.solve(kkt, rhs)
     dv_plus = dsol[:9]
     d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
-    lift = [float(J[k][1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
+    lift = [float(J[k, 1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
     return (dv_plus, np.array([impulse[1], *lift, impulse[0]]),
             np.vstack([dsol[10], d_lift, dsol[9]]))
 
@@ -316,6 +307,10 @@ _D_TAU = np.diag([1.0, 2.0, 3.0], 1)  #: d/dτ on the coefficients of (1, τ, τ
 _E5 = np.eye(5)  #: the knot data (y0, ym, yf, s0, sf) as a basis
 _PIECE_START = np.broadcast_to(_E5[[0, 1]][:, None, None, :], (2, 6, 1, 5))  #: y0, ym
 _PIECE_END = np.broadcast_to(_E5[[1, 2]][:, None, None, :], (2, 6, 1, 5))  #: ym, yf
+
+
+_PIECE_YA, _PIECE_YB = _E5[[0, 1]], _E5[[1, 2]]  #: the pieces' (start, end) values
+_PIECE_DH = np.array([[1.0], [-1.0]])  #: ∂(h1, h2)/∂frac
 
 
 def _piece_coefficients(frac: float) -> tuple[np.ndarray, np.ndarray]:
@@ -329,10 +324,12 @@ def _piece_coefficients(frac: float) -> tuple[np.ndarray, np.ndarray]:
     d_num = np.array([6.0 / h1**3, -6.0 / h1**3 - 6.0 / h2**3, 6.0 / h2**3, 1 / h1**2, -1 / h2**2])
     sm = num / den
     d_sm = (d_num - sm * d_den) / den
-    h, dh = np.array([[h1], [h2]]), np.array([[1.0], [-1.0]])
-    ya, yb = _E5[[0, 1]], _E5[[1, 2]]
-    sa, sb = np.vstack([_E5[3], sm]), np.vstack([sm, _E5[4]])
-    d_sa, d_sb = np.vstack([np.zeros(5), d_sm]), np.vstack([d_sm, np.zeros(5)])
+    h, dh = np.array([[h1], [h2]]), _PIECE_DH
+    ya, yb = _PIECE_YA, _PIECE_YB
+    # the pieces' start and end slopes: (s0, sm) and (sm, sf), and their ∂/∂frac
+    sa, sb, d_sa, d_sb = _E5[[3, 3]], _E5[[4, 4]], np.zeros((2, 5)), np.zeros((2, 5))
+    sa[1] = sb[0] = sm
+    d_sa[1] = d_sb[0] = d_sm
     C, dC = np.zeros((2, 4, 5)), np.zeros((2, 4, 5))
     C[:, 0], C[:, 1], dC[:, 1] = ya, sa, d_sa
     C[:, 2] = c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
@@ -527,11 +524,10 @@ def _rnea_derivatives(biped: Biped, state: np.ndarray) -> tuple[np.ndarray, np.n
     tauF = np.empty((n, nv))
     rnea_derivatives = pin.computeRNEADerivatives
     tau_view = data.tau  # the same buffer on every call: saves an attribute lookup per sample
-    for i in range(n):
-        row = state[i]
-        D[0, i], D[1, i], D[2, i] = rnea_derivatives(
-            full, data, row[0:nv], row[nv : 2 * nv], row[2 * nv :]
-        )
+    dq, dv, da = D  # views: fewer index operations per sample
+    qs, vs, accs = state[:, 0:nv], state[:, nv : 2 * nv], state[:, 2 * nv :]
+    for i, (q, v, a) in enumerate(zip(qs, vs, accs)):
+        dq[i], dv[i], da[i] = rnea_derivatives(full, data, q, v, a)
         tauF[i] = tau_view
     rows, cols = _lower_triangle(nv)
     D[2][:, rows, cols] = D[2][:, cols, rows]  # Pinocchio fills the upper half only
@@ -560,7 +556,8 @@ def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
     rows, L = _lever_rows(biped)
     angle = smp.theta @ rows.T
     s, c = np.sin(angle) * L, np.cos(angle) * L
-    links = np.stack([s, -c], axis=1)  # L u(a), u(a) = (sin a, -cos a)
+    links = np.empty((s.shape[0], 2, 4))  # L u(a), u(a) = (sin a, -cos a)
+    links[:, 0], links[:, 1] = s, -c
     lever = (links.reshape(-1, 4) @ _TRI).reshape(links.shape)
     fx, fz = tau[:, 0], tau[:, 1]
     arm = lever[:, 1] * fx[:, None] - lever[:, 0] * fz[:, None]  # force's moment, (N, 4)
@@ -570,7 +567,9 @@ def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
     torque[:, 0] -= moment[:, 3]
     torque[:, 1] -= moment[:, 1] + _knee_ratio(biped) * moment[:, 2]
     torque[:, 2] -= moment[:, 0]
-    return _Dynamics(tau, D, lever, np.stack([c, s], axis=1), torque, cy)
+    link_rate = np.empty_like(links)
+    link_rate[:, 0], link_rate[:, 1] = c, s
+    return _Dynamics(tau, D, lever, link_rate, torque, cy)
 
 
 def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics,
@@ -687,7 +686,9 @@ def _torque_adjoint(
     arm_r = np.einsum("nk,nik->ni", arm_bar, r)  # arm = r_z Fx - r_x Fz
     tau_bar[:, 0] += arm_r[:, 1]
     tau_bar[:, 1] -= arm_r[:, 0]
-    lever_bar = arm_bar[:, None, :] * np.stack([-fz, fx], axis=1)[:, :, None]
+    force = np.empty((n, 2, 1))  # (-Fz, Fx): arm = r_z Fx - r_x Fz
+    force[:, 0, 0], force[:, 1, 0] = -fz, fx
+    lever_bar = arm_bar[:, None, :] * force
     link_bar = (lever_bar.reshape(-1, 4) @ _TRI.T).reshape(n, 2, 4)
     x_bar = np.empty((n, 18))
     x_bar[:, :6] = np.einsum("nil,nil->nl", link_bar, dyn.link_rate) @ _lever_rows(biped)[0]

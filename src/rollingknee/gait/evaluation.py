@@ -21,6 +21,7 @@ when the IGM fails.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from typing import TYPE_CHECKING
@@ -165,8 +166,9 @@ class GaitEvaluation:
         parts = [on_path(0), on_path(1), on_path(2), on_path(3), on_path(4), on_path(5, inner),
                  on_path(6, inner), at_impact(0), at_impact(1), on_path(7), at_impact(2),
                  clearance,
-                 _limit_margin(torque_limit, self.motor_torque, self.motor_torque_jac, n_jac),
-                 _limit_margin(speed_limit, self.theta_dot, self.theta_dot_jac, n_jac)]
+                 _limit_margin(torque_limit, lambda: self.motor_torque, self.motor_torque_jac,
+                               n_jac),
+                 _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac, n_jac)]
         blocks = []
         for spec, (vals, jac) in zip(CONSTRAINT_SPECS, parts):
             size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
@@ -185,16 +187,19 @@ class GaitEvaluation:
         return self.ok and bool(np.all(self.constraints_min >= -CONSTRAINT_TOL))
 
 
-def _limit_margin(limit: np.ndarray, values: np.ndarray, jac: np.ndarray | None,
-                  n_params: int | None):
+def _limit_margin(limit: np.ndarray, values_of: Callable[[], np.ndarray],
+                  jac: np.ndarray | None, n_params: int | None):
     """limit − |values| (N, 6) over the joints with a finite limit, flattened joint by joint,
-    and its Jacobian (n_params columns, from ``jac`` (N, 6, n_params); None if n_params is)."""
+    and its Jacobian (n_params columns, from ``jac`` (N, 6, n_params); None if n_params is).
+    ``values_of`` gives the values, called only if some joint is limited (most robots have
+    no limit, and Γm costs a friction computation per evaluation)."""
     joints = np.flatnonzero(np.isfinite(limit))
+    if joints.size == 0:
+        return np.zeros(0), None if n_params is None else np.zeros((0, n_params))
+    values = values_of()
     vals = (limit[joints] - np.abs(values[:, joints])).T.reshape(-1)
     if n_params is None:
         return vals, None
-    if joints.size == 0:
-        return vals, np.zeros((0, n_params))
     if jac is None:
         raise ValueError("actuator limits need motor_torque_jac and theta_dot_jac")
     sign = np.sign(values[:, joints]).T[:, :, None]  # (joints, N, 1)
@@ -226,16 +231,15 @@ def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
     heel_z = sole_z - f.heel_m * sin_q5
     toe_z = sole_z + f.toe_m * sin_q5
     zmp = dyn.zmp_x
-    path = np.vstack([
-        dyn.grf[:, 1],
-        zmp + f.heel_m,
-        f.toe_m - zmp,
-        angles[:, 2] - angles[:, 1],
-        angles[:, 3] - angles[:, 4],
-        heel_z,
-        toe_z,
-        problem.biped.params.friction_coefficient * dyn.grf[:, 1] - np.abs(dyn.grf[:, 0]),
-    ])
+    path = np.empty((N_PATH, th.shape[0]))
+    path[0] = dyn.grf[:, 1]
+    path[1] = zmp + f.heel_m
+    path[2] = f.toe_m - zmp
+    path[3] = angles[:, 2] - angles[:, 1]
+    path[4] = angles[:, 3] - angles[:, 4]
+    path[5] = heel_z
+    path[6] = toe_z
+    path[7] = problem.biped.params.friction_coefficient * dyn.grf[:, 1] - np.abs(dyn.grf[:, 0])
     return path, heel_z, toe_z
 
 

@@ -24,6 +24,7 @@ constraints Ψ4-5 exclude it, as smooth constraints an optimizer can hold active
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -79,42 +80,68 @@ def _leg_vector(biped: Biped, phi: float) -> tuple[np.ndarray, np.ndarray]:
     return np.array(leg.hip_to_ankle(phi)), np.array(leg.hip_to_ankle_rate(phi))
 
 
-def _final_pose(biped: Biped, d: float, phi_st: float, phi_sw: float, trunk: float):
-    """θ(T) (6,) and the hip (x, z) [m] of the pre-impact pose, with their derivatives w.r.t.
-    (d, φ_stance, φ_swing, q6): (6, 4) and (2, 4).
+def _final_pose(biped: Biped, d: float, phi_st: float, phi_sw: float, trunk: float,
+                derivatives: bool = True):
+    """θ(T) (6,) and the hip (x, z) [m] of the pre-impact pose, with (``derivatives``, else
+    None) their derivatives w.r.t. (d, φ_stance, φ_swing, q6): (6, 4) and (2, 4).
 
     The hip is the apex of the triangle of the two ankles (0, hp) and (d, hp) with sides
     D(φ_stance), D(φ_swing); each femur's angle is the direction of its ankle from the hip less
     the angle of A − H in the femur frame (as :meth:`LegGeometry.ik`)."""
-    hp, rho = biped.params.foot.ankle_height_m, biped.knee_ratio
-    (w1, dw1), (w2, dw2) = _leg_vector(biped, phi_st), _leg_vector(biped, phi_sw)
-    s1, s2 = float(w1 @ w1), float(w2 @ w2)  # D², and their φ-derivatives
-    e = np.eye(4)
-    ds1, ds2 = 2.0 * float(w1 @ dw1) * e[1], 2.0 * float(w2 @ dw2) * e[2]
+    hp, rho, leg = biped.params.foot.ankle_height_m, biped.knee_ratio, biped.leg
+    w1, w2 = np.array(leg.hip_to_ankle(phi_st)), np.array(leg.hip_to_ankle(phi_sw))  # A − H
+    s1, s2 = float(w1 @ w1), float(w2 @ w2)  # D²
     hx = 0.5 * d + (s1 - s2) / (2.0 * d)
-    dhx = (0.5 - (s1 - s2) / (2.0 * d * d)) * e[0] + (ds1 - ds2) / (2.0 * d)
     h2 = s1 - hx * hx
     if not h2 > 0.0 or math.sqrt(s1) + math.sqrt(s2) <= d:
         raise UnreachableError("pre-impact pose", d, abs(math.sqrt(s1) - math.sqrt(s2)),
                                math.sqrt(s1) + math.sqrt(s2))
     h = math.sqrt(h2)  # hip height above the ankles
+    # femurs: the direction atan2(x, -z) of the ankle from the hip (stance (−hx, −h), swing
+    # (d − hx, −h)) less that of A − H in the femur frame
+    q2 = math.atan2(-hx, h) - math.atan2(w1[0], -w1[1])
+    q3 = math.atan2(d - hx, h) - math.atan2(w2[0], -w2[1])
+    q1, q4 = q2 - phi_st, q3 - phi_sw  # the swing foot is flat: q5 = 0
+    theta = np.array([q1, rho * phi_st, trunk - q2, trunk - q3, rho * phi_sw, q4])
+    hip = np.array([hx, hp + h])
+    if not derivatives:
+        return theta, hip, None, None
+    dtheta, dhip = _final_pose_jacobian(biped, d, phi_st, phi_sw, hx, h)
+    return theta, hip, dtheta, dhip
+
+
+def _final_pose_jacobian(biped: Biped, d: float, phi_st: float, phi_sw: float, hx: float,
+                         h: float) -> tuple[np.ndarray, np.ndarray]:
+    """The derivatives of :func:`_final_pose` at its hip (hx, h above the ankles)."""
+    rho = biped.knee_ratio
+    (w1, dw1), (w2, dw2) = _leg_vector(biped, phi_st), _leg_vector(biped, phi_sw)
+    s1, s2 = float(w1 @ w1), float(w2 @ w2)  # D², and their φ-derivatives
+    e = np.eye(4)
+    ds1, ds2 = 2.0 * float(w1 @ dw1) * e[1], 2.0 * float(w2 @ dw2) * e[2]
+    dhx = (0.5 - (s1 - s2) / (2.0 * d * d)) * e[0] + (ds1 - ds2) / (2.0 * d)
     dh = (ds1 - 2.0 * hx * dhx) / (2.0 * h)
 
-    def direction(x, dx, z, dz, s):  # atan2(x, -z) of the vector (x, z) of squared length s
-        return math.atan2(x, -z), (-z * dx + x * dz) / s
+    def direction(x, dx, z, dz, s):  # d atan2(x, -z) of the vector (x, z) of squared length s
+        return (-z * dx + x * dz) / s
 
     # ankle − hip: stance (−hx, −h), swing (d − hx, −h)
-    a1, da1 = direction(-hx, -dhx, -h, -dh, s1)
-    a2, da2 = direction(d - hx, e[0] - dhx, -h, -dh, s2)
-    b1, db1 = direction(w1[0], dw1[0] * e[1], w1[1], dw1[1] * e[1], s1)
-    b2, db2 = direction(w2[0], dw2[0] * e[2], w2[1], dw2[1] * e[2], s2)
-    q2, dq2 = a1 - b1, da1 - db1  # stance femur
-    q3, dq3 = a2 - b2, da2 - db2  # swing femur
-    q1, dq1 = q2 - phi_st, dq2 - e[1]
-    q4, dq4 = q3 - phi_sw, dq3 - e[2]  # the swing foot is flat: q5 = 0
-    theta = np.array([q1, rho * phi_st, trunk - q2, trunk - q3, rho * phi_sw, q4])
-    dtheta = np.stack([dq1, rho * e[1], e[3] - dq2, e[3] - dq3, rho * e[2], dq4])
-    return theta, np.array([hx, hp + h]), dtheta, np.stack([dhx, dh])
+    da1 = direction(-hx, -dhx, -h, -dh, s1)
+    da2 = direction(d - hx, e[0] - dhx, -h, -dh, s2)
+    db1 = direction(w1[0], dw1[0] * e[1], w1[1], dw1[1] * e[1], s1)
+    db2 = direction(w2[0], dw2[0] * e[2], w2[1], dw2[1] * e[2], s2)
+    dq2, dq3 = da1 - db1, da2 - db2  # femurs
+    dtheta = np.array([dq2 - e[1], rho * e[1], e[3] - dq2, e[3] - dq3, rho * e[2], dq3 - e[2]])
+    return dtheta, np.array([dhx, dh])
+
+
+@lru_cache(maxsize=64)
+def _trunk_row(biped: Biped) -> np.ndarray:
+    """The row of q6 in θ (6,), read-only: the column of ``angles_from_theta(biped, I)``, kept
+    a strided view as it always was (its dot products then round to the same bits, which the
+    optimizer's path depends on)."""
+    row = kin.angles_from_theta(biped, np.eye(6))[:, 6]
+    row.flags.writeable = False
+    return row
 
 
 class JointSplineStep(TwoPieceSpline):
@@ -137,11 +164,12 @@ class JointSplineStep(TwoPieceSpline):
         """θ(t_m) and θ̇(T) are parameters; θ(T) and the hip from the triangle of
         :func:`_final_pose`; the base velocity from the stance hip chain."""
         biped = problem.biped
-        theta_f, hip, dtheta_pose, dhip_pose = _final_pose(biped, *(float(x) for x in p[:4]))
+        theta_f, hip, dtheta_pose, dhip_pose = _final_pose(
+            biped, float(p[0]), float(p[1]), float(p[2]), float(p[3]), derivatives)
         theta_m, omega_f = np.array(p[4:10], dtype=float), np.array(p[10:16], dtype=float)
         hip_chain = kin.swing_chain(biped, "hip")
         J_hip = hip_chain.jacobian(theta_f)
-        trunk_row = kin.angles_from_theta(biped, np.eye(6))[:, 6]  # q6 = row · θ
+        trunk_row = _trunk_row(biped)  # q6 = row · θ
         idx = problem.actuated_index
         qf, vf = np.empty(9), np.empty(9)
         qf[:3] = (hip[0], hip[1], -float(p[3]))

@@ -210,8 +210,14 @@ class Biped:
         """
         full, data, G, offset = self.full_model
         M_full = pin.crba(full, data, G @ np.asarray(q, dtype=float) + offset)
-        M_full = np.triu(M_full) + np.triu(M_full, 1).T
+        M_full = np.where(self._upper_triangle, M_full, M_full.T)  # crba fills the upper half
         return G.T @ M_full @ G
+
+    @cached_property
+    def _upper_triangle(self) -> np.ndarray:
+        """Mask of the upper triangle (diagonal included) of the non-mimic model's M."""
+        nv = self.full_model[0].nv
+        return np.triu(np.ones((nv, nv), dtype=bool))
 
     def frame_jacobian_xz(self, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
         """3x9 Jacobian of a frame's (vx, vz, wy) in the world-aligned frame at its origin."""

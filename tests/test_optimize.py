@@ -162,3 +162,21 @@ def test_search_reaches_both_junction_basins(params):
     assert ends[-1] > ends[0] * 1.01  # two basins among the ends
     assert res.is_optimal() and res.evaluation.criterion < ends[-1]
     assert min(res.evaluation.params[16] - 0.2, 0.8 - res.evaluation.params[16]) < 1e-6
+
+
+def test_early_junction_start_follows_the_step(params):
+    """The t_m/T = 0.25 start moves the junction knot along the initial step, so that it is
+    nearly the same motion (moving t_m alone made r1 = 0.02, r2 = 0.08 m unrecoverable and its
+    result depend on the seed): its junction pose is the initial step's at 0.25 T."""
+    from rollingknee.gait import trajectory_family
+
+    for family_name in ("joint-spline", "spline"):
+        biped = Biped.from_params(params.with_radii(0.02, 0.08))
+        problem = GaitProblem(biped, 0.5, family=trajectory_family(family_name))
+        family, p0 = problem.family, problem.initial_parameters()
+        early = family.characteristic_starts(problem, p0)[0]
+        assert early[family.JUNCTION_INDEX] == 0.25
+        moved = family.motion(problem, early, np.array([0.25])).theta[0]
+        before = family.motion(problem, p0, np.array([0.25])).theta[0]
+        np.testing.assert_allclose(moved, before, atol=1e-9)
+        assert problem.evaluate(early).ok

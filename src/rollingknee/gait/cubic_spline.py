@@ -28,6 +28,7 @@ import numpy as np
 
 from ..dynamics import kinematics as kin
 from ..dynamics.impact import plastic_impact, swap_legs
+from ..errors import UnreachableError
 from ..robot.biped import Biped
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
 
@@ -205,16 +206,31 @@ class TwoPieceSpline(TrajectoryFamily):
     #: junction fractions of :meth:`characteristic_starts`
     START_JUNCTIONS: ClassVar[tuple[float, ...]] = (0.25, 0.75)
 
-    def characteristic_starts(self, params: np.ndarray) -> list[np.ndarray]:
+    def characteristic_starts(self, problem: GaitProblem,
+                              params: np.ndarray) -> list[np.ndarray]:
         """The step with its junction early and late (t_m/T = 0.25, 0.75): optima of these
         families put the junction at one end of its range or the other (two basins, often a few
-        % apart in C), and a start at the middle reaches only one of them."""
+        % apart in C), and a start at the middle reaches only one of them.  The junction knot
+        moves along the step of ``params`` (its value becomes that step's pose at the new t_m),
+        so that the variant is nearly the same motion: moving t_m alone can turn a good step
+        into one no optimizer recovers from (seen at r1 = 0.02, r2 = 0.08 m)."""
         out = []
         for frac in self.START_JUNCTIONS:
             p = np.array(params, dtype=float)
             p[self.JUNCTION_INDEX] = frac
+            try:
+                theta = self.motion(problem, np.asarray(params, dtype=float),
+                                    np.array([frac])).theta[0]
+                p = self.with_junction_pose(problem, p, theta)
+            except (UnreachableError, np.linalg.LinAlgError):
+                pass  # the step itself is not valid: only its junction moves
             out.append(p)
         return out
+
+    @abstractmethod
+    def with_junction_pose(self, problem: GaitProblem, p: np.ndarray,
+                           theta: np.ndarray) -> np.ndarray:
+        """``p`` with its junction knot set to the pose of joint angles ``theta`` (6,) [rad]."""
 
     @abstractmethod
     def boundary(self, problem: GaitProblem, p: np.ndarray,
@@ -271,6 +287,13 @@ class CubicSplineStep(TwoPieceSpline):
             v, -0.15 * v, 0.0, 0.5 * v, -0.3 * v, 0.0,
             0.5,
         ])
+
+    def with_junction_pose(self, problem: GaitProblem, p: np.ndarray,
+                           theta: np.ndarray) -> np.ndarray:
+        """The junction's task coordinates (params 4-9) of the pose θ."""
+        out = np.array(p, dtype=float)
+        out[4:10] = kin.task_from_theta(problem.biped, theta)[0]
+        return out
 
     def boundary(self, problem: GaitProblem, p: np.ndarray,
                  derivatives: bool = False) -> StepBoundary:

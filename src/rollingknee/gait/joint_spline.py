@@ -159,6 +159,13 @@ class JointSplineStep(TwoPieceSpline):
         coordinates."""
         return joint_parameters(biped, CubicSplineStep().initial(biped, speed_mps))
 
+    def with_junction_pose(self, problem: GaitProblem, p: np.ndarray,
+                           theta: np.ndarray) -> np.ndarray:
+        """The junction's joint angles (params 4-9) set to θ."""
+        out = np.array(p, dtype=float)
+        out[4:10] = theta
+        return out
+
     def boundary(self, problem: GaitProblem, p: np.ndarray,
                  derivatives: bool = False) -> StepBoundary:
         """θ(t_m) and θ̇(T) are parameters; θ(T) and the hip from the triangle of

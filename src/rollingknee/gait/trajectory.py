@@ -112,7 +112,8 @@ class TrajectoryFamily(ABC):
     def initial(self, biped: Biped, speed_mps: float) -> np.ndarray:
         """A starting step for any speed (no per-speed tuning)."""
 
-    def characteristic_starts(self, params: np.ndarray) -> list[np.ndarray]:
+    def characteristic_starts(self, problem: GaitProblem,
+                              params: np.ndarray) -> list[np.ndarray]:
         """Starting points an optimizer should try besides ``params`` (the family's initial
         step): variants that reach the family's distinct basins (none by default)."""
         return []

@@ -295,7 +295,7 @@ def _sobol_starts(problem: GaitProblem, p_init: np.ndarray, scale: np.ndarray,
 
     n = p_init.size
     points = [np.zeros(n)]
-    for p in problem.family.characteristic_starts(p_init):
+    for p in problem.family.characteristic_starts(problem, p_init):
         z = np.clip((p - p_init) / scale, zbounds[:, 0], zbounds[:, 1])
         if len(points) < starts and valid(z):
             points.append(z)

@@ -379,3 +379,26 @@ def test_file_impacts_balance_momentum(tracked, tmp_path):
         np.testing.assert_allclose(biped.mass_matrix(q) @ (vp - vm), J.T @ ev["impulse"],
                                    atol=1e-9)
         np.testing.assert_allclose(J @ vp, 0.0, atol=1e-10)
+
+
+def test_a_tilted_stance_foot_does_not_tilt_the_next_landing(gait_path):
+    """The robot turned 1 µrad about its stance sole (foot tilted, contact velocity projected
+    out; more would scuff this gait's swing foot, 3 µm above the ground): the tracking
+    controller keeps the gait's absolute segment angles, so the swing foot lands flat (the
+    tilt otherwise came back larger every step on some gaits)."""
+    gait = load_gait(gait_path)
+    biped = gait.biped()
+    stance = gait["stance_side"]
+    model = ContactModel(biped)
+    q, v = gait.samples["q"][0].copy(), gait.samples["v"][0].copy()
+    sole0 = model.terms(q, v, stance).sole_xz_pitch
+    q[2] += 1e-6
+    q[0:2] -= model.terms(q, v, stance).sole_xz_pitch[:2] - sole0[:2]
+    J = model.terms(q, v, stance).J
+    v -= np.linalg.pinv(J) @ (J @ v)
+    sim = simulate(gait_path, steps=2, initial_state=(q, v))
+    assert sim.walked, sim.detail
+    tilt = model.terms(q, v, stance).sole_xz_pitch[2]
+    assert abs(tilt) == pytest.approx(1e-6, rel=1e-6)
+    landing = [e["landing_foot_pitch_rad"] for e in sim.events if e["type"] == "touchdown"]
+    assert max(abs(x) for x in landing) < 1e-2 * abs(tilt)

@@ -179,10 +179,12 @@ def _check_fraction(name: str, x: float, lo: float, hi: float) -> float:
 def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller = "tracking",
              *, perturb_velocity: float = 0.0, mass_error: float = 0.0, push: Push | None = None,
              mu: float | None = None, gains=None, options: SimOptions | None = None,
+             initial_state: tuple[np.ndarray, np.ndarray] | None = None,
              progress: bool = False) -> Simulation:
-    """Simulate ``steps`` steps of the gait from its own initial state (velocity scaled by
-    1 + ``perturb_velocity``), the plant's masses off by ``mass_error``, μ = ``mu`` (default
-    the robot file's).  Ctrl-C ends it early, marked interrupted."""
+    """Simulate ``steps`` steps of the gait from its own initial state (or ``initial_state``
+    = (q, v), the gait's stance foot on the ground), velocity scaled by 1 + ``perturb_velocity``,
+    the plant's masses off by ``mass_error``, μ = ``mu`` (default the robot file's).  Ctrl-C
+    ends it early, marked interrupted."""
     import time
 
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10000:
@@ -215,8 +217,11 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
         sim.warnings.append(f"{g.path}: the gait is not a verified optimum "
                             f"(optimal={g.doc.get('optimal')}, "
                             f"interrupted={g.doc.get('interrupted')})")
-    q0 = g.samples["q"][0].copy()
-    v0 = g.samples["v"][0] * (1.0 + perturb_velocity)
+    q0, v0 = (g.samples["q"][0], g.samples["v"][0]) if initial_state is None else initial_state
+    q0 = np.array(q0, dtype=float)
+    v0 = np.array(v0, dtype=float) * (1.0 + perturb_velocity)
+    if q0.shape != (9,) or v0.shape != (9,) or not np.all(np.isfinite(np.r_[q0, v0])):
+        raise ParameterError("initial_state", (q0.shape, v0.shape), "(q, v), 9 finite numbers each")
     t0 = time.perf_counter()
     runner = _Runner(sim, float(mu))
     bar = None

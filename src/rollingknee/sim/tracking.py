@@ -8,9 +8,11 @@ The desired joint accelerations
 
     θ̈* = θ̈_g(τ) τ̇² + θ̇_g(τ) τ̈* + Kd (θ̇_g(τ) τ̇ − θ̇) + Kp (θ_g(τ) − θ)
 
-are realized by feedback linearization on the nominal model with the stance foot held: the base
-accelerations follow from J_c a = −J̇_c v, then (Γ, λ) from M a + h = Sᵀ Γ + J_cᵀ λ, and the
-motors add the modelled friction, Γm = Γ + Fv θ̇ + Cs sgn_ε(θ̇), clipped to the torque limits.
+(θ_g with the stance ankle offset by the stance foot's tilt, if it landed tilted: the gait's
+segment angles are absolute) are realized by feedback linearization on the nominal model with
+the stance foot held: the base accelerations follow from J_c a = −J̇_c v, then (Γ, λ) from
+M a + h = Sᵀ Γ + J_cᵀ λ, and the motors add the modelled friction,
+Γm = Γ + Fv θ̇ + Cs sgn_ε(θ̇), clipped to the torque limits.
 """
 
 from __future__ import annotations
@@ -66,12 +68,18 @@ class Tracking(Controller):
             limit = np.minimum(limit, torque_limits_Nm)
         self.limits = limit
 
-    def desired_acceleration(self, state: RobotState) -> np.ndarray:
-        """θ̈* (6,) [rad/s²] (module docstring)."""
+    def desired_acceleration(self, state: RobotState, foot_pitch_rad: float = 0.0) -> np.ndarray:
+        """θ̈* (6,) [rad/s²] (module docstring), for a stance foot at Pinocchio pitch
+        ``foot_pitch_rad`` (0: flat)."""
         g, ref = self.gains, self.reference
         tau = ref.phase(state.hip_progress_m)
         rate = float(state.v[0]) / ref.hip_velocity(tau)
         th, dth, ddth = ref.theta(tau)
+        # the gait's segments keep their absolute angles on a foot that landed tilted: the
+        # stance ankle takes up the tilt (θ1 = q1 − q0, q0 = −pitch), or the swing foot would
+        # land tilted by more each step, a mode no joint-space controller reaches
+        th = th.copy()
+        th[0] += foot_pitch_rad
         tau_dd = g.phase_rate * (1.0 - rate)
         return (ddth * rate**2 + dth * tau_dd + g.kd * (dth * rate - state.theta_dot)
                 + g.kp * (th - state.theta))
@@ -80,7 +88,7 @@ class Tracking(Controller):
         idx = state.actuated
         terms = self.model.terms(state.q, state.v, state.stance)
         a = np.zeros(9)
-        a[idx] = self.desired_acceleration(state)
+        a[idx] = self.desired_acceleration(state, float(terms.sole_xz_pitch[2]))
         J = terms.J
         a[_BASE] = np.linalg.solve(J[:, _BASE], -terms.Jdot_v - J[:, idx] @ a[idx])
         A = np.zeros((9, 9))

@@ -185,8 +185,6 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
     = (q, v), the gait's stance foot on the ground), velocity scaled by 1 + ``perturb_velocity``,
     the plant's masses off by ``mass_error``, μ = ``mu`` (default the robot file's).  Ctrl-C
     ends it early, marked interrupted."""
-    import time
-
     if isinstance(steps, bool) or not isinstance(steps, int) or not 1 <= steps <= 10000:
         raise ParameterError("--steps", steps, "an integer in [1, 10000]")
     _check_fraction("--perturb-velocity", perturb_velocity, 0.0, 1.0)
@@ -198,16 +196,7 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
     if isinstance(mu, bool) or not isinstance(mu, (int, float)) or not (0 < mu <= 10):
         raise ParameterError("--mu", mu, "a friction coefficient in (0, 10]")
     opts = options or SimOptions()
-    _, cs, fv = ref.problem.loss_coefficients
-    if not opts.joint_friction:
-        cs, fv = np.zeros(6), np.zeros(6)
-    friction = JointFriction(fv=fv, cs=cs, smoothing_radps=opts.sign_smoothing_radps)
-    nominal = ContactModel(ref.biped)
-    plant_biped = scaled_mass_biped(ref.biped, mass_error)
-    plant_model = nominal if plant_biped is ref.biped else ContactModel(plant_biped)
-    plant = Plant(plant_model, friction, push)
-    ctrl = controller if isinstance(controller, Controller) else make_controller(
-        controller, ref, nominal, friction, gains)
+    plant, ctrl = _plant_and_controller(ref, opts, mass_error, push, controller, gains)
     settings = {"steps": steps, "perturb_velocity": float(perturb_velocity),
                 "mass_error": float(mass_error), "friction_coefficient": float(mu),
                 "push": None if push is None else push.to_dict()}
@@ -222,15 +211,41 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
     v0 = np.array(v0, dtype=float) * (1.0 + perturb_velocity)
     if q0.shape != (9,) or v0.shape != (9,) or not np.all(np.isfinite(np.r_[q0, v0])):
         raise ParameterError("initial_state", (q0.shape, v0.shape), "(q, v), 9 finite numbers each")
+    _run(sim, float(mu), q0, v0, steps, progress)
+    return sim
+
+
+def _plant_and_controller(ref: GaitReference, opts: SimOptions, mass_error: float,
+                          push: Push | None, controller: str | Controller, gains
+                          ) -> tuple[Plant, Controller]:
+    """The simulated robot (its masses off by ``mass_error``) and the controller, which keeps
+    the gait's own model; both feel the gait's joint friction (none if ``opts`` says so)."""
+    _, cs, fv = ref.problem.loss_coefficients
+    if not opts.joint_friction:
+        cs, fv = np.zeros(6), np.zeros(6)
+    friction = JointFriction(fv=fv, cs=cs, smoothing_radps=opts.sign_smoothing_radps)
+    nominal = ContactModel(ref.biped)
+    plant_biped = scaled_mass_biped(ref.biped, mass_error)
+    plant_model = nominal if plant_biped is ref.biped else ContactModel(plant_biped)
+    ctrl = controller if isinstance(controller, Controller) else make_controller(
+        controller, ref, nominal, friction, gains)
+    return Plant(plant_model, friction, push), ctrl
+
+
+def _run(sim: Simulation, mu: float, q0: np.ndarray, v0: np.ndarray, steps: int,
+         progress: bool) -> None:
+    """The step loop with its progress bar; Ctrl-C keeps what was simulated."""
+    import time
+
     t0 = time.perf_counter()
-    runner = _Runner(sim, float(mu))
+    runner = _Runner(sim, mu)
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=steps, desc="simulate", unit="step", leave=False, dynamic_ncols=True)
     try:
-        runner.run(q0, v0, ref.problem.stance, steps, bar)
+        runner.run(q0, v0, sim.reference.problem.stance, steps, bar)
     except KeyboardInterrupt:
         sim.interrupted = True
         sim.reason, sim.stop_time_s = "interrupted", runner.t_reached
@@ -239,7 +254,6 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
         if bar is not None:
             bar.close()
     sim.wall_time_s = time.perf_counter() - t0
-    return sim
 
 
 class _Runner:
@@ -428,20 +442,7 @@ class _Runner:
             "lift_off_velocity_mps": impact.lift_off_velocity_mps,
         })
         self.t_reached = t_hit
-        ix, iz, _ = impact.impulse
-        why = None
-        if abs(landing[2]) > self.sim.options.landing_pitch_tol_rad:
-            why = ("foot scuffs", f"the swing {name.split()[1]} hit the ground with the foot "
-                                  f"pitched {landing[2]:.3g} rad, at {t_hit - t0:.4f} s into "
-                                  "the step (the flat-foot impact does not apply)")
-        elif iz < 0:
-            why = ("landing foot bounces", f"normal impulse {iz:.4g} N·s < 0")
-        elif abs(ix) > self.mu * iz:
-            why = ("foot slips", f"impact impulse |I_x| = {abs(ix):.4g} > μ I_z = "
-                                 f"{self.mu * iz:.4g} N·s")
-        elif not impact.lifts_off:
-            why = ("double support", "the rear foot would not lift off "
-                   f"(vz {impact.lift_off_velocity_mps:.3g} m/s)")
+        why = self._landing_failure(impact, float(landing[2]), name, t_hit - t0)
         if why:
             self.sim.reason, self.sim.stop_time_s, self.sim.detail = why[0], t_hit, why[1]
             self.sim.events.append({"type": "stop", "t": t_hit, "step": k, "reason": why[0],
@@ -449,6 +450,24 @@ class _Runner:
             return None
         # the first sample of the next step is the post-impact state
         return t_hit, q.copy(), impact.v_plus.copy()
+
+    def _landing_failure(self, impact: ImpactResult, pitch: float, name: str,
+                         into_step_s: float) -> tuple[str, str] | None:
+        """(reason, detail) if this touchdown cannot be the flat landing of the model."""
+        ix, iz, _ = impact.impulse
+        if abs(pitch) > self.sim.options.landing_pitch_tol_rad:
+            return ("foot scuffs", f"the swing {name.split()[1]} hit the ground with the foot "
+                                   f"pitched {pitch:.3g} rad, {into_step_s:.4f} s into the step "
+                                   "(the flat-foot impact does not apply)")
+        if iz < 0:
+            return "landing foot bounces", f"normal impulse {iz:.4g} N·s < 0"
+        if abs(ix) > self.mu * iz:
+            return "foot slips", (f"impact impulse |I_x| = {abs(ix):.4g} > μ I_z = "
+                                  f"{self.mu * iz:.4g} N·s")
+        if not impact.lifts_off:
+            return "double support", ("the rear foot would not lift off "
+                                      f"(vz {impact.lift_off_velocity_mps:.3g} m/s)")
+        return None
 
 
 class _Constant:

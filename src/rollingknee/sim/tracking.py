@@ -8,11 +8,11 @@ The desired joint accelerations
 
     θ̈* = θ̈_g(τ) τ̇² + θ̇_g(τ) τ̈* + Kd (θ̇_g(τ) τ̇ − θ̇) + Kp (θ_g(τ) − θ)
 
-(θ_g with the stance ankle offset by the stance foot's tilt, if it landed tilted: the gait's
-segment angles are absolute) are realized by feedback linearization on the nominal model with
-the stance foot held: the base accelerations follow from J_c a = −J̇_c v, then (Γ, λ) from
-M a + h = Sᵀ Γ + J_cᵀ λ, and the motors add the modelled friction,
-Γm = Γ + Fv θ̇ + Cs sgn_ε(θ̇), clipped to the torque limits.
+(θ_g with the stance ankle taking up the stance foot's tilt over the step, if it landed
+tilted: the gait's segment angles are absolute) are realized by feedback linearization on the
+nominal model with the stance foot held: the base accelerations follow from
+J_c a = −J̇_c v, then (Γ, λ) from M a + h = Sᵀ Γ + J_cᵀ λ, and the motors add the
+modelled friction, Γm = Γ + Fv θ̇ + Cs sgn_ε(θ̇), clipped to the torque limits.
 """
 
 from __future__ import annotations
@@ -75,14 +75,27 @@ class Tracking(Controller):
         tau = ref.phase(state.hip_progress_m)
         rate = float(state.v[0]) / ref.hip_velocity(tau)
         th, dth, ddth = ref.theta(tau)
-        # the gait's segments keep their absolute angles on a foot that landed tilted: the
-        # stance ankle takes up the tilt (θ1 = q1 − q0, q0 = −pitch), or the swing foot would
-        # land tilted by more each step, a mode no joint-space controller reaches
-        th = th.copy()
-        th[0] += foot_pitch_rad
+        if foot_pitch_rad:
+            th, dth, ddth = self._tilt_corrected(tau, foot_pitch_rad, th, dth, ddth)
         tau_dd = g.phase_rate * (1.0 - rate)
         return (ddth * rate**2 + dth * tau_dd + g.kd * (dth * rate - state.theta_dot)
                 + g.kp * (th - state.theta))
+
+    def _tilt_corrected(self, tau: float, pitch: float, th, dth, ddth):
+        """θ_g and its τ-derivatives with the stance ankle taking up the stance foot's tilt by
+        the end of the step (θ1 = q1 − q0, q0 = −pitch): the gait's segments then reach their
+        absolute angles and the swing foot lands flat.  Without it the tilt came back larger
+        every step on some gaits, a mode no joint-space tracking reaches.  Blended in with a
+        smoothstep over the step, so that it asks for no sudden motion."""
+        T = self.reference.duration_s
+        u = min(max(tau / T, 0.0), 1.0)
+        inside = 0.0 < tau / T < 1.0
+        th, dth, ddth = th.copy(), dth.copy(), ddth.copy()
+        th[0] += pitch * u * u * (3.0 - 2.0 * u)
+        if inside:
+            dth[0] += pitch * 6.0 * u * (1.0 - u) / T
+            ddth[0] += pitch * (6.0 - 12.0 * u) / T**2
+        return th, dth, ddth
 
     def __call__(self, state: RobotState) -> np.ndarray:
         idx = state.actuated

@@ -29,8 +29,8 @@ __all__ = ["LIMIT_RANGE", "PERTURBATIONS", "ROBUSTNESS_SPEEDS", "ROBUSTNESS_STEP
 ROBUSTNESS_SPEEDS = (0.3, 0.5, 0.7, 0.9)
 ROBUSTNESS_STEPS = 20
 PERTURBATIONS = ("velocity", "mass")
-LIMIT_RANGE = (1e-3, 0.5)  #: the bisection's bounds, as fractions (0.1 % to 50 %)
-DEFAULT_ITERATIONS = 7  #: halvings of log(hi/lo): the limit to a factor (500)^(1/128) ≈ 1.05
+LIMIT_RANGE = (1e-5, 0.5)  #: the bisection's bounds, as fractions (0.001 % to 50 %)
+DEFAULT_ITERATIONS = 8  #: halvings of log(hi/lo): the limit to a factor (5e4)^(1/256) ≈ 1.04
 
 
 @dataclass(frozen=True)

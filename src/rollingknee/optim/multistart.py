@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..blas import single_thread
 from ..errors import ParameterError, UnreachableError
 from ..gait.constraints import CONSTRAINT_TOL
 from ..gait.evaluation import GaitEvaluation
@@ -89,8 +90,9 @@ def optimize_gait(
         problem.initial_parameters() if initial is None else np.asarray(initial, dtype=float)
     )
     run = _search_and_polish if backend.exact_derivatives else _perturbed_starts
-    return run(problem, backend, optimizer, p_init, seed, starts, max_iterations,
-               max_evaluations, progress)
+    with single_thread():  # the same answer, and speed, however busy the machine is
+        return run(problem, backend, optimizer, p_init, seed, starts, max_iterations,
+                   max_evaluations, progress)
 
 
 def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_iterations,

@@ -33,6 +33,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from ..blas import single_thread
 from ..dynamics.impact import ImpactResult, plastic_impact
 from ..errors import ParameterError
 from ..gait.file import GaitFile, as_gait
@@ -211,7 +212,8 @@ def simulate(gait: GaitFile | str, steps: int = 10, controller: str | Controller
     v0 = np.array(v0, dtype=float) * (1.0 + perturb_velocity)
     if q0.shape != (9,) or v0.shape != (9,) or not np.all(np.isfinite(np.r_[q0, v0])):
         raise ParameterError("initial_state", (q0.shape, v0.shape), "(q, v), 9 finite numbers each")
-    _run(sim, float(mu), q0, v0, steps, progress)
+    with single_thread():
+        _run(sim, float(mu), q0, v0, steps, progress)
     return sim
 
 

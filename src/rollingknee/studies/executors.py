@@ -6,26 +6,13 @@ import os
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from ..blas import single_thread
 from ..errors import ParameterError
 
 __all__ = ["Task", "call_single_threaded", "execute", "progress_bar", "single_thread"]
 
 #: (key, function, arguments): one unit of work, identified by its key.
 Task = tuple[Any, Callable[..., Any], tuple[Any, ...]]
-
-
-def single_thread():
-    """A context in which BLAS runs on one thread (restored after).
-
-    One BLAS thread per case: parallelism comes from the cases, not from tiny matrices.  SciPy's
-    LAPACK (SLSQP's subproblems) is loaded first, so that the limit covers it too: a reduction's
-    rounding depends on the thread count, so results would otherwise depend on where a case ran.
-    Every executor runs its cases through :func:`call_single_threaded`.
-    """
-    import scipy.linalg  # noqa: F401  (loads SciPy's BLAS/LAPACK before the limit is set)
-    from threadpoolctl import threadpool_limits
-
-    return threadpool_limits(1)
 
 
 def call_single_threaded(fn: Callable[..., Any], *args: Any) -> Any:

@@ -59,8 +59,8 @@ _LOSSES = ("joule_J", "dry_friction_J", "viscous_J", "positive_motor_work_J")
 class SimOptions:
     """Integration and stopping settings (SI units)."""
 
-    rtol: float = 1e-9
-    atol: float = 1e-10
+    rtol: float = 1e-8
+    atol: float = 1e-9
     sample_rate_hz: float = 250.0  #: output samples per second (plus every event)
     sign_smoothing_radps: float = SIGN_SMOOTHING_RADPS
     touchdown_tol_m: float = 1e-6

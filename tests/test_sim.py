@@ -402,3 +402,18 @@ def test_a_tilted_stance_foot_does_not_tilt_the_next_landing(gait_path):
     assert abs(tilt) == pytest.approx(1e-6, rel=1e-6)
     landing = [e["landing_foot_pitch_rad"] for e in sim.events if e["type"] == "touchdown"]
     assert max(abs(x) for x in landing) < 1e-2 * abs(tilt)
+
+
+def test_torque_limit_clips_the_motors(gait_path, tmp_path):
+    """A tracking torque limit below what the gait needs (17 N·m at the hip): |Γm| never
+    exceeds it, the limit binds, and the motion leaves the gait."""
+    from rollingknee.cli.main import main
+
+    out = tmp_path / "sim.json"
+    assert main(["simulate", str(gait_path), "--steps", "2", "--torque-limit", "5",
+                 "--out", str(out), "--quiet"]) == 0
+    f = load_simulation(out)
+    assert np.abs(f.samples["motor_torque"]).max() <= 5.0 + 1e-12
+    assert f.doc["controller"]["torque_limits_Nm"] == [5.0] * 6
+    assert np.isclose(np.abs(f.samples["motor_torque"]).max(), 5.0, rtol=0, atol=1e-12)
+    assert np.abs(f.samples["q"][:, 3:] - f.samples["theta_ref"]).max() > 1e-5

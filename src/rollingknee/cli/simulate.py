@@ -20,7 +20,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from ..sim.file import save_simulation
 
     push = parse_push(args.push) if args.push else None
-    gains = TrackingGains(kp=args.kp, kd=args.kd, phase_rate=args.phase_rate)
+    gains = TrackingGains(kp=args.kp, kd=args.kd, phase_rate=args.phase_rate,
+                          torque_limit_Nm=args.torque_limit)
     sim = simulate(args.gait, steps=args.steps, controller=args.controller,
                    perturb_velocity=args.perturb_velocity, mass_error=args.mass_error,
                    push=push, mu=args.mu, gains=gains, progress=not args.quiet)
@@ -116,6 +117,9 @@ def add_simulate_command(sub) -> None:
                    default=DEFAULT_GAINS.phase_rate,
                    help=f"tracking: gain of the phase's speed law [1/s] "
                         f"({DEFAULT_GAINS.phase_rate:g})")
+    p.add_argument("--torque-limit", type=_nonneg_float("--torque-limit"), default=float("inf"),
+                   metavar="NM", help="tracking: |Γm| clipped to this at every joint [N·m] "
+                                      "(default: the robot file's limits, if any)")
     p.add_argument("--out", required=True, metavar="SIM.json")
     p.add_argument("--html", default=None, metavar="SIM.html",
                    help="also write a self-contained HTML animation of the simulated motion")

@@ -276,8 +276,9 @@ def bench_simulation(result, quick: bool) -> dict:
         crit = _median_time(lambda: ev.problem.evaluate(ev.params), 3, 10)
     sims = [r.stop_time_s for r in runs]
     walls = [r.wall_time_s for r in runs]
+    ratios = [s / w for s, w in zip(sims, walls)]
     return {"simulated_s": statistics.median(sims), "wall_s": statistics.median(walls),
-            "ratio": statistics.median(s / w for s, w in zip(sims, walls)),
+            "ratio": statistics.median(ratios), "best": max(ratios),
             "walked": all(r.walked for r in runs), "criterion_ms": crit * 1e3,
             "crit_sim": runs[0].energy()["criterion"], "crit_gait": ev.criterion}
 
@@ -286,7 +287,8 @@ def _simulation_lines(sim: dict) -> list[str]:
     return [
         f"| simulate 10 steps, tracking controller, 0.5 m/s optimal gait: simulated / wall time "
         f"| {sim['simulated_s']:.2f} s / {sim['wall_s']:.2f} s = **{sim['ratio']:.2f}x real "
-        f"time** (walked: {sim['walked']}; criterion {sim['crit_sim']:.4f} J/m simulated vs "
+        f"time** (median of 3; best {sim['best']:.2f}x; walked: {sim['walked']}; criterion "
+        f"{sim['crit_sim']:.4f} J/m simulated vs "
         f"{sim['crit_gait']:.4f} J/m gait; one criterion evaluation {sim['criterion_ms']:.2f} ms) "
         "| >= 1x |",
     ]

@@ -71,6 +71,17 @@ class ContactModel:
         return np.array([data.oMf[self.biped.frame_id(f)].translation[2] for f in frames])
 
 
+def solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x of A x = b for a small square A: LAPACK's dgesv called directly (a third of
+    ``numpy.linalg.solve``'s cost on these 3 × 3 to 12 × 12 systems, solved ~10⁵ times a run)."""
+    from scipy.linalg.lapack import dgesv
+
+    _, _, x, info = dgesv(A, b)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"singular {A.shape[0]} x {A.shape[1]} system (dgesv {info})")
+    return x
+
+
 def solve_constrained(terms: ContactTerms, generalized_force: np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray]:
     """(a (9,), λ (3,)) of M a + h = f + J_cᵀ λ, J_c a = −J̇_c v, f the applied generalized
@@ -80,5 +91,5 @@ def solve_constrained(terms: ContactTerms, generalized_force: np.ndarray
     kkt[:9, 9:] = -terms.J.T
     kkt[9:, :9] = terms.J
     rhs = np.concatenate([generalized_force - terms.h, -terms.Jdot_v])
-    sol = np.linalg.solve(kkt, rhs)
+    sol = solve(kkt, rhs)
     return sol[:9], sol[9:]

@@ -23,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import ParameterError
-from .contact import ContactModel
+from .contact import ContactModel, solve
 from .controller import Controller, RobotState
 from .friction import JointFriction
 from .reference import GaitReference
@@ -103,11 +103,11 @@ class Tracking(Controller):
         a = np.zeros(9)
         a[idx] = self.desired_acceleration(state, float(terms.sole_xz_pitch[2]))
         J = terms.J
-        a[_BASE] = np.linalg.solve(J[:, _BASE], -terms.Jdot_v - J[:, idx] @ a[idx])
-        A = np.zeros((9, 9))
-        A[idx, np.arange(6)] = 1.0
-        A[:, 6:] = J.T
-        gamma = np.linalg.solve(A, terms.M @ a + terms.h)[:6]
+        a[_BASE] = solve(J[:, _BASE], -terms.Jdot_v - J[:, idx] @ a[idx])
+        # M a + h = Sᵀ Γ + J_cᵀ λ: the base rows (no motor) give λ, the joint rows then Γ
+        force = terms.M @ a + terms.h
+        lam = solve(J[:, _BASE].T.copy(), force[_BASE])
+        gamma = force[idx] - J[:, idx].T @ lam
         gamma_m = gamma + self.friction.torque(state.theta_dot)
         return np.clip(gamma_m, -self.limits, self.limits)
 

@@ -333,6 +333,8 @@ def test_cli_serve_until_ctrl_c(gait_path, tmp_path):
     proc = subprocess.Popen(
         [sys.executable, "-m", "rollingknee", "animate", str(gait_path), "--steps", "1", "--serve"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+        # Ctrl-C as a user's: a child of a background job would inherit SIGINT ignored
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )
     try:
         line = proc.stdout.readline()

@@ -295,6 +295,9 @@ def test_real_sigint_interrupts_solve():
         time.sleep(0.002)
         return rosen(x), rosen_grad(x), np.empty(0), np.empty((0, x.size))
 
+    # Python's own Ctrl-C handler, even if this process started with SIGINT ignored (as a
+    # background job of a non-interactive shell does)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT))
     timer.start()
     t0 = time.perf_counter()
@@ -305,6 +308,7 @@ def test_real_sigint_interrupts_solve():
             )
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - t0 < 5.0
     assert info.value.best is not None and info.value.best.fun < rosen(np.full(40, -1.0))
 

@@ -224,10 +224,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if args.study == "robustness":
         from ..studies import ROBUSTNESS_SPEEDS, run_robustness
 
-        rows = run_robustness(out, speeds=args.speeds or ROBUSTNESS_SPEEDS, settings=settings,
-                              workers=args.workers, scheduler=args.scheduler,
-                              progress=not args.quiet)
-        print(f"robustness {len(rows)} gaits: {out / 'robustness' / 'report.md'}")
+        limits = run_robustness(out, speeds=args.speeds or ROBUSTNESS_SPEEDS, settings=settings,
+                                workers=args.workers, scheduler=args.scheduler,
+                                progress=not args.quiet)
+        print(f"robustness {len(limits)} gaits: {out / 'robustness' / 'report.md'}")
         return 0
     results = run_study(
         args.study, out,

@@ -135,7 +135,8 @@ class Simulation:
     def energy(self) -> dict[str, Any]:
         """Eq. 15 on the simulated torques and speeds over the completed steps, per metre."""
         done = [s for s in self.steps if s.length_m is not None]
-        dist = sum(s.length_m for s in done)  # type: ignore[misc]
+        lengths = {s.index: float(s.length_m or 0.0) for s in done}
+        dist = sum(lengths.values())
         tot = {k: sum(s.losses_J[k] for s in done) for k in _LOSSES}
         loss = tot["joule_J"] + tot["dry_friction_J"] + tot["viscous_J"]
         per_m = (lambda x: x / dist) if dist > 0 else (lambda x: None)
@@ -149,10 +150,10 @@ class Simulation:
             "positive_motor_work_per_meter": per_m(tot["positive_motor_work_J"]),
             "gait_criterion": g.get("criterion"),
             "gait_energy_per_meter": g.get("energy_per_meter"),
-            "per_step": [{"step": s.index, "length_m": s.length_m,
+            "per_step": [{"step": s.index, "length_m": lengths[s.index],
                           "duration_s": s.t_end_s - s.t_start_s,
                           "criterion": 2.0 * (s.losses_J["joule_J"] + s.losses_J["dry_friction_J"]
-                                              + s.losses_J["viscous_J"]) / s.length_m}
+                                              + s.losses_J["viscous_J"]) / lengths[s.index]}
                          for s in done],
         }
 

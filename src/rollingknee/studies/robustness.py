@@ -47,8 +47,8 @@ class Limit:
 def _walks(gait_path: str, perturbation: str, value: float, steps: int) -> tuple[bool, str]:
     from ..sim import simulate
 
-    kw = {"perturb_velocity": value} if perturbation == "velocity" else {"mass_error": value}
-    sim = simulate(gait_path, steps=steps, **kw)
+    velocity, mass = (value, 0.0) if perturbation == "velocity" else (0.0, value)
+    sim = simulate(gait_path, steps=steps, perturb_velocity=velocity, mass_error=mass)
     return sim.walked, "" if sim.walked else f"{sim.reason} at t = {sim.stop_time_s:.3f} s"
 
 

@@ -134,9 +134,9 @@ def load_motion(path: str | os.PathLike) -> GaitFile | SimFile:
 
     schema = file_schema(path)
     if schema == SIM_SCHEMA:
-        return load_simulation(path)
+        return load_simulation(Path(path))
     if schema is None or schema == GAIT_SCHEMA:
-        return load_gait(path)
+        return load_gait(Path(path))
     raise GaitFileError(f"{path}: schema is {schema!r}, expected {GAIT_SCHEMA!r} or "
                         f"{SIM_SCHEMA!r}")
 
@@ -146,7 +146,7 @@ def as_simulation(sim: SimFile | str | os.PathLike, purpose: str = "animate") ->
     from ..sim.file import SimFile, load_simulation
 
     if isinstance(sim, (str, os.PathLike)):
-        sim = load_simulation(sim)
+        sim = load_simulation(Path(sim))
     elif not isinstance(sim, SimFile):
         raise ParameterError("simulation", type(sim).__name__,
                              "a SimFile or the path of a simulation file")

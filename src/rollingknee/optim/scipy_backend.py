@@ -90,7 +90,7 @@ class Slsqp(OptimizerBackend):
     exact_derivatives: ClassVar[bool] = True
     #: SLSQP's ftol (on the scaled criterion, O(10)) for the search and for the polish; the
     #: polish's KKT residual is what decides convergence (rollingknee.optim.multistart)
-    search_ftol: ClassVar[float] = 1e-6
+    search_ftol: ClassVar[float] = 1e-5
     ftol: ClassVar[float] = 1e-10
 
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,

@@ -180,3 +180,21 @@ def test_early_junction_start_follows_the_step(params):
         before = family.motion(problem, p0, np.array([0.25])).theta[0]
         np.testing.assert_allclose(moved, before, atol=1e-9)
         assert problem.evaluate(early).ok
+
+
+def test_early_junction_start_reaches_its_basin(params):
+    """At r1 = 0.02 m, r2 = 0.08 m the early-junction basin is the better one (38.47 against
+    38.73 J/m on 31 samples); the t_m/T = 0.25 start, which once failed at once there
+    (C_E ~ 1e4), now reaches it by itself, whatever the seed."""
+    from rollingknee.optim.backend import Objective
+    from rollingknee.optim.scipy_backend import Slsqp
+
+    biped = Biped.from_params(params.with_radii(0.02, 0.08))
+    coarse = GaitProblem(biped, 0.5, n_samples=31)
+    p0, scale = coarse.initial_parameters(), coarse.parameter_scales()
+    zb = (coarse.parameter_bounds() - p0[:, None]) / scale[:, None]
+    early = coarse.family.characteristic_starts(coarse, p0)[0]
+    obj = Objective(coarse, p0, scale)
+    end = Slsqp().run(obj, (early - p0) / scale, zb, 300, 10**5, search=True)
+    ev = obj(end.x)
+    assert ev.is_feasible() and ev.criterion < 38.6

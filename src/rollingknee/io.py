@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import tempfile
 from pathlib import Path
+from typing import Any
 
-__all__ = ["atomic_write_bytes", "atomic_write_text"]
+from .errors import GaitFileError
+
+__all__ = ["atomic_write_bytes", "atomic_write_json", "atomic_write_text", "read_json"]
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> Path:
@@ -35,3 +39,27 @@ def atomic_write_bytes(path: Path, data: bytes) -> Path:
 def atomic_write_text(path: Path, text: str) -> Path:
     """Atomically write UTF-8 text."""
     return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def atomic_write_json(path: Path, doc: Any) -> Path:
+    """Atomically write ``doc`` as compact strict JSON (NaN refused), one line."""
+    text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
+    return atomic_write_text(Path(path), text + "\n")
+
+
+def read_json(path: str | os.PathLike, what: str) -> Any:
+    """The parsed JSON document at ``path``; a missing, unreadable or corrupt file raises a
+    one-line :class:`~rollingknee.errors.GaitFileError` naming ``what`` ("gait file", ...)."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise GaitFileError(f"{p}: no such {what}") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise GaitFileError(f"{p}: unreadable ({exc.__class__.__name__})") from None
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise GaitFileError(
+            f"{p}: not valid JSON (truncated or corrupt?): {exc.msg} at line {exc.lineno}"
+        ) from None

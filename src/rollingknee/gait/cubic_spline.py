@@ -214,17 +214,16 @@ class TwoPieceSpline(TrajectoryFamily):
         moves along the step of ``params`` (its value becomes that step's pose at the new t_m),
         so that the variant is nearly the same motion: moving t_m alone can turn a good step
         into one no optimizer recovers from (seen at r1 = 0.02, r2 = 0.08 m)."""
+        try:  # the step's poses at every new junction time, in one evaluation
+            poses = self.motion(problem, np.asarray(params, dtype=float),
+                                np.array(self.START_JUNCTIONS)).theta
+        except (UnreachableError, np.linalg.LinAlgError):
+            poses = None  # the step itself is not valid: only its junction moves
         out = []
-        for frac in self.START_JUNCTIONS:
+        for k, frac in enumerate(self.START_JUNCTIONS):
             p = np.array(params, dtype=float)
             p[self.JUNCTION_INDEX] = frac
-            try:
-                theta = self.motion(problem, np.asarray(params, dtype=float),
-                                    np.array([frac])).theta[0]
-                p = self.with_junction_pose(problem, p, theta)
-            except (UnreachableError, np.linalg.LinAlgError):
-                pass  # the step itself is not valid: only its junction moves
-            out.append(p)
+            out.append(p if poses is None else self.with_junction_pose(problem, p, poses[k]))
         return out
 
     @abstractmethod

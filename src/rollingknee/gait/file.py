@@ -9,7 +9,6 @@ the ground, x forward, z up); layouts are documented in the README.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
@@ -20,7 +19,7 @@ import numpy as np
 
 from .. import __version__
 from ..errors import GaitFileError, ParameterError
-from ..io import atomic_write_text
+from ..io import atomic_write_json, read_json
 from ..knee import KneeProfile, knee_from_dict, parse_knee
 from ..robot.biped import GRAVITY, Biped
 from ..robot.layout import BASE_NAMES, LEG_JOINTS, SIDES
@@ -31,7 +30,8 @@ from .evaluation import GaitEvaluation
 if TYPE_CHECKING:
     from ..optim.result import OptimizationResult
 
-__all__ = ["SCHEMA", "GaitFile", "as_gait", "file_knee", "gait_to_dict", "load_gait", "save_gait"]
+__all__ = ["SCHEMA", "GaitFile", "as_gait", "file_knee", "gait_from_document", "gait_to_dict",
+           "load_gait", "save_gait"]
 
 SCHEMA = "rollingknee.gait/1"
 
@@ -203,8 +203,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
 
 def save_gait(result: OptimizationResult, path: str | Path) -> Path:
     """Write the gait file atomically (a crash never leaves a half-written file)."""
-    text = json.dumps(gait_to_dict(result), allow_nan=False, separators=(",", ":"))
-    return atomic_write_text(Path(path), text + "\n")
+    return atomic_write_json(Path(path), gait_to_dict(result))
 
 
 @dataclass(frozen=True)
@@ -236,19 +235,11 @@ class GaitFile:
 
 def load_gait(path: str | Path) -> GaitFile:
     """Read and validate a gait file; any defect raises a one-line :class:`GaitFileError`."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise GaitFileError(f"{p}: no such gait file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise GaitFileError(f"{p}: unreadable ({exc.__class__.__name__})") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise GaitFileError(
-            f"{p}: not valid JSON (truncated or corrupt?): {exc.msg} at line {exc.lineno}"
-        ) from None
+    return gait_from_document(Path(path), read_json(path, "gait file"))
+
+
+def gait_from_document(p: Path, doc: Any) -> GaitFile:
+    """The validated :class:`GaitFile` of the parsed document ``doc`` read from ``p``."""
     if not isinstance(doc, dict) or doc.get("schema") != SCHEMA:
         found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise GaitFileError(f"{p}: schema is {found!r}, expected {SCHEMA!r}")

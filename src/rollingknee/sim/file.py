@@ -11,7 +11,6 @@ positive motor work per metre.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,12 +20,13 @@ import numpy as np
 
 from .. import __version__
 from ..errors import GaitFileError
-from ..io import atomic_write_text
+from ..io import atomic_write_json, read_json
 from ..robot.biped import GRAVITY
 from ..robot.layout import BASE_NAMES, LEG_JOINTS, SIDES
 from .simulate import Simulation
 
-__all__ = ["SIM_SCHEMA", "SimFile", "load_simulation", "save_simulation", "simulation_to_dict"]
+__all__ = ["SIM_SCHEMA", "SimFile", "load_simulation", "save_simulation",
+           "simulation_from_document", "simulation_to_dict"]
 
 SIM_SCHEMA = "rollingknee.sim/1"
 CONFIGURATION_NAMES = [*BASE_NAMES, *(f"{s}_{j}" for s in SIDES for j in LEG_JOINTS)]
@@ -118,8 +118,7 @@ def _clean(x: Any) -> Any:
 
 def save_simulation(sim: Simulation, path: str | Path) -> Path:
     """Write the simulation file atomically."""
-    text = json.dumps(_clean(simulation_to_dict(sim)), allow_nan=False, separators=(",", ":"))
-    return atomic_write_text(Path(path), text + "\n")
+    return atomic_write_json(Path(path), _clean(simulation_to_dict(sim)))
 
 
 @dataclass(frozen=True)
@@ -136,13 +135,11 @@ class SimFile:
 
 def load_simulation(path: str | Path) -> SimFile:
     """Read and check a simulation file; a defect raises a one-line :class:`GaitFileError`."""
-    p = Path(path)
-    try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise GaitFileError(f"{p}: no such simulation file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise GaitFileError(f"{p}: unreadable simulation file ({exc.__class__.__name__})") from None
+    return simulation_from_document(Path(path), read_json(path, "simulation file"))
+
+
+def simulation_from_document(p: Path, doc: Any) -> SimFile:
+    """The checked :class:`SimFile` of the parsed document ``doc`` read from ``p``."""
     if not isinstance(doc, dict) or doc.get("schema") != SIM_SCHEMA:
         found = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise GaitFileError(f"{p}: schema is {found!r}, expected {SIM_SCHEMA!r}")

@@ -138,7 +138,7 @@ class Simulation:
         lengths = {s.index: float(s.length_m or 0.0) for s in done}
         dist = sum(lengths.values())
         tot = {k: sum(s.losses_J[k] for s in done) for k in _LOSSES}
-        loss = tot["joule_J"] + tot["dry_friction_J"] + tot["viscous_J"]
+        loss = _eq15_loss(tot)
         per_m = (lambda x: x / dist) if dist > 0 else (lambda x: None)
         g = self.reference.gait.doc
         return {
@@ -152,10 +152,14 @@ class Simulation:
             "gait_energy_per_meter": g.get("energy_per_meter"),
             "per_step": [{"step": s.index, "length_m": lengths[s.index],
                           "duration_s": s.t_end_s - s.t_start_s,
-                          "criterion": 2.0 * (s.losses_J["joule_J"] + s.losses_J["dry_friction_J"]
-                                              + s.losses_J["viscous_J"]) / lengths[s.index]}
+                          "criterion": 2.0 * _eq15_loss(s.losses_J) / lengths[s.index]}
                          for s in done],
         }
+
+
+def _eq15_loss(losses: dict[str, float]) -> float:
+    """Eq. 15's integrand integrated [J]: Joule, dry and viscous losses (not the motor work)."""
+    return losses["joule_J"] + losses["dry_friction_J"] + losses["viscous_J"]
 
 
 def make_controller(name: str, reference: GaitReference, model: ContactModel,
@@ -409,11 +413,15 @@ class _Runner:
     def _stop(self, k, stance, t0, sole_x, sol, t_end, reason, detail):
         y = self._record(k, stance, t0, sole_x, sol, t_end)
         self.sim.steps.append(StepRecord(k, stance, t0, t_end, sole_x, self._losses(y)))
-        self.sim.reason, self.sim.stop_time_s, self.sim.detail = reason, t_end, detail
-        self.sim.events.append({"type": "stop", "t": t_end, "step": k, "reason": reason,
-                                "detail": detail})
-        self.t_reached = t_end
+        self._mark_stop(k, t_end, reason, detail)
         return None
+
+    def _mark_stop(self, k: int, t: float, reason: str, detail: str) -> None:
+        """The run ends at ``t`` in step ``k``: the outcome and the stop event."""
+        self.sim.reason, self.sim.stop_time_s, self.sim.detail = reason, t, detail
+        self.sim.events.append({"type": "stop", "t": t, "step": k, "reason": reason,
+                                "detail": detail})
+        self.t_reached = t
 
     def _touchdown(self, k, stance, t0, sole_x, sol, t_ev, name):
         swing = other_side(stance)
@@ -424,8 +432,8 @@ class _Runner:
             return float(model.frame_heights(sol.sol(t)[:9], (frame,))[0])
 
         # the last accepted instant with the corner above the ground, then the crossing of 0
-        before = [float(t) for t in sol.t[:-1] if height(float(t)) > 0.0]
-        t_hit = brentq(height, before[-1], t_ev, xtol=1e-12) if before else t_ev
+        above = next((float(t) for t in reversed(sol.t[:-1]) if height(float(t)) > 0.0), None)
+        t_hit = t_ev if above is None else brentq(height, above, t_ev, xtol=1e-12)
         y = self._record(k, stance, t0, sole_x, sol, t_hit)
         q, v = y[:9], y[9:18]
         impact = plastic_impact(self.biped, q, v, landing_side=swing)
@@ -447,9 +455,7 @@ class _Runner:
         self.t_reached = t_hit
         why = self._landing_failure(impact, float(landing[2]), name, t_hit - t0)
         if why:
-            self.sim.reason, self.sim.stop_time_s, self.sim.detail = why[0], t_hit, why[1]
-            self.sim.events.append({"type": "stop", "t": t_hit, "step": k, "reason": why[0],
-                                    "detail": why[1]})
+            self._mark_stop(k, t_hit, *why)
             return None
         # the first sample of the next step is the post-impact state
         return t_hit, q.copy(), impact.v_plus.copy()

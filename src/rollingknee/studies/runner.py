@@ -12,7 +12,6 @@ the number of workers.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -21,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..io import atomic_write_text
+from ..io import atomic_write_json
 from ..optim import get_backend
 from .cache import row_from_file
 from .cases import (
@@ -153,7 +152,7 @@ def polish_case(case: Case, donor_cases: Sequence[Case], settings: StudySettings
         "pass1_criterion": first.doc["criterion"],
     }
     path = Path(polished_dir) / f"{case.key}.json"
-    atomic_write_text(path, json.dumps(best_doc, allow_nan=False, separators=(",", ":")) + "\n")
+    atomic_write_json(path, best_doc)
     row = row_from_file(path, case, settings, warm_starts=[d.key for d in donor_cases],
                          prefix=Path(polished_dir).parent.name + "/gaits")
     assert row is not None

@@ -6,10 +6,8 @@ Used by the animation and by anything that wants the robot's motion over many st
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -18,7 +16,8 @@ import numpy as np
 
 from ..errors import GaitFileError, ParameterError
 from ..gait.file import SCHEMA as GAIT_SCHEMA
-from ..gait.file import GaitFile, as_gait, load_gait
+from ..gait.file import GaitFile, as_gait, gait_from_document
+from ..io import read_json
 from ..robot.layout import other_side, swap_sides
 
 if TYPE_CHECKING:
@@ -112,32 +111,29 @@ class SimulatedWalk:
 
 
 def file_schema(path: str | os.PathLike) -> str | None:
-    """The ``schema`` of a JSON file (from its first bytes when it starts with it, as the files
-    written here do); None if the file is missing, unreadable or not a JSON object."""
-    p = Path(path)
+    """The ``schema`` of a JSON file; None if the file is missing, unreadable or not a JSON
+    object."""
     try:
-        with p.open("rb") as fh:
-            head = fh.read(4096).decode("utf-8", "replace")
-        m = re.match(r'\s*\{\s*"schema"\s*:\s*"([^"\\]*)"', head)
-        if m:
-            return m.group(1)
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        doc = read_json(path, "file")
+    except GaitFileError:
         return None
     return doc.get("schema") if isinstance(doc, dict) else None
 
 
 def load_motion(path: str | os.PathLike) -> GaitFile | SimFile:
-    """The gait file or the simulation file at ``path``, by its schema; a foreign schema raises
-    a one-line :class:`GaitFileError` (a missing or corrupt file: :func:`load_gait`'s)."""
-    from ..sim.file import SIM_SCHEMA, load_simulation
+    """The gait file or the simulation file at ``path``, by its schema (read and parsed once); a
+    foreign schema raises a one-line :class:`GaitFileError` (a missing or corrupt file:
+    :func:`load_gait`'s)."""
+    from ..sim.file import SIM_SCHEMA, simulation_from_document
 
-    schema = file_schema(path)
+    p = Path(path)
+    doc = read_json(p, "gait file")
+    schema = doc.get("schema") if isinstance(doc, dict) else None
     if schema == SIM_SCHEMA:
-        return load_simulation(Path(path))
-    if schema is None or schema == GAIT_SCHEMA:
-        return load_gait(Path(path))
-    raise GaitFileError(f"{path}: schema is {schema!r}, expected {GAIT_SCHEMA!r} or "
+        return simulation_from_document(p, doc)
+    if schema == GAIT_SCHEMA:
+        return gait_from_document(p, doc)
+    raise GaitFileError(f"{p}: schema is {schema!r}, expected {GAIT_SCHEMA!r} or "
                         f"{SIM_SCHEMA!r}")
 
 

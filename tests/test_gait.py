@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pinocchio as pin
 import pytest
+from reference import frame_xzp
 from scipy.interpolate import CubicSpline
 
 from rollingknee.dynamics.impact import plastic_impact, swap_legs
@@ -83,11 +84,11 @@ def test_stance_foot_flat_at_origin_and_swing_foot_lands_at_d(optimized):
     for k in (0, len(ev.t) // 3, len(ev.t) - 1):
         pin.forwardKinematics(biped.model, data, ev.q[k], ev.v[k])
         pin.updateFramePlacements(biped.model, data)
-        np.testing.assert_allclose(biped.frame_xz_pitch(data, f"{pr.stance}_sole"), 0, atol=1e-9)
+        np.testing.assert_allclose(frame_xzp(biped, data, f"{pr.stance}_sole"), 0, atol=1e-9)
         vel = pin.getFrameVelocity(biped.model, data, biped.frame_id(f"{pr.stance}_sole"),
                                    pin.LOCAL_WORLD_ALIGNED)
         np.testing.assert_allclose(vel.vector, 0, atol=1e-9)
-    swing_end = biped.frame_xz_pitch(data, f"{pr.swing}_sole")
+    swing_end = frame_xzp(biped, data, f"{pr.swing}_sole")
     np.testing.assert_allclose(swing_end, [ev.step_length_m, 0, 0], atol=1e-9)
 
 

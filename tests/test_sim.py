@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pinocchio as pin
 import pytest
+from reference import sole_jacobian
 from scipy.interpolate import BPoly
 
 from rollingknee.dynamics.support import single_support
@@ -274,7 +275,7 @@ def test_simulation_file_is_self_describing_and_true(tracked, tmp_path):
         tau = pin.rnea(biped.model, data, s["q"][i], s["v"][i], s["a"][i])
         force = np.zeros(9)
         force[[names.index(n) for n in JOINT_NAMES]] = s["torque"][i]
-        J = biped.frame_jacobian_xz(data, s["q"][i], f"{stance}_sole")
+        J = sole_jacobian(biped, s["q"][i], f"{stance}_sole")
         np.testing.assert_allclose(tau, force + J.T @ s["grf"][i], atol=1e-6)
     # eq. 15 from the samples (trapezoid over each step) against the file's integral
     kj, cs, fv = (np.array(doc["friction"][k]) for k in ("kJ", "cs", "fv"))
@@ -372,10 +373,9 @@ def test_file_impacts_balance_momentum(tracked, tmp_path):
     path = save_simulation(tracked, tmp_path / "sim.json")
     doc = load_simulation(path).doc
     biped = tracked.plant.biped
-    data = biped.model.createData()
     for ev in (e for e in doc["events"] if e["type"] == "touchdown"):
         q, vm, vp = (np.array(ev[k]) for k in ("q", "v_minus", "v_plus"))
-        J = biped.frame_jacobian_xz(data, q, f"{ev['landing_side']}_sole")
+        J = sole_jacobian(biped, q, f"{ev['landing_side']}_sole")
         np.testing.assert_allclose(biped.mass_matrix(q) @ (vp - vm), J.T @ ev["impulse"],
                                    atol=1e-9)
         np.testing.assert_allclose(J @ vp, 0.0, atol=1e-10)
@@ -391,14 +391,14 @@ def test_a_tilted_stance_foot_does_not_tilt_the_next_landing(gait_path):
     stance = gait["stance_side"]
     model = ContactModel(biped)
     q, v = gait.samples["q"][0].copy(), gait.samples["v"][0].copy()
-    sole0 = model.terms(q, v, stance).sole_xz_pitch
+    sole0 = model.terms(q, v, stance).frame_pose
     q[2] += 1e-6
-    q[0:2] -= model.terms(q, v, stance).sole_xz_pitch[:2] - sole0[:2]
+    q[0:2] -= model.terms(q, v, stance).frame_pose[:2] - sole0[:2]
     J = model.terms(q, v, stance).J
     v -= np.linalg.pinv(J) @ (J @ v)
     sim = simulate(gait_path, steps=2, initial_state=(q, v))
     assert sim.walked, sim.detail
-    tilt = model.terms(q, v, stance).sole_xz_pitch[2]
+    tilt = model.terms(q, v, stance).frame_pose[2]
     assert abs(tilt) == pytest.approx(1e-6, rel=1e-6)
     landing = [e["landing_foot_pitch_rad"] for e in sim.events if e["type"] == "touchdown"]
     assert max(abs(x) for x in landing) < 1e-2 * abs(tilt)

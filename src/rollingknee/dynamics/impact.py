@@ -17,7 +17,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from ..robot.biped import Biped
 from ..robot.layout import other_side, swap_sides
@@ -63,17 +62,12 @@ class ImpactMatrices:
 def impact_matrices(biped: Biped, q: np.ndarray, landing_side: str) -> ImpactMatrices:
     """:class:`ImpactMatrices` at configuration ``q`` with the foot ``landing_side`` landing."""
     q = np.asarray(q, dtype=float)
-    model, data = biped.model, biped.work_data
-    pin.computeJointJacobians(model, data, q)
-    pin.updateFramePlacements(model, data)
     old = other_side(landing_side)
-    frames = [biped.frame_id(f) for f in
-              (f"{landing_side}_sole", f"{old}_heel", f"{old}_toe")]
-    J = np.empty((3, 3, model.nv))
-    for k, fid in enumerate(frames):
-        J[k] = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
-    sole_x = float(data.oMf[frames[0]].translation[0])
-    return ImpactMatrices(biped.mass_matrix(q), J, sole_x)
+    frames = (f"{landing_side}_sole", f"{old}_heel", f"{old}_toe")
+    dyn = biped.dynamics
+    J = dyn.frame_jacobians(q, frames)
+    sole_x = float(dyn.frame_poses(q, frames[:1])[0, 0])
+    return ImpactMatrices(dyn.mass_matrix(q), J, sole_x)
 
 
 def plastic_impact(

@@ -20,7 +20,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
 from ..robot.biped import Biped
 from . import kinematics as kin
@@ -43,15 +42,6 @@ class SupportDynamics:
     def zmp_x(self) -> np.ndarray:
         """ZMP abscissa x_O - Cy/F1z (N,) [m] in the world frame."""
         return self.sole_xz[:, 0] - self.grf[:, 2] / self.grf[:, 1]
-
-
-def _rnea(biped: Biped, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-    model = biped.model
-    data = biped.work_data
-    tau = np.empty_like(q)
-    for i in range(q.shape[0]):
-        tau[i] = pin.rnea(model, data, q[i], v[i], a[i])
-    return tau
 
 
 def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, np.ndarray]:
@@ -94,7 +84,7 @@ def single_support(
     linear solve per sample; the reference the tests compare with).
     """
     q, v, a = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, a))
-    tau = _rnea(biped, q, v, a)
+    tau = biped.dynamics.rnea(q, v, a)
     idx = biped.actuated_index(stance)
     pts = _stance_points(biped, q, stance)
     if method == "jacobian":
@@ -119,14 +109,12 @@ def single_support(
 
 def _single_support_jacobian(biped, stance, q, tau, idx, sole) -> SupportDynamics:
     n = q.shape[0]
-    data = biped.data()
     S = np.zeros((6, 9))
     S[np.arange(6), idx] = 1.0
     torque = np.empty((n, 6))
     grf = np.empty((n, 3))
     for i in range(n):
-        pin.forwardKinematics(biped.model, data, q[i])
-        Jc = biped.frame_jacobian_xz(data, q[i], f"{stance}_sole")
+        Jc = biped.dynamics.frame_jacobians(q[i], (f"{stance}_sole",))[0]
         # τ = Sᵀ Γ + Jcᵀ F  — 9 equations, 9 unknowns (Γ, F)
         A = np.hstack([S.T, Jc.T])
         sol = np.linalg.solve(A, tau[i])

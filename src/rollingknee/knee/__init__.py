@@ -15,10 +15,18 @@ from typing import Any
 
 from ..errors import ParameterError
 from .circular import CircularRolling
-from .profile import MAX_KNEE_FLEXION_RAD, KneeJoint, KneeProfile, KneeSurface, LegGeometry
+from .profile import (
+    KNEE_JOINT_AXES,
+    MAX_KNEE_FLEXION_RAD,
+    KneeJoint,
+    KneeProfile,
+    KneeSurface,
+    LegGeometry,
+)
 from .revolute import Revolute
 
 __all__ = [
+    "KNEE_JOINT_AXES",
     "KNEE_KINDS",
     "MAX_KNEE_FLEXION_RAD",
     "CircularRolling",

@@ -25,7 +25,10 @@ from typing import Any, ClassVar
 
 from ..errors import UnreachableError
 
-__all__ = ["MAX_KNEE_FLEXION_RAD", "KneeJoint", "KneeProfile", "KneeSurface", "LegGeometry"]
+__all__ = [
+    "KNEE_JOINT_AXES", "MAX_KNEE_FLEXION_RAD", "KneeJoint", "KneeProfile", "KneeSurface",
+    "LegGeometry",
+]
 
 #: Upper bound of the total knee flexion φ = q_femur − q_tibia searched by the IGM [rad] (143°).
 MAX_KNEE_FLEXION_RAD = 2.5
@@ -40,14 +43,22 @@ class KneeSurface:
     radius_m: float
 
 
+#: URDF joint kinds of a knee chain: (URDF type, axis).
+KNEE_JOINT_AXES = {"revolute": ("revolute", (0.0, 1.0, 0.0)),
+                   "prismatic_x": ("prismatic", (1.0, 0.0, 0.0)),
+                   "prismatic_z": ("prismatic", (0.0, 0.0, 1.0))}
+
+
 @dataclass(frozen=True)
 class KneeJoint:
-    """One URDF joint of the femur-to-tibia chain (revolute about +y).
+    """One URDF joint of the femur-to-tibia chain.
 
-    ``parent`` and ``child`` are link roles ("femur", "rod", "tibia"); the joint origin is
-    ``offset_z_m`` [m] along the parent's z axis from the parent's frame ("femur": from the hip,
-    so the femur's own length is implied by the leg geometry, see :meth:`KneeProfile.urdf_joints`);
-    ``mimic`` is the multiplier of a passive joint that mimics ``{side}_knee`` (None: actuated).
+    ``parent`` and ``child`` are link roles ("femur", "rod", "tibia", or an intermediate link of
+    a planar knee); the joint origin is ``offset_z_m`` [m] along the parent's z axis from the
+    parent's frame ("femur": from the hip, so the femur's own length is implied by the leg
+    geometry, see :meth:`KneeProfile.urdf_joints`); ``mimic`` is the multiplier of a passive joint
+    that mimics ``{side}_knee`` (None: actuated, or driven by a coupling map); ``motion`` one of
+    :data:`KNEE_JOINT_AXES` (a revolute joint about +y, a prismatic one along x or z).
     """
 
     suffix: str  #: joint name is ``{side}_{suffix}``
@@ -55,6 +66,11 @@ class KneeJoint:
     child: str
     offset_z_m: float
     mimic: float | None = None
+    motion: str = "revolute"
+
+    def __post_init__(self) -> None:
+        if self.motion not in KNEE_JOINT_AXES:
+            raise ValueError(f"knee joint motion {self.motion!r}; one of {list(KNEE_JOINT_AXES)}")
 
 
 @dataclass(frozen=True)

@@ -19,8 +19,12 @@ import pinocchio as pin
 
 from ..errors import ParameterError, UrdfError
 from ..knee import KneeProfile, LegGeometry, resolve_knee
+from .coupled_model import CoupledModel
+from .coupling import LinearCoupling
 from .layout import BASE_NAMES, LEG_JOINTS, SIDES, check_side, other_side
+from .mimic_model import MimicModel
 from .params import RobotParams
+from .reduced_model import ReducedModel
 
 __all__ = ["BASE_NAMES", "GRAVITY", "Biped", "other_side"]
 
@@ -200,49 +204,25 @@ class Biped:
         """A new Pinocchio ``Data`` for this model."""
         return self.model.createData()
 
-    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        """Joint-space inertia matrix M(q) (9x9, symmetric) [kg, kg·m, kg·m²].
-
-        Pinocchio 4.1's ``crba`` on a mimic model is wrong from the second call on the same
-        ``Data`` (tests/test_model.py::test_crba_mimic_repeat_bug shows it).  The workaround, kept
-        here and nowhere else: CRBA on the same URDF without mimic joints, whose ``crba``
-        repeats exactly, projected by the coupling G: M = Gᵀ M_full(G q) G.
-        """
-        full, data, G, offset = self.full_model
-        M_full = pin.crba(full, data, G @ np.asarray(q, dtype=float) + offset)
-        M_full = np.where(self._upper_triangle, M_full, M_full.T)  # crba fills the upper half
-        return G.T @ M_full @ G
-
     @cached_property
-    def _upper_triangle(self) -> np.ndarray:
-        """Mask of the upper triangle (diagonal included) of the non-mimic model's M."""
-        nv = self.full_model[0].nv
-        return np.triu(np.ones((nv, nv), dtype=bool))
+    def dynamics(self) -> ReducedModel:
+        """Inverse dynamics, mass matrix, frames and energies in the 9 coordinates
+        (:mod:`rollingknee.robot.reduced_model`): the mimic model, with the mass matrix through
+        the model without mimic (:mod:`rollingknee.robot.mimic_model` says why)."""
+        full, _, G, offset = self.full_model
+        return MimicModel(self.model, CoupledModel(full, LinearCoupling(G, offset)))
 
-    def frame_jacobian_xz(self, data: pin.Data, q: np.ndarray, frame: str) -> np.ndarray:
-        """3x9 Jacobian of a frame's (vx, vz, wy) in the world-aligned frame at its origin."""
-        fid = self.frame_id(frame)
-        J = pin.computeFrameJacobian(
-            self.model, data, np.asarray(q, dtype=float), fid, pin.LOCAL_WORLD_ALIGNED
-        )
-        return J[[0, 2, 4], :]
-
-    def frame_xz_pitch(self, data: pin.Data, frame: str) -> np.ndarray:
-        """(x, z, pitch) of a frame after ``forwardKinematics`` + ``updateFramePlacements``."""
-        M = data.oMf[self.frame_id(frame)]
-        R = M.rotation
-        return np.array([M.translation[0], M.translation[2], np.arctan2(R[0, 2], R[0, 0])])
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix M(q) (9x9, symmetric) [kg, kg·m, kg·m²]
+        (:meth:`ReducedModel.mass_matrix`)."""
+        return self.dynamics.mass_matrix(q)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(kinetic, potential) energy [J]; potential = m g z_com, zero at z_com = 0.
 
         Pinocchio 4.1 refuses ``computeKineticEnergy`` on mimic models: ½ vᵀ M v instead.
         """
-        q = np.asarray(q, dtype=float)
-        v = np.asarray(v, dtype=float)
-        kinetic = 0.5 * float(v @ self.mass_matrix(q) @ v)
-        com = pin.centerOfMass(self.model, self.model.createData(), q)
-        return kinetic, self.total_mass_kg * GRAVITY * float(com[2])
+        return self.dynamics.energy(q, v)
 
     def neutral_stance(self, stance: str = "right", height_margin_m: float = 0.0) -> np.ndarray:
         """Standing straight, both feet flat, stance ankle over O0 (q with x_H = 0)."""

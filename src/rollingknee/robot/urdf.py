@@ -31,7 +31,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..errors import UrdfError
-from ..knee import KneeProfile, resolve_knee
+from ..knee import KNEE_JOINT_AXES, KneeProfile, resolve_knee
 from .layout import SIDES
 from .params import RobotParams
 
@@ -100,18 +100,22 @@ def _cylinder_y(name: str, radius: float, color: str, z: float = 0.0) -> yourdfp
     )
 
 
-def _revolute(name, parent, child, xyz, mimic: tuple[str, float] | None = None) -> yourdfpy.Joint:
-    """A revolute joint about +y; ``mimic`` = (mimicked joint, multiplier) for a passive one."""
+def _revolute(name, parent, child, xyz, mimic: tuple[str, float] | None = None,
+              motion: str = "revolute") -> yourdfpy.Joint:
+    """A revolute joint about +y (or another of :data:`KNEE_JOINT_AXES`); ``mimic`` =
+    (mimicked joint, multiplier) for a passive one."""
     import yourdfpy
 
+    kind, axis = KNEE_JOINT_AXES[motion]
+    bound = math.pi if kind == "revolute" else 1.0  # [rad] or [m]
     return yourdfpy.Joint(
         name=name,
-        type="revolute",
+        type=kind,
         parent=parent,
         child=child,
         origin=_origin(xyz),
-        axis=np.array([0.0, 1.0, 0.0]),
-        limit=yourdfpy.Limit(effort=500.0, velocity=20.0, lower=-math.pi, upper=math.pi),
+        axis=np.array(axis),
+        limit=yourdfpy.Limit(effort=500.0, velocity=20.0, lower=-bound, upper=bound),
         mimic=None if mimic is None else yourdfpy.Mimic(joint=mimic[0], multiplier=mimic[1],
                                                         offset=0.0),
     )
@@ -185,12 +189,11 @@ def build_robot(params: RobotParams, rolling: bool = True,
             visuals=femur_visuals,
         ))
         knee_joints = knee.urdf_joints(leg.femur_m, leg.rod_m)
-        for link in dict.fromkeys(j.child for j in knee_joints):  # intermediate links (the rod)
-            if link != "tibia":
-                links.append(yourdfpy.Link(
-                    name=f"{side}_{link}",
-                    visuals=[_box_z(f"{side}_{link}_body", 0.0, -leg.rod_m, link, width=0.012)],
-                ))
+        for link in dict.fromkeys(j.child for j in knee_joints):  # intermediate links
+            if link != "tibia":  # the rod is drawn; a planar knee's massless links are not
+                visuals = ([_box_z(f"{side}_{link}_body", 0.0, -leg.rod_m, link, width=0.012)]
+                           if link == "rod" else [])
+                links.append(yourdfpy.Link(name=f"{side}_{link}", visuals=visuals))
         links.append(yourdfpy.Link(
             name=tibia,
             inertial=_inertial(p.shank.mass_kg,
@@ -202,7 +205,8 @@ def build_robot(params: RobotParams, rolling: bool = True,
         for j in knee_joints:
             mimic = None if j.mimic is None else (f"{side}_knee", j.mimic)
             joints.append(_revolute(f"{side}_{j.suffix}", f"{side}_{j.parent}",
-                                    f"{side}_{j.child}", (0.0, 0.0, j.offset_z_m), mimic=mimic))
+                                    f"{side}_{j.child}", (0.0, 0.0, j.offset_z_m), mimic=mimic,
+                                    motion=j.motion))
         joints.append(_revolute(f"{side}_ankle", tibia, foot, (0.0, 0.0, -tibia_top)))
         links.append(
             yourdfpy.Link(

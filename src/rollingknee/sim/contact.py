@@ -15,60 +15,34 @@ finite differences of J_c(q) v along v).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
-import pinocchio as pin
 
 from ..robot.biped import Biped
+from ..robot.reduced_model import ContactTerms
 
 __all__ = ["ContactModel", "ContactTerms"]
 
 
-@dataclass(frozen=True)
-class ContactTerms:
-    """M (9, 9), h (9,), J_c (3, 9), J̇_c v (3,) at one (q, v) with ``stance`` on the ground."""
-
-    M: np.ndarray
-    h: np.ndarray
-    J: np.ndarray
-    Jdot_v: np.ndarray
-    sole_xz_pitch: np.ndarray  #: the stance sole's (x [m], z [m], pitch [rad]) in the world
-
-
 class ContactModel:
-    """:class:`ContactTerms` of one biped, remembered for the last (q, v, stance) asked: the
-    controller and the plant ask for the same state in turn."""
+    """:class:`~rollingknee.robot.reduced_model.ContactTerms` of one biped's stance sole,
+    remembered for the last (q, v, stance) asked: the controller and the plant ask for the same
+    state in turn."""
 
     def __init__(self, biped: Biped) -> None:
         self.biped = biped
-        self._data = biped.model.createData()
-        self._zero = np.zeros(biped.model.nv)
         self._last: tuple[bytes, ContactTerms] | None = None
 
     def terms(self, q: np.ndarray, v: np.ndarray, stance: str) -> ContactTerms:
         key = q.tobytes() + v.tobytes() + stance.encode()
         if self._last is not None and self._last[0] == key:
             return self._last[1]
-        model, data, biped = self.biped.model, self._data, self.biped
-        fid = biped.frame_id(f"{stance}_sole")
-        h = pin.rnea(model, data, q, v, self._zero).copy()
-        pin.forwardKinematics(model, data, q, v, self._zero)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        jdv = np.array([acc.linear[0], acc.linear[2], acc.angular[1]])
-        pin.computeJointJacobians(model, data, q)
-        pin.updateFramePlacements(model, data)
-        J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
-        terms = ContactTerms(M=biped.mass_matrix(q), h=h, J=J, Jdot_v=jdv,
-                             sole_xz_pitch=biped.frame_xz_pitch(data, f"{stance}_sole"))
+        terms = self.biped.dynamics.contact_terms(q, v, f"{stance}_sole")
         self._last = (key, terms)
         return terms
 
     def frame_heights(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
         """World z [m] of ``frames`` at q."""
-        model, data = self.biped.model, self._data
-        pin.framesForwardKinematics(model, data, q)
-        return np.array([data.oMf[self.biped.frame_id(f)].translation[2] for f in frames])
+        return self.biped.dynamics.frame_poses(q, frames)[:, 1]
 
 
 def solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -291,7 +291,7 @@ class _Runner:
         sim = self.sim
         t = 0.0
         for k in range(steps):
-            sole_x = float(self.plant.model.terms(q, v, stance).sole_xz_pitch[0])
+            sole_x = float(self.plant.model.terms(q, v, stance).frame_pose[0])
             end = self._step(k, t, q, v, stance, sole_x)
             if bar is not None:
                 bar.update(1)
@@ -438,7 +438,7 @@ class _Runner:
         q, v = y[:9], y[9:18]
         impact = plastic_impact(self.biped, q, v, landing_side=swing)
         heights = model.frame_heights(q, (f"{swing}_heel", f"{swing}_toe"))
-        landing = model.terms(q, v, swing).sole_xz_pitch
+        landing = model.terms(q, v, swing).frame_pose
         self.sim.steps.append(StepRecord(k, stance, t0, t_hit, sole_x, self._losses(y),
                                          landing_sole_x_m=float(landing[0]), impact=impact))
         self.sim.events.append({
@@ -447,7 +447,7 @@ class _Runner:
             "landing_foot_pitch_rad": float(landing[2]),
             "landing_heel_toe_z_m": heights.tolist(),
             "contact_drift_m": float(np.hypot(*(
-                model.terms(q, v, stance).sole_xz_pitch[:2] - [sole_x, 0.0]))),
+                model.terms(q, v, stance).frame_pose[:2] - [sole_x, 0.0]))),
             "q": q.tolist(), "v_minus": v.tolist(), "v_plus": impact.v_plus.tolist(),
             "impulse": impact.impulse.tolist(),
             "lift_off_velocity_mps": impact.lift_off_velocity_mps,

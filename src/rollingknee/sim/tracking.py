@@ -101,7 +101,7 @@ class Tracking(Controller):
         idx = state.actuated
         terms = self.model.terms(state.q, state.v, state.stance)
         a = np.zeros(9)
-        a[idx] = self.desired_acceleration(state, float(terms.sole_xz_pitch[2]))
+        a[idx] = self.desired_acceleration(state, float(terms.frame_pose[2]))
         J = terms.J
         a[_BASE] = solve(J[:, _BASE], -terms.Jdot_v - J[:, idx] @ a[idx])
         # M a + h = Sᵀ Γ + J_cᵀ λ: the base rows (no motor) give λ, the joint rows then Γ

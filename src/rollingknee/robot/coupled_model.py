@@ -1,0 +1,100 @@
+"""Pinocchio's algorithms in the biped's 9 coordinates through a model without mimic joints.
+
+A :class:`CoupledModel` is a Pinocchio model of the biped's URDF tree loaded without mimic
+joints, and the :class:`~rollingknee.robot.coupling.Coupling` q_F = Φ(q) from the biped's
+coordinates to its own.  By virtual power (see :mod:`rollingknee.robot.coupling`):
+
+* τ = Gᵀ rnea_F(Φ(q), G v, G a + Ġ v) [N, N·m];
+* M = Gᵀ M_F G (``crba`` of a model without mimic repeats exactly on the same ``Data``);
+* a frame's (vx, vz, ωy) Jacobian is J_F G, and its classical acceleration at a = 0 (J̇ v) is
+  Pinocchio's at (Φ(q), G v, Ġ v).
+
+It serves every knee: the general knee has no 9-coordinate Pinocchio model at all.  For the
+circular knee (a constant G) tests check it equals the mimic model to rounding.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError
+from .coupling import Coupling
+from .reduced_model import ContactTerms, ReducedModel, pose_of
+
+__all__ = ["CoupledModel"]
+
+
+class CoupledModel(ReducedModel):
+    """``model`` (no mimic joints) with the ``coupling`` from the biped's coordinates."""
+
+    def __init__(self, model: pin.Model, coupling: Coupling) -> None:
+        if model.nq != coupling.nq_full or model.nv != coupling.nq_full:
+            raise ValueError(f"coupling to {coupling.nq_full} coordinates for a model of "
+                             f"nq = {model.nq}, nv = {model.nv}")
+        self.model, self.coupling = model, coupling
+        self.data = model.createData()
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(sum(inertia.mass for inertia in self.model.inertias))
+
+    @property
+    def gravity_mps2(self) -> float:
+        return -float(self.model.gravity.linear[2])
+
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
+        single = q.ndim == 1
+        q, v, a = (np.atleast_2d(x) for x in (q, v, a))
+        c = self.coupling
+        qF, vF, aF = c.position(q), c.velocity(q, v), c.acceleration(q, v, a)
+        rnea, model, data = pin.rnea, self.model, self.data
+        tau = c.project(q, np.array([rnea(model, data, x, y, z) for x, y, z in zip(qF, vF, aF)]))
+        return tau[0] if single else tau
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        M = pin.crba(self.model, self.data, self.coupling.position(q))
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper half
+        G = self.coupling.jacobian(q)
+        return G.T @ M @ G
+
+    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
+        ids = [self._frame_id(f) for f in frames]
+        pin.framesForwardKinematics(self.model, self.data, self.coupling.position(q))
+        return np.array([pose_of(self.data.oMf[i]) for i in ids]).reshape(len(ids), 3)
+
+    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        ids = [self._frame_id(f) for f in frames]
+        pin.computeJointJacobians(self.model, self.data, self.coupling.position(q))
+        pin.updateFramePlacements(self.model, self.data)
+        G = self.coupling.jacobian(q)
+        out = np.empty((len(ids), 3, 9))
+        for k, fid in enumerate(ids):
+            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
+            out[k] = J[[0, 2, 4], :] @ G
+        return out
+
+    def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        c, model, data, fid = self.coupling, self.model, self.data, self._frame_id(frame)
+        qF, vF, drift = c.position(q), c.velocity(q, v), c.drift(q, v)
+        # h = Gᵀ (h_F + M_F Ġ v): rnea at a = 0 of the biped is rnea_F at a_F = Ġ v
+        h = c.project(q, pin.rnea(model, data, qF, vF, drift))
+        pin.forwardKinematics(model, data, qF, vF, drift)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        jdv = np.array([acc.linear[0], acc.linear[2], acc.angular[1]])
+        J = self.frame_jacobians(q, (frame,))[0]
+        return ContactTerms(M=self.mass_matrix(q), h=h, J=J, Jdot_v=jdv,
+                            frame_pose=pose_of(self.data.oMf[fid]))
+
+    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
+        com = pin.centerOfMass(self.model, self.data, self.coupling.position(q))
+        return np.array([com[0], com[2]])
+
+    def _frame_id(self, frame: str) -> int:
+        if not self.model.existFrame(frame):
+            raise ParameterError("frame", frame, "a frame of the biped model")
+        return int(self.model.getFrameId(frame))

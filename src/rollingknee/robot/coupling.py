@@ -1,0 +1,191 @@
+"""The map from the biped's 9 coordinates to those of a Pinocchio model without mimic joints.
+
+Every knee shares the layout of :mod:`rollingknee.robot.layout`: q = (x_H, z_H, pitch, left hip,
+knee, ankle, right hip, knee, ankle), the knee coordinate being the knee motor's angle θ [rad].
+Pinocchio models the robot with more coordinates q_F (the rolling knee's passive joint at C1, or
+a general knee's planar relative pose x, z, pitch of the tibia in the femur).  A coupling is the
+map between them, with its first two derivatives::
+
+    q_F = Φ(q),    v_F = G(q) v,    a_F = G(q) a + Ġ(q, v) v,
+
+G = ∂Φ/∂q (n_F × 9).  By virtual power, Pinocchio's generalized forces τ_F = M_F a_F + h_F
+project to the biped's as τ = Gᵀ τ_F: that is M = Gᵀ M_F G and h = Gᵀ (h_F + M_F Ġ v), computed
+by one ``rnea`` of the larger model at (Φ(q), G v, G a + Ġ v).
+
+* :class:`LinearCoupling`: Φ(q) = G q + offset, constant G (a URDF ``<mimic>`` joint; the
+  circular knee, whose passive joint turns r2/r1 times the knee motor).
+* :class:`KneeCoupling`: each knee's motor angle θ drives three joints of the model (prismatic x,
+  prismatic z, revolute pitch of the tibia frame in the femur's) through a
+  :class:`KneeJointMap` f(θ) and its derivatives f'(θ), f''(θ): G's knee column is f', Ġ v's
+  knee rows f'' θ̇².
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+__all__ = ["Coupling", "KneeCoupling", "KneeJointMap", "KneeLink", "LinearCoupling"]
+
+
+class KneeJointMap(Protocol):
+    """The joint values of a knee's planar pose as functions of its motor angle θ [rad]."""
+
+    def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(f, f', f'') at the angles ``theta`` (any shape S), each of shape (*S, 3): the
+        (x [m], z [m], pitch [rad]) joint values of the tibia frame in the femur's and their
+        first and second θ-derivatives [per rad, per rad²]."""
+        ...
+
+
+class Coupling(ABC):
+    """Φ, G and Ġ v of one model (module docstring); arrays over samples on the first axes."""
+
+    #: sizes of the model's configuration and velocity (equal: planar joints only)
+    nq_full: int
+
+    @abstractmethod
+    def position(self, q: np.ndarray) -> np.ndarray:
+        """Φ(q) (..., nq_full)."""
+
+    @abstractmethod
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """G(q) (..., nq_full, 9)."""
+
+    @abstractmethod
+    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Ġ(q, v) v (..., nq_full): a_F at a = 0."""
+
+    def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """v_F = G(q) v (..., nq_full)."""
+        return np.einsum("...ij,...j->...i", self.jacobian(q), v)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """a_F = G(q) a + Ġ(q, v) v (..., nq_full)."""
+        return np.einsum("...ij,...j->...i", self.jacobian(q), a) + self.drift(q, v)
+
+    def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
+        """Gᵀ f (..., 9): generalized forces of the model in the biped's coordinates."""
+        return np.einsum("...ij,...i->...j", self.jacobian(q), force_full)
+
+
+@dataclass(frozen=True, eq=False)
+class LinearCoupling(Coupling):
+    """Φ(q) = G q + offset with a constant G (n_F, 9) (mimic joints)."""
+
+    G: np.ndarray
+    offset: np.ndarray
+
+    @property
+    def nq_full(self) -> int:  # type: ignore[override]
+        return int(self.G.shape[0])
+
+    def position(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(q, dtype=float) @ self.G.T + self.offset
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        return np.broadcast_to(self.G, (*q.shape[:-1], *self.G.shape))
+
+    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.zeros((*np.shape(q)[:-1], self.nq_full))
+
+    def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return np.asarray(v, dtype=float) @ self.G.T
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return np.asarray(a, dtype=float) @ self.G.T
+
+    def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
+        return np.asarray(force_full, dtype=float) @ self.G
+
+
+@dataclass(frozen=True)
+class KneeLink:
+    """One knee of a :class:`KneeCoupling`: its motor angle's index in q and the indices of the
+    model's (x, z, pitch) joints it drives."""
+
+    index: int
+    joints: tuple[int, int, int]
+    joint_map: KneeJointMap
+
+
+@dataclass(frozen=True, eq=False)
+class KneeCoupling(Coupling):
+    """The model's other joints are the biped's (``identity``: pairs (index in q, index in
+    q_F)); each :class:`KneeLink` maps a knee angle to a planar relative pose."""
+
+    nq_full: int
+    identity: tuple[tuple[int, int], ...]
+    knees: tuple[KneeLink, ...]
+
+    def __post_init__(self) -> None:
+        covered = sorted([i for i, _ in self.identity] + [k.index for k in self.knees])
+        if covered != list(range(9)):
+            raise ValueError(f"a coupling must map each of the 9 coordinates once, got {covered}")
+        full = sorted([j for _, j in self.identity] + [j for k in self.knees for j in k.joints])
+        if full != list(range(self.nq_full)):
+            raise ValueError(f"a coupling must reach each of the model's {self.nq_full} "
+                             f"coordinates once, got {full}")
+
+    @property
+    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
+        src, dst = zip(*self.identity)
+        return np.array(src), np.array(dst)
+
+    def position(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        out = np.empty((*q.shape[:-1], self.nq_full))
+        src, dst = self._columns
+        out[..., dst] = q[..., src]
+        for k in self.knees:
+            out[..., list(k.joints)] = k.joint_map.joint_derivatives(q[..., k.index])[0]
+        return out
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        G = np.zeros((*q.shape[:-1], self.nq_full, 9))
+        src, dst = self._columns
+        G[..., dst, src] = 1.0
+        for k in self.knees:
+            G[..., list(k.joints), k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
+        return G
+
+    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        out = np.zeros((*q.shape[:-1], self.nq_full))
+        for k in self.knees:
+            curvature = k.joint_map.joint_derivatives(q[..., k.index])[2]
+            out[..., list(k.joints)] = curvature * (v[..., k.index] ** 2)[..., None]
+        return out
+
+    def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return self._linear(q, v)
+
+    def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        return self._linear(q, a) + self.drift(q, v)
+
+    def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
+        q, f = np.asarray(q, dtype=float), np.asarray(force_full, dtype=float)
+        out = np.empty((*q.shape[:-1], 9))
+        src, dst = self._columns
+        out[..., src] = f[..., dst]
+        for k in self.knees:
+            rate = k.joint_map.joint_derivatives(q[..., k.index])[1]
+            out[..., k.index] = np.einsum("...i,...i->...", rate, f[..., list(k.joints)])
+        return out
+
+    def _linear(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """G(q) x without forming G."""
+        q, x = np.asarray(q, dtype=float), np.asarray(x, dtype=float)
+        out = np.empty((*q.shape[:-1], self.nq_full))
+        src, dst = self._columns
+        out[..., dst] = x[..., src]
+        for k in self.knees:
+            rate = k.joint_map.joint_derivatives(q[..., k.index])[1]
+            out[..., list(k.joints)] = rate * x[..., k.index, None]
+        return out
+

@@ -1,0 +1,83 @@
+"""The dynamics a biped needs, in its own 9 coordinates, whatever Pinocchio model computes them.
+
+Coordinates: :mod:`rollingknee.robot.layout` (base x_H, z_H [m], pitch [rad], then each leg's
+hip, knee motor angle and ankle [rad]).  Forces are generalized forces in those coordinates
+[N, N·m]; frames are world-aligned at their origin; (x, z, pitch) with pitch about +y (a body's
+paper angle is minus it).  Two implementations:
+
+* :class:`~rollingknee.robot.mimic_model.MimicModel`: Pinocchio's model with ``<mimic>`` joints
+  already has these coordinates (the hinge, the circular knee); fastest.
+* :class:`~rollingknee.robot.coupled_model.CoupledModel`: a model without mimic joints and a
+  coupling map (any knee; for the circular knee a test checks it equals the mimic model).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ContactTerms", "ReducedModel", "pose_of"]
+
+
+@dataclass(frozen=True)
+class ContactTerms:
+    """M (9, 9), h (9,), a frame's J (3, 9), J̇ v (3,) and (x, z, pitch) at one (q, v)."""
+
+    M: np.ndarray
+    h: np.ndarray
+    J: np.ndarray
+    Jdot_v: np.ndarray
+    frame_pose: np.ndarray  #: the frame's (x [m], z [m], pitch [rad]) in the world
+
+
+class ReducedModel(ABC):
+    """Inverse dynamics, mass matrix, frames and energies in the biped's 9 coordinates."""
+
+    @property
+    @abstractmethod
+    def total_mass_kg(self) -> float:
+        """Sum of the bodies' masses [kg]."""
+
+    @abstractmethod
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,)."""
+
+    @abstractmethod
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """M(q) (9, 9), symmetric [kg, kg·m, kg·m²]."""
+
+    @abstractmethod
+    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
+        """(x [m], z [m], pitch [rad]) of each frame (len(frames), 3) at q (9,)."""
+
+    @abstractmethod
+    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
+        """(vx, vz, ωy) rows of each frame's Jacobian (len(frames), 3, 9)."""
+
+    @abstractmethod
+    def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
+        """M, h = rnea(q, v, 0), and ``frame``'s J, J̇ v and pose, with one pass each."""
+
+    @abstractmethod
+    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
+        """(x, z) of the centre of mass [m] at q (9,)."""
+
+    @property
+    @abstractmethod
+    def gravity_mps2(self) -> float:
+        """The model's gravity [m/s²] (along −z)."""
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
+        """(kinetic ½ vᵀ M v, potential m g z_com) [J], zero potential at z_com = 0."""
+        v = np.asarray(v, dtype=float)
+        kinetic = 0.5 * float(v @ self.mass_matrix(q) @ v)
+        return kinetic, self.total_mass_kg * self.gravity_mps2 * float(self.center_of_mass(q)[1])
+
+
+def pose_of(placement) -> np.ndarray:
+    """(x, z, pitch) of a Pinocchio ``SE3`` (pitch about +y)."""
+    R = placement.rotation
+    t = placement.translation
+    return np.array([t[0], t[2], np.arctan2(R[0, 2], R[0, 0])])

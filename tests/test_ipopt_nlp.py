@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from rollingknee.optim.ipopt_nlp import (
+    SUCCESS_STATUSES,
     Constraint,
     IpoptInterrupted,
     IpoptResult,
@@ -445,3 +446,53 @@ def test_callbacks_survive_garbage_collection():
 
     res = solve_hs_joint(evaluate)
     assert res.success and res.fun == pytest.approx(HS_FSTAR, abs=1e-6)
+
+
+def solve_on_bound(seen, **kw):
+    """min x0 + (x1 - 0.5)^2 on [1, 2] x [-1, 1], undefined for x0 < 1: the optimum (1, 0.5)
+    is on the bound, where the domain ends."""
+
+    def fun(x):
+        seen.append(x.copy())
+        if x[0] < 1.0:
+            raise FloatingPointError("outside the domain")
+        return float(x[0] + (x[1] - 0.5) ** 2)
+
+    def grad(x):
+        return np.array([1.0, 2.0 * (x[1] - 0.5)])
+
+    return ipopt_minimize(fun, grad, [1.5, 0.0], [[1.0, 2.0], [-1.0, 1.0]],
+                          recoverable_errors=(FloatingPointError,), **kw)
+
+
+def test_evaluations_stay_within_the_bounds():
+    """The user functions only see points of the box, and so does the result (IPOPT's default
+    bound relaxation, 1e-8, steps outside: the gait optimum has a parameter on its bound where
+    the trajectory family's domain ends, and stalled on evaluation errors)."""
+    seen = []
+    res = solve_on_bound(seen)
+    assert res.success and res.n_eval_errors == 0
+    assert min(x[0] for x in seen) >= 1.0 and res.x[0] >= 1.0
+    assert res.x == pytest.approx([1.0, 0.5], abs=1e-7)
+    relaxed = []  # the same solve with IPOPT's default: it evaluates outside the box
+    solve_on_bound(relaxed, ipopt_options={"bound_relax_factor": 1e-8})
+    assert min(x[0] for x in relaxed) < 1.0
+
+
+# --- the gait problem -------------------------------------------------------------------------
+
+
+def test_ipopt_reaches_the_slsqp_optimum(rolling):
+    """The IPOPT backend, default multistart, finds SLSQP's optimum at 0.5 m/s (to 0.1 %) with
+    IPOPT's own success status and a verified KKT residual."""
+    from rollingknee import GaitProblem, optimize_gait
+    from rollingknee.optim.multistart import KKT_TOL
+
+    problem = GaitProblem(rolling, 0.5)
+    ref = optimize_gait(problem, optimizer="slsqp")
+    res = optimize_gait(problem, optimizer="ipopt")
+    assert ref.is_optimal()
+    assert res.is_optimal(), res.message
+    assert res.message.startswith(SUCCESS_STATUSES)
+    assert res.kkt_residual is not None and res.kkt_residual <= KKT_TOL
+    assert res.evaluation.criterion == pytest.approx(ref.evaluation.criterion, rel=1e-3)

@@ -7,6 +7,11 @@ The Hessian of the Lagrangian is approximated by IPOPT's L-BFGS ("limited-memory
 * :func:`ipopt_minimize_joint`: one ``evaluate(x) -> (f, grad, g, jac)`` for user code that
   computes everything in a single pass.
 
+User functions are called only at points within the x bounds: IPOPT's ``bound_relax_factor``
+is 0 here (its default, 1e-8, relaxes every bound by 1e-8·max(1, |bound|) and so evaluates, and
+returns, points just outside the box, where user code is often undefined: an optimum on a bound
+then meets an evaluation error at every step). ``ipopt_options`` can set it back.
+
 User code sits behind a one-entry cache keyed on the bytes of ``x``: IPOPT's separate requests
 for f, grad f, g and jac g at one point (casadi asks for f twice per point) cost one user
 evaluation. casadi is imported lazily, on the first solve.
@@ -526,6 +531,8 @@ def _solver_options(s: _Settings) -> dict[str, Any]:
         "ipopt.tol": s.tol,
         "ipopt.max_iter": s.max_iter,
         "ipopt.linear_solver": s.linear_solver,
+        # iterates stay within the x bounds (module docstring)
+        "ipopt.bound_relax_factor": 0.0,
     }
     if s.acceptable_tol is not None:
         opts["ipopt.acceptable_tol"] = s.acceptable_tol

@@ -39,12 +39,17 @@ def _robot(args: argparse.Namespace):
 def _knee(args: argparse.Namespace, params):
     """The knee profile of ``--knee`` (or the older ``--revolute``; default the file's circles)."""
     from ..errors import ParameterError
-    from ..knee import resolve_knee
+    from ..knee import parse_knee, resolve_knee
 
     spec = getattr(args, "knee", None)
     revolute = getattr(args, "revolute", False)
     if spec is not None and revolute:
         raise ParameterError("--revolute", True, "not together with --knee (use --knee revolute)")
+    slide, ratio = getattr(args, "slide", None), getattr(args, "knee_ratio", None)
+    if slide is not None or ratio is not None:
+        if revolute:
+            raise ParameterError("--slide/--knee-ratio", True, "a rolling knee (not --revolute)")
+        return parse_knee(spec or "circle", (params.r1_m, params.r2_m), slide, ratio)
     return resolve_knee(spec, False if revolute else None, (params.r1_m, params.r2_m))
 
 
@@ -69,21 +74,27 @@ def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
             "--revolute", action="store_true", help="plain hinge knee (= --knee revolute)"
         )
         p.add_argument("--knee", default=None, metavar="SPEC", help=_knee_help())
+        p.add_argument("--slide", type=float, default=None, metavar="K",
+                       help="roll-slide ratio κ in [0, 1] of a rolling knee (1: rolling "
+                            "without slip; 0: pure sliding); takes the general path")
+        p.add_argument("--knee-ratio", type=float, default=None, metavar="N",
+                       help="transmission n = dθ/dφ of the knee motor on the flexion (default: "
+                            "r1/(r1+r2) for circles, k_f/(k_f + κ k_t) at the straight knee)")
 
 
 def _knee_help() -> str:
-    from ..knee import KNEE_KINDS
+    from ..knee import kinds_text
 
-    kinds = ", ".join(k + (":" + ",".join(f"{a}=R" for a in args) if args else "")
-                      for k, (_, args) in KNEE_KINDS.items())
-    return f"knee profile: {kinds} (radii R in m; default: the robot file's circles)"
+    return f"knee profile: {kinds_text()} (lengths in m, angles in rad; default: the robot " \
+           "file's circles)"
 
 
 def _optimizer_help() -> str:
     from ..optim import BACKENDS, DEFAULT_OPTIMIZER
 
     return "; ".join(f"{n}: {BACKENDS[n].description}" + (" (default)" if n == DEFAULT_OPTIMIZER
-                                                          else "") for n in BACKENDS)
+                                                          else "") for n in BACKENDS) + (
+        "; a profiled knee's default is slsqp-fd (no exact derivatives yet)")
 
 
 # -- commands -------------------------------------------------------------------------------------
@@ -306,7 +317,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, required=True, help="walking speed [m/s]")
     p.add_argument("--no-dry-friction", action="store_true", help="set cs = 0 at every joint")
     _add_method_options(p)
-    p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
+    p.add_argument("--optimizer", default=None, choices=OPTIMIZERS,
                    help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0, help="seed of the multi-start (default 0)")
     p.add_argument("--starts", type=int, default=DEFAULT_STARTS,

@@ -20,6 +20,7 @@ tested against Pinocchio's frame placements and Jacobians.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -32,6 +33,7 @@ __all__ = [
     "MAX_KNEE_FLEXION_RAD",
     "TASK_NAMES",
     "Chain",
+    "KneeTerm",
     "actuation_matrix",
     "angles_from_theta",
     "from_paper",
@@ -124,8 +126,72 @@ def angles_from_theta(biped: Biped, theta: np.ndarray) -> np.ndarray:
 
 # -- closed-form chains --------------------------------------------------------------------------
 @dataclass(frozen=True)
+class KneeTerm:
+    """A profiled knee's link in a chain: ``sign`` Rot(a·θ) p(b·θ), with Rot(α) the rotation of
+    the femur frame (absolute angle α = a·θ, counter-clockwise in the (x, z) plane), φ = b·θ the
+    flexion and p(φ) the tibia end E1 in the femur end frame E2 [m] (or any point of the map),
+    given with its φ-derivatives by ``offset(φ) -> (p, p', p'')``, each (..., 2)."""
+
+    sign: float
+    femur_row: np.ndarray  # (6,)
+    flexion_row: np.ndarray  # (6,)
+    offset: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+    def frames(self, theta: np.ndarray):
+        """(Rot(α) as its (cos, sin), p, p', p'') at θ (..., 6)."""
+        alpha = theta @ self.femur_row
+        p, dp, ddp = self.offset(theta @ self.flexion_row)
+        return np.cos(alpha), np.sin(alpha), p, dp, ddp
+
+    def position(self, theta: np.ndarray) -> np.ndarray:
+        c, s, p, _, _ = self.frames(theta)
+        return self.sign * _rot(c, s, p)
+
+    def motion(self, theta, dtheta, ddtheta):
+        """(position, velocity, acceleration), each (..., 2)."""
+        c, s, p, dp, ddp = self.frames(theta)
+        da, dda = dtheta @ self.femur_row, ddtheta @ self.femur_row
+        dphi, ddphi = dtheta @ self.flexion_row, ddtheta @ self.flexion_row
+        col = np.expand_dims
+        vel = _perp(p) * col(da, -1) + dp * col(dphi, -1)
+        acc = (_perp(p) * col(dda, -1) - p * col(da**2, -1)
+               + 2.0 * _perp(dp) * col(da * dphi, -1) + ddp * col(dphi**2, -1)
+               + dp * col(ddphi, -1))
+        return tuple(self.sign * _rot(c, s, x) for x in (p, vel, acc))
+
+    def jacobian(self, theta: np.ndarray) -> np.ndarray:
+        """d(position)/dθ (..., 2, 6)."""
+        c, s, p, dp, _ = self.frames(theta)
+        return self.sign * (_rot(c, s, _perp(p))[..., :, None] * self.femur_row
+                            + _rot(c, s, dp)[..., :, None] * self.flexion_row)
+
+    def hessian(self, theta: np.ndarray) -> np.ndarray:
+        """d²(position)/dθ² (2, 6, 6) at one θ."""
+        c, s, p, dp, ddp = self.frames(np.asarray(theta, dtype=float).reshape(6))
+        a, b = self.femur_row, self.flexion_row
+        cross = np.outer(a, b) + np.outer(b, a)
+        return self.sign * (_rot(c, s, -p)[:, None, None] * np.outer(a, a)
+                            + _rot(c, s, _perp(dp))[:, None, None] * cross
+                            + _rot(c, s, ddp)[:, None, None] * np.outer(b, b))
+
+
+def _rot(c, s, v: np.ndarray) -> np.ndarray:
+    """Rot(α) v for (cos α, sin α), v (..., 2) (x, z): counter-clockwise in the (x, z) plane."""
+    x, z = v[..., 0], v[..., 1]
+    return np.stack([c * x - s * z, s * x + c * z], axis=-1)
+
+
+def _perp(v: np.ndarray) -> np.ndarray:
+    """v turned by +90° in the (x, z) plane."""
+    out = np.empty_like(v)
+    out[..., 0], out[..., 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+@dataclass(frozen=True)
 class Chain:
-    """A planar point as ``origin + sum_k L_k u(c_k · θ + phase_k)``, u(a) = (sin a, -cos a).
+    """A planar point as ``origin + sum_k L_k u(c_k · θ + phase_k)`` (u(a) = (sin a, -cos a))
+    plus a profiled knee's :class:`KneeTerm` s, if any.
 
     Gives position, velocity and acceleration [m, m/s, m/s²] for arrays of θ of shape (N, 6).
     """
@@ -134,6 +200,7 @@ class Chain:
     coeffs: np.ndarray  # (K, 6)
     phases: np.ndarray  # (K,)
     origin: np.ndarray  # (2,)
+    knees: tuple[KneeTerm, ...] = ()
 
     def then(self, other: Chain) -> Chain:
         return Chain(
@@ -141,13 +208,17 @@ class Chain:
             np.vstack([self.coeffs, other.coeffs]),
             np.concatenate([self.phases, other.phases]),
             self.origin + other.origin,
+            self.knees + other.knees,
         )
 
     def position(self, theta: np.ndarray) -> np.ndarray:
         a = np.asarray(theta) @ self.coeffs.T + self.phases
-        return self.origin + np.stack(
+        out = self.origin + np.stack(
             [np.sin(a) @ self.lengths, -np.cos(a) @ self.lengths], axis=-1
         )
+        for k in self.knees:
+            out = out + k.position(np.asarray(theta, dtype=float))
+        return out
 
     def motion(
         self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
@@ -163,6 +234,9 @@ class Chain:
         pos += self.origin
         vel[..., 0], vel[..., 1] = (c * da) @ L, (s * da) @ L
         acc[..., 0], acc[..., 1] = (c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L
+        for k in self.knees:
+            kp, kv, ka = k.motion(theta, dtheta, ddtheta)
+            pos, vel, acc = pos + kp, vel + kv, acc + ka
         return pos, vel, acc
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
@@ -171,7 +245,10 @@ class Chain:
         s, c = np.sin(a), np.cos(a)
         jx = (c * self.lengths) @ self.coeffs
         jz = (s * self.lengths) @ self.coeffs
-        return np.stack([jx, jz], axis=-2)
+        out = np.stack([jx, jz], axis=-2)
+        for k in self.knees:
+            out = out + k.jacobian(np.asarray(theta, dtype=float))
+        return out
 
     def hessian(self, theta: np.ndarray) -> np.ndarray:
         """d²(position)/dθ² [m/rad²] at one θ, shape (2, n, n), n = coeffs.shape[1] (6 for θ;
@@ -181,13 +258,19 @@ class Chain:
         w = np.empty((2, a.size))
         w[0], w[1] = -np.sin(a), np.cos(a)
         w *= self.lengths
-        return (w[:, None, :] * C.T) @ C
+        out = (w[:, None, :] * C.T) @ C
+        for k in self.knees:
+            out = out + k.hessian(theta)
+        return out
 
     def motion_jacobian(
         self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²], and its
-        Jacobian with respect to (θ, θ̇, θ̈) (N, 6, 18) (position depends on θ only)."""
+        Jacobian with respect to (θ, θ̇, θ̈) (N, 6, 18) (position depends on θ only).  Not for a
+        chain through a profiled knee (its acceleration's θ-derivative needs the map's p‴)."""
+        if self.knees:
+            raise NotImplementedError("exact derivatives through a profiled knee's chain")
         C = self.coeffs
         a = theta @ C.T + self.phases
         da = dtheta @ C.T
@@ -235,15 +318,29 @@ def _angle_rows(biped: Biped) -> dict[str, np.ndarray]:
     }
 
 
+def _knee_link(biped: Biped, sign: float, femur_row: np.ndarray, tibia_row: np.ndarray,
+               what: str = "tibia") -> Chain:
+    """A profiled knee's femur-end-to-tibia-end link (or to the contact point, ``what``) as a
+    chain: ``sign`` Rot(q_femur) p(φ), φ = q_femur − q_tibia."""
+    from ..knee.profiled import offsets
+
+    term = KneeTerm(sign, femur_row, femur_row - tibia_row, offsets(biped.leg.contact, what))
+    return Chain(np.zeros(0), np.zeros((0, 6)), np.zeros(0), np.zeros(2), (term,))
+
+
 @lru_cache(maxsize=64)
 def _stance_hip_chain(biped: Biped) -> Chain:
-    """H = A0 - l1' u(q1) - (r1+r2) u(γ1) - l2' u(q2), A0 = (0, hp) the stance ankle."""
+    """H = A0 - l1' u(q1) - (r1+r2) u(γ1) - l2' u(q2), A0 = (0, hp) the stance ankle (a
+    profiled knee: H = A0 - l1 u(q1) - Rot(q2) p(φ1) - l2 u(q2))."""
     r = _angle_rows(biped)
     hp = biped.params.foot.ankle_height_m
     parts = [(-biped.tibia_m, r["q1"]), (-biped.r_sum_m, r["g1"]), (-biped.femur_m, r["q2"])]
     chain = Chain(np.zeros(0), np.zeros((0, 6)), np.zeros(0), np.array([0.0, hp]))
     for length, row in parts:
-        chain = chain.then(_term(biped, length, row))
+        if length != 0.0 or biped.leg.contact is None:
+            chain = chain.then(_term(biped, length, row))
+    if biped.leg.contact is not None:
+        chain = chain.then(_knee_link(biped, -1.0, r["q2"], r["q1"]))
     return chain
 
 
@@ -254,8 +351,12 @@ def _swing_chains(biped: Biped) -> dict[str, Chain]:
     f = biped.params.foot
     hip = _stance_hip_chain(biped)
     c2 = hip.then(_term(biped, biped.femur_m, r["q3"]))
-    knee = c2.then(_term(biped, biped.r_sum_m * biped.leg.contact_share, r["g2"]))
-    c1 = c2.then(_term(biped, biped.r_sum_m, r["g2"]))
+    if biped.leg.contact is None:
+        knee = c2.then(_term(biped, biped.r_sum_m * biped.leg.contact_share, r["g2"]))
+        c1 = c2.then(_term(biped, biped.r_sum_m, r["g2"]))
+    else:  # C2, C1: the femur and tibia end points E2, E1
+        knee = c2.then(_knee_link(biped, 1.0, r["q3"], r["q4"], "contact"))
+        c1 = c2.then(_knee_link(biped, 1.0, r["q3"], r["q4"]))
     ankle = c1.then(_term(biped, biped.tibia_m, r["q4"]))
     # heel/toe offsets from the ankle: hp u(q5) + x_sole (cos q5, sin q5), (cos, sin) = u(. + pi/2)
     sole = ankle.then(_term(biped, f.ankle_height_m, r["q5"]))
@@ -290,7 +391,8 @@ def stance_hip(
 
 
 def swing_points(biped: Biped, theta: np.ndarray) -> dict[str, np.ndarray]:
-    """Swing-leg points (hip, C2, K, C1, ankle, sole, heel, toe), each (N, 2) [m] (eq. 3-6)."""
+    """Swing-leg points (hip, C2, K, C1, ankle, sole, heel, toe), each (N, 2) [m] (eq. 3-6);
+    for a profiled knee C2 and C1 are the femur and tibia end points E2 and E1."""
     theta = np.atleast_2d(theta)
     return {k: c.position(theta) for k, c in _swing_chains(biped).items()}
 

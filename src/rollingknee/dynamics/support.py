@@ -18,9 +18,11 @@ the definition and is tested against the whole-body Newton-Euler balance.)
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from ..knee.profiled import offsets
 from ..robot.biped import Biped
 from . import kinematics as kin
 
@@ -44,7 +46,7 @@ class SupportDynamics:
         return self.sole_xz[:, 0] - self.grf[:, 2] / self.grf[:, 1]
 
 
-def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, np.ndarray]:
+def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, Any]:
     """World (x, z) of the stance leg's joint axes and sole, walking down from the hip."""
     X = kin.to_paper(biped, q, stance)
     q0, q1, q2 = X[:, 0], X[:, 1], X[:, 2]
@@ -58,10 +60,38 @@ def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, np.nda
 
     hip = q[:, 0:2]
     c2 = hip + biped.femur_m * u(q2)
-    c1 = c2 + biped.r_sum_m * u(g1)
+    if biped.leg.contact is None:
+        c1 = c2 + biped.r_sum_m * u(g1)
+        knee_rate = None
+    else:  # a profiled knee: C2, C1 are the femur and tibia ends E2, E1; E1 = E2 + Rot(q2) p(φ)
+        p, dp, _ = offsets(biped.leg.contact, "tibia")(q2 - q1)
+        c1 = c2 + _rotate(q2, p)
+        knee_rate = _rotate(q2, dp)  # dE1/dφ in the world, femur fixed [m/rad]
     ankle = c1 + biped.tibia_m * u(q1)
     sole = ankle + biped.params.foot.ankle_height_m * u(q0)
-    return {"hip": hip, "C2": c2, "C1": c1, "ankle": ankle, "sole": sole}
+    return {"hip": hip, "C2": c2, "C1": c1, "ankle": ankle, "sole": sole,
+            "knee_rate": knee_rate}
+
+
+def _rotate(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rot(angle) v, counter-clockwise in the (x, z) plane (a body at paper angle ``angle``)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=-1)
+
+
+def _knee_load(biped: Biped, grf: np.ndarray, pts: dict[str, Any]) -> np.ndarray:
+    """The ground wrench's generalized force on the stance knee motor's coordinate (N,) [N·m].
+
+    Circles: its moment about C2, plus r2/r1 times that about C1 (the passive joint turns r2/r1
+    times as fast).  A profiled knee: θ = n φ moves the tibia by dE1 = Rot(q2) p'(φ) dφ and turns
+    it by dφ about +y, so the load is (F · Rot(q2) p' + moment about E1) / n."""
+    sole = pts["sole"]
+    if pts["knee_rate"] is None:
+        return _moment_about(grf, sole, pts["C2"]) + biped.knee.passive_ratio * (
+            _moment_about(grf, sole, pts["C1"]))
+    rate = pts["knee_rate"]
+    work = grf[:, 0] * rate[:, 0] + grf[:, 1] * rate[:, 1]
+    return (work + _moment_about(grf, sole, pts["C1"])) / biped.knee_ratio
 
 
 def _moment_about(grf: np.ndarray, sole: np.ndarray, point: np.ndarray) -> np.ndarray:
@@ -100,9 +130,7 @@ def single_support(
     grf[:, 2] = tau[:, 2] - _moment_about(grf, pts["sole"], pts["hip"])
     torque = tau[:, idx].copy()
     torque[:, 0] -= _moment_about(grf, pts["sole"], pts["ankle"])
-    # the knee motor also drives the passive joint at C1 (if any) at passive_ratio times its speed
-    torque[:, 1] -= _moment_about(grf, pts["sole"], pts["C2"]) + biped.knee.passive_ratio * (
-        _moment_about(grf, pts["sole"], pts["C1"]))
+    torque[:, 1] -= _knee_load(biped, grf, pts)
     torque[:, 2] -= _moment_about(grf, pts["sole"], pts["hip"])
     return SupportDynamics(torque=torque, grf=grf, sole_xz=pts["sole"], tau=tau)
 

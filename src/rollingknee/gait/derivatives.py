@@ -150,9 +150,9 @@ def evaluate_derivatives(
         raise ParameterError(
             "dry_friction_rule", dry_friction_rule, " or ".join(DRY_FRICTION_RULES)
         )
-    if not isinstance(problem.family, TwoPieceSpline):
-        raise ParameterError("trajectory", problem.family.name,
-                             "a two-piece spline family (exact derivatives exist for those)")
+    why = problem.derivatives_unavailable
+    if why:
+        raise ParameterError("derivatives", True, f"False: {why} (use slsqp-fd or nelder-mead)")
     msg = problem.family.domain_error(p)
     if msg:
         return GaitDerivatives(problem, p, ok=False, error=msg, dry_friction_rule=dry_friction_rule)

@@ -255,14 +255,14 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     error = family.domain_error(p)
     if error:
         return GaitEvaluation(problem, p, ok=False, error=error, penalized=IGM_ERROR)
-    try:
+    try:  # a profiled knee's map also ends: a flexion beyond it is no step either
         m = family.motion(problem, p, _unit_grid(n))
+        t, th, dth, ddth, impact = m.t, m.theta, m.theta_dot, m.theta_ddot, m.impact
+        q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
+        dyn = single_support(biped, problem.stance, q, v, a)
+        path, heel_z, toe_z = _path_values(problem, th, dyn)
     except (UnreachableError, np.linalg.LinAlgError) as exc:
         return GaitEvaluation(problem, p, ok=False, error=str(exc), penalized=IGM_ERROR)
-    t, th, dth, ddth, impact = m.t, m.theta, m.theta_dot, m.theta_ddot, m.impact
-    q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
-    dyn = single_support(biped, problem.stance, q, v, a)
-    path, heel_z, toe_z = _path_values(problem, th, dyn)
     mu = biped.params.friction_coefficient
     impact_c = np.array([impact.impulse[1], impact.lift_off_velocity_mps,
                          mu * impact.impulse[1] - abs(impact.impulse[0])])

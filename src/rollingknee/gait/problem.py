@@ -69,6 +69,17 @@ class GaitProblem:
     def swing(self) -> str:
         return other_side(self.stance)
 
+    @property
+    def derivatives_unavailable(self) -> str:
+        """Why ``evaluate(p, derivatives=True)`` cannot serve this problem ("" if it can)."""
+        from .cubic_spline import TwoPieceSpline
+
+        if not isinstance(self.family, TwoPieceSpline):
+            return f"the {self.family.name} family has no exact derivatives"
+        if self.biped.coupled:
+            return f"a {self.biped.knee.label} has no exact derivatives yet"
+        return ""
+
     @cached_property
     def actuated_index(self) -> np.ndarray:
         return self.biped.actuated_index(self.stance)

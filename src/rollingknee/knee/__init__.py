@@ -6,6 +6,15 @@ the paper's future work (flat tibia, ellipses, arcs, sliding) are new modules re
 >>> from rollingknee.knee import parse_knee
 >>> parse_knee("circle:r1=0.08,r2=0.03").ratio   # ρ = r1/(r1+r2)
 0.7272727272727273
+
+Profiled knees (:class:`ProfiledKnee`, the general path): ``flat:r2=R`` (a femur circle on a
+flat tibia), a femur curve of :mod:`rollingknee.knee.curves` on a flat tibia (``ellipse:a=R,b=R``,
+``arcs:radii=R/R,angles=A/A/A``, ``points:file=PATH``), or any pair
+``profile:femur=CURVE;tibia=CURVE``; ``slide`` (κ) and ``ratio`` (n) options, or a circle given
+either, take the general path too.
+
+>>> parse_knee("flat:r2=0.05").label
+'profiled knee: femur circle:r=0.05 on tibia line, transmission n = 1'
 """
 
 from __future__ import annotations
@@ -15,6 +24,7 @@ from typing import Any
 
 from ..errors import ParameterError
 from .circular import CircularRolling
+from .curves import CURVE_KINDS, Line, ProfileCurve, parse_curve
 from .profile import (
     KNEE_JOINT_AXES,
     MAX_KNEE_FLEXION_RAD,
@@ -23,18 +33,22 @@ from .profile import (
     KneeSurface,
     LegGeometry,
 )
+from .profiled import ProfiledKnee
 from .revolute import Revolute
 
 __all__ = [
     "KNEE_JOINT_AXES",
     "KNEE_KINDS",
     "MAX_KNEE_FLEXION_RAD",
+    "PROFILED_KINDS",
     "CircularRolling",
     "KneeJoint",
     "KneeProfile",
     "KneeSurface",
     "LegGeometry",
+    "ProfiledKnee",
     "Revolute",
+    "kinds_text",
     "knee_from_dict",
     "parse_knee",
     "resolve_knee",
@@ -49,15 +63,20 @@ KNEE_KINDS: dict[str, tuple[type[KneeProfile], tuple[str, ...]]] = {
 _LEGACY = {"rolling": CircularRolling.kind, "revolute": Revolute.kind}
 
 
-def _kinds_text() -> str:
+def kinds_text() -> str:
+    """The knee kinds in CLI spelling, for help and error messages."""
     return ", ".join(
-        k + (":" + ",".join(f"{a}=R" for a in args) if args else "")
-        for k, (_, args) in KNEE_KINDS.items()
-    )
+        [k + (":" + ",".join(f"{a}=R" for a in args) if args else "")
+         for k, (_, args) in KNEE_KINDS.items()]
+        + ["flat:r2=R", "profile:femur=CURVE;tibia=CURVE", "a femur CURVE on a flat tibia ("
+           + ", ".join(k for k in CURVE_KINDS if k not in ("line", "circle")) + ")"])
 
 
-def parse_knee(spec: str, default_radii: tuple[float, float] | None = None) -> KneeProfile:
-    """A knee from its CLI spelling: ``revolute``, ``circle:r1=0.05,r2=0.05`` [m].
+def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
+               slide: float | None = None, ratio: float | None = None) -> KneeProfile:
+    """A knee from its CLI spelling: ``revolute``, ``circle:r1=0.05,r2=0.05`` [m], or a profiled
+    knee (module docstring); ``slide`` κ ∈ [0, 1] and ``ratio`` n (the knee motor's
+    transmission) make it a :class:`ProfiledKnee`.
 
     ``circle`` (or ``rolling``) without arguments takes ``default_radii`` (the robot file's r1,
     r2).  Bad input raises :class:`~rollingknee.errors.ParameterError` naming the valid kinds.
@@ -66,7 +85,60 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None) -> K
     kind, _, rest = text.partition(":")
     kind = _LEGACY.get(kind, kind)
     if kind not in KNEE_KINDS:
-        raise ParameterError("--knee", spec, f"one of {_kinds_text()}")
+        if kind not in (*PROFILED_KINDS, *CURVE_KINDS):
+            raise ParameterError("--knee", spec, f"one of {kinds_text()}")
+        return _profiled(kind, rest, spec, slide, ratio)
+    knee = _circle_or_hinge(kind, rest, spec, default_radii)
+    if (slide is None and ratio is None) or not isinstance(knee, CircularRolling):
+        if slide is not None or ratio is not None:
+            raise ParameterError("--slide/--knee-ratio", spec, "a rolling knee (not a hinge)")
+        return knee
+    return ProfiledKnee.circles(knee.r1_m, knee.r2_m, 1.0 if slide is None else slide, ratio)
+
+
+#: Profiled knee kinds besides the curve kinds (a femur curve on a flat tibia).
+PROFILED_KINDS = ("flat", "profile")
+
+
+def _profiled(kind: str, rest: str, spec: str, slide: float | None,
+              ratio: float | None) -> ProfiledKnee:
+    """``flat:r2=R``, ``profile:femur=C;tibia=C[;slide=K][;ratio=N]`` or a femur curve."""
+    options = {"slide": 1.0 if slide is None else slide, "ratio_n": ratio}
+    femur: ProfileCurve
+    tibia: ProfileCurve
+    if kind == "flat":
+        key, _, value = rest.partition("=")
+        if key.strip() != "r2":
+            raise ParameterError("--knee", spec, "flat:r2=R (the femur radius [m])")
+        femur, tibia = parse_curve(f"circle:r={value}", "--knee"), Line()
+    elif kind == "profile":
+        parts = dict(item.partition("=")[::2] for item in filter(None, rest.split(";")))
+        if set(parts) - {"femur", "tibia", "slide", "ratio"} or not {"femur", "tibia"} <= set(
+                parts):
+            raise ParameterError("--knee", spec, "profile:femur=CURVE;tibia=CURVE[;slide=K]"
+                                 f"[;ratio=N], CURVE one of {', '.join(CURVE_KINDS)}")
+        femur = parse_curve(parts["femur"], "--knee femur")
+        tibia = parse_curve(parts["tibia"], "--knee tibia")
+        for key, name in (("slide", "slide"), ("ratio", "ratio_n")):
+            if key in parts:
+                options[name] = _number(parts[key], spec)
+    else:
+        femur, tibia = parse_curve(spec, "--knee"), Line()
+    return ProfiledKnee(femur, tibia, **options)  # type: ignore[arg-type]
+
+
+def _number(text: str, spec: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not math.isfinite(x):
+        raise ParameterError("--knee", spec, "finite numbers for slide and ratio")
+    return x
+
+
+def _circle_or_hinge(kind: str, rest: str, spec: str,
+                     default_radii: tuple[float, float] | None) -> KneeProfile:
     cls, names = KNEE_KINDS[kind]
     values: dict[str, float] = {}
     for item in filter(None, (s.strip() for s in rest.split(","))):
@@ -76,7 +148,7 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None) -> K
         except ValueError:
             x = math.nan
         if not eq or key not in names or not math.isfinite(x):
-            raise ParameterError("--knee", spec, f"one of {_kinds_text()} (R in metres)")
+            raise ParameterError("--knee", spec, f"one of {kinds_text()} (R in metres)")
         values[key] = x
     if names and not values and default_radii is not None:
         values = dict(zip(names, default_radii))
@@ -89,6 +161,8 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None) -> K
 def knee_from_dict(data: dict[str, Any]) -> KneeProfile:
     """Inverse of :meth:`KneeProfile.to_dict` (a gait file's ``knee_profile``)."""
     kind = data.get("kind") if isinstance(data, dict) else None
+    if kind == ProfiledKnee.kind:
+        return ProfiledKnee.from_dict(data)
     if kind not in KNEE_KINDS:
         raise ParameterError("knee_profile.kind", kind, " or ".join(KNEE_KINDS))
     cls, names = KNEE_KINDS[kind]

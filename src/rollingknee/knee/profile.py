@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from ..errors import UnreachableError
@@ -77,11 +77,14 @@ class KneeJoint:
 class LegGeometry:
     """One leg's hip-to-ankle chain for a knee and segment lengths [m]; the IGM of the leg."""
 
-    femur_m: float  #: H to C2
-    rod_m: float  #: C2 to C1
-    tibia_m: float  #: C1 to the ankle A
+    femur_m: float  #: H to C2 (a profiled knee: H to the femur end E2, l2)
+    rod_m: float  #: C2 to C1 (0 for a hinge or a profiled knee)
+    tibia_m: float  #: C1 to the ankle A (a profiled knee: the tibia end E1 to A, l1)
     ratio: float  #: ρ = dθ/dφ
     contact_share: float  #: C2K / C2C1 (where the contact point K lies on the rod)
+    #: a profiled knee's :class:`~rollingknee.knee.contact_map.ContactMap` (E1's pose in the
+    #: femur end frame E2 as a function of φ), which replaces the rod; None for the circles
+    contact: Any = field(default=None, compare=False, repr=False)
 
     @property
     def reach_max_m(self) -> float:
@@ -90,6 +93,9 @@ class LegGeometry:
 
     def hip_to_ankle(self, phi: float) -> tuple[float, float]:
         """A − H (x, z) [m] with the femur vertical (q_femur = 0) at flexion φ [rad]."""
+        if self.contact is not None:
+            w = self.contact.hip_to_ankle(phi, self.femur_m, self.tibia_m)
+            return float(w[0]), float(w[1])
         rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
         return (
             -rs * math.sin(rho * phi) - l1p * math.sin(phi),
@@ -98,6 +104,9 @@ class LegGeometry:
 
     def hip_to_ankle_rate(self, phi: float) -> tuple[float, float]:
         """d(A − H)/dφ (x, z) [m/rad] of :meth:`hip_to_ankle`."""
+        if self.contact is not None:
+            w = self.contact.hip_to_ankle_rate(phi, self.femur_m, self.tibia_m)
+            return float(w[0]), float(w[1])
         rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
         return (-rs * rho * math.cos(rho * phi) - l1p * math.cos(phi),
                 rs * rho * math.sin(rho * phi) + l1p * math.sin(phi))
@@ -135,6 +144,8 @@ class LegGeometry:
         # start from the hinge knee's law of cosines
         c = (l1p * l1p + (l2p + rs) ** 2 - dist2) / (2.0 * l1p * (l2p + rs))
         phi = math.acos(min(1.0, max(-1.0, c)))
+        if self.contact is not None:  # a profile's map ends past the bracket; the circles'
+            phi = min(phi, hi)  # closed form does not, and keeps its historical start
         for _ in range(60):
             wx, wz = self.hip_to_ankle(phi)
             f = wx * wx + wz * wz - dist2

@@ -20,7 +20,7 @@ import pinocchio as pin
 from ..errors import ParameterError, UrdfError
 from ..knee import KneeProfile, LegGeometry, resolve_knee
 from .coupled_model import CoupledModel
-from .coupling import LinearCoupling
+from .coupling import KneeCoupling, KneeLink, KneePoseMap, LinearCoupling
 from .layout import BASE_NAMES, LEG_JOINTS, SIDES, check_side, other_side
 from .mimic_model import MimicModel
 from .params import RobotParams
@@ -70,13 +70,18 @@ class Biped:
         except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
             raise UrdfError(f"URDF cannot be parsed by Pinocchio: {exc}") from None
         names = list(model.names)
-        expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in LEG_JOINTS]
+        knee_suffixes = [j.suffix for j in profile.urdf_joints(0.0, 0.0)]
+        coupled = "knee" not in knee_suffixes  # the knee motor is no joint of the model
+        joints = [j for j in LEG_JOINTS if j != "knee"] + knee_suffixes
+        expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in joints]
         missing = [n for n in expected if n not in names]
         if missing:
             raise UrdfError(f"URDF lacks joint(s) {', '.join(missing)} of the planar biped")
-        if model.nq != 9 or model.nv != 9:
+        size = 9 + (2 * (len(knee_suffixes) - 1) if coupled else 0)
+        if model.nq != size or model.nv != size:
             raise UrdfError(
-                f"URDF gives nq = {model.nq}, nv = {model.nv}; the planar biped needs 9"
+                f"URDF gives nq = {model.nq}, nv = {model.nv}; the planar biped with a "
+                f"{profile.label} needs {size}"
             )
         for s in SIDES:
             for frame in ("sole", "heel", "toe"):
@@ -94,13 +99,23 @@ class Biped:
     # -- indices ----------------------------------------------------------------------------------
     @cached_property
     def v_index(self) -> dict[str, int]:
-        """Velocity index of every non-mimic joint, by name."""
+        """Index in the 9 coordinates (:mod:`rollingknee.robot.layout`) of every joint that is
+        one of them, by name."""
+        if self.coupled:
+            names = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in LEG_JOINTS]
+            return {n: i for i, n in enumerate(names)}
         m = self.model
         return {
             m.names[i]: m.joints[i].idx_v
             for i in range(1, m.njoints)
             if m.joints[i].nv > 0 and m.joints[i].shortname() != "JointModelMimic"
         }
+
+    @property
+    def coupled(self) -> bool:
+        """True when the Pinocchio model has more coordinates than the biped's 9 (a profiled
+        knee's planar pose): its dynamics then go through a coupling map."""
+        return self.model.nv != 9
 
     def actuated_names(self, stance: str) -> tuple[str, ...]:
         """The six actuated joints in the paper's θ order: stance ankle, knee, hip, swing hip,
@@ -147,7 +162,10 @@ class Biped:
     @cached_property
     def full_model(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray]:
         """The URDF without mimic (passive joint as a coordinate), its Data, and the coupling
-        q_full = G q + offset."""
+        q_full = G q + offset.  Only where that coupling is constant (the circles, the hinge)."""
+        if self.coupled:
+            raise ParameterError("knee", self.knee.spec, "a circular or revolute knee (a "
+                                 "profiled knee's coupling is not constant: see `dynamics`)")
         full = pin.buildModelFromXML(self.urdf, mimic=False)
         G = np.zeros((full.nv, self.model.nv))
         offset = np.zeros(full.nq)
@@ -209,8 +227,22 @@ class Biped:
         """Inverse dynamics, mass matrix, frames and energies in the 9 coordinates
         (:mod:`rollingknee.robot.reduced_model`): the mimic model, with the mass matrix through
         the model without mimic (:mod:`rollingknee.robot.mimic_model` says why)."""
+        if self.coupled:
+            return CoupledModel(self.model, self._knee_coupling())
         full, _, G, offset = self.full_model
         return MimicModel(self.model, CoupledModel(full, LinearCoupling(G, offset)))
+
+    def _knee_coupling(self) -> KneeCoupling:
+        """Each knee motor angle θ drives its leg's (knee_x, knee_z, knee_pitch) joints."""
+        m = self.model
+        iv = {m.names[j]: m.joints[j].idx_v for j in range(1, m.njoints) if m.joints[j].nv}
+        identity = tuple((i, iv[n]) for n, i in self.v_index.items() if not n.endswith("_knee"))
+        joint_map = KneePoseMap(self.leg.contact, self.knee_ratio)
+        knees = tuple(
+            KneeLink(self.v_index[f"{s}_knee"],
+                     (iv[f"{s}_knee_x"], iv[f"{s}_knee_z"], iv[f"{s}_knee_pitch"]), joint_map)
+            for s in SIDES)
+        return KneeCoupling(m.nv, identity, knees)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix M(q) (9x9, symmetric) [kg, kg·m, kg·m²]

@@ -211,33 +211,24 @@ def stick_points(gait: GaitFile, instants: int = STICK_INSTANTS,
     ``{s}_rod`` frame), ``{s}_C1`` (tibia cylinder centre = ``{s}_tibia`` frame), ``{s}_A``
     (ankle = ``{s}_foot``), ``{s}_heel``, ``{s}_toe``.  For a revolute knee C1 = C2 = the knee.
     """
-    import pinocchio as pin
-
     if not (isinstance(instants, int) and instants >= 1):
         raise ParameterError("instants", instants, "an integer >= 1")
     biped = biped or gait.biped()
-    model = biped.model
-    data = model.createData()
     trunk_len = float(gait.robot.trunk_length_m)
     t, q = gait.samples["t"], gait.samples["q"]
     rows = np.unique(np.linspace(0, len(t) - 1, instants).round().astype(int))
-
-    def xz(frame: str, local=(0.0, 0.0, 0.0)) -> np.ndarray:
-        M = data.oMf[model.getFrameId(frame)]
-        p = M.rotation @ np.asarray(local, dtype=float) + M.translation
-        return np.array([p[0], p[2]])
-
+    names = {"H": "trunk"}
+    for s in SIDES:
+        names[f"{s}_hip"] = f"{s}_femur"
+        names.update({f"{s}_{point}": frame for point, frame in biped.knee.point_frames(s).items()})
+        names.update({f"{s}_A": f"{s}_foot", f"{s}_heel": f"{s}_heel", f"{s}_toe": f"{s}_toe"})
     out = []
     for r in rows:
-        pin.framesForwardKinematics(model, data, q[r])
-        pts = {"t": np.array(float(t[r])), "H": xz("trunk"), "N": xz("trunk", (0, 0, trunk_len))}
-        for s in SIDES:
-            pts[f"{s}_hip"] = xz(f"{s}_femur")
-            for point, frame in biped.knee.point_frames(s).items():
-                pts[f"{s}_{point}"] = xz(frame)
-            pts[f"{s}_A"] = xz(f"{s}_foot")
-            pts[f"{s}_heel"] = xz(f"{s}_heel")
-            pts[f"{s}_toe"] = xz(f"{s}_toe")
+        poses = biped.dynamics.frame_poses(q[r], tuple(names.values()))
+        pts = {"t": np.array(float(t[r]))}
+        pts.update({key: pose[:2].copy() for key, pose in zip(names, poses)})
+        pitch = poses[0, 2]  # the trunk's top, trunk_len along its z axis (pitch about +y)
+        pts["N"] = pts["H"] + trunk_len * np.array([np.sin(pitch), np.cos(pitch)])
         out.append(pts)
     return out
 

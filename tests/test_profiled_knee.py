@@ -1,0 +1,166 @@
+"""Profiled knees through the general path: a model without mimic joints (the knee as a planar
+x, z, pitch pose) reduced by the contact map's coupling.
+
+The law that proves the path: two circles through it give today's mimic model's torques, ground
+reaction, impact and criterion.  Non-circular knees are checked against laws the code does not
+assume: the closed-form torques against Pinocchio's sole Jacobian, and work–energy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollingknee import Biped, GaitProblem
+from rollingknee.dynamics import kinematics as kin
+from rollingknee.dynamics.support import single_support
+from rollingknee.errors import ParameterError
+from rollingknee.knee.curves import Ellipse
+from rollingknee.knee.profiled import ProfiledKnee, offsets
+
+
+@pytest.fixture(scope="module")
+def circles_general(params):
+    """HYDROïD's r1 = r2 = 0.05 m circles through the general (coupled) path."""
+    return Biped.from_params(params, knee=ProfiledKnee.circles(0.05, 0.05))
+
+
+@pytest.fixture(scope="module")
+def flat_tibia(params):
+    return Biped.from_params(params, knee=ProfiledKnee.flat(0.05))
+
+
+@pytest.fixture(scope="module")
+def ellipses(params):
+    knee = ProfiledKnee(Ellipse(0.06, 0.04, 0.0), Ellipse(0.08, 0.05, 0.0))
+    return Biped.from_params(params, knee=knee)
+
+
+def _steps(problem: GaitProblem, rng, count: int):
+    p0 = problem.initial_parameters()
+    scale = problem.parameter_scales()
+    yield p0
+    for _ in range(count - 1):
+        yield p0 + 0.2 * scale * rng.uniform(-1, 1, p0.size)
+
+
+def test_circles_through_the_general_path_equal_the_mimic_model(rolling, circles_general, rng):
+    assert circles_general.coupled and not rolling.coupled
+    assert circles_general.knee_ratio == pytest.approx(rolling.knee_ratio, rel=1e-15)
+    mimic, general = GaitProblem(rolling, 0.5), GaitProblem(circles_general, 0.5)
+    compared = 0
+    for p in _steps(mimic, rng, 6):
+        a, b = mimic.evaluate(p), general.evaluate(p)
+        assert a.ok == b.ok
+        if not a.ok:
+            continue
+        compared += 1
+        for name in ("torque", "motor_torque"):
+            x, y = getattr(a, name), getattr(b, name)
+            np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-9 * np.abs(x).max())
+        np.testing.assert_allclose(b.dynamics.grf, a.dynamics.grf, rtol=1e-9,
+                                   atol=1e-9 * np.abs(a.dynamics.grf).max())
+        np.testing.assert_allclose(b.impact.v_plus, a.impact.v_plus, atol=1e-9)
+        np.testing.assert_allclose(b.impact.impulse, a.impact.impulse, atol=1e-9)
+        np.testing.assert_allclose(b.path_constraints, a.path_constraints, rtol=1e-9, atol=1e-9)
+        assert b.criterion == pytest.approx(a.criterion, rel=1e-9)
+        assert b.penalized == pytest.approx(a.penalized, rel=1e-9)
+    assert compared >= 3
+
+
+@pytest.mark.parametrize("name", ["circles_general", "flat_tibia", "ellipses"])
+def test_closed_form_torques_equal_the_sole_jacobian(name, request, rng):
+    biped = request.getfixturevalue(name)
+    for stance in ("left", "right", "right"):
+        theta = rng.uniform(-0.4, 0.4, (4, 6))
+        theta[:, [1, 4]] = np.abs(theta[:, [1, 4]])  # bent knees
+        q, v, a = kin.pinocchio_state(biped, stance, theta, rng.normal(size=(4, 6)),
+                                      rng.normal(size=(4, 6)))
+        fast = single_support(biped, stance, q, v, a)
+        ref = single_support(biped, stance, q, v, a, method="jacobian")
+        np.testing.assert_allclose(fast.torque, ref.torque, atol=1e-8)
+        np.testing.assert_allclose(fast.grf, ref.grf, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["flat_tibia", "ellipses"])
+def test_work_energy_through_the_coupled_model(name, request):
+    """∫ τ · v dt = Δ(kinetic + potential) along a smooth motion of the free-floating robot,
+    with τ from the coupled model's rnea: the coupling's G and Ġ v are consistent."""
+    biped = request.getfixturevalue(name)
+    t = np.linspace(0.0, 0.5, 2001)
+    q0 = biped.neutral_stance("right")
+    w = np.array([0.0, 0.0, 1.0, 1.3, 0.9, 1.7, 1.1, 0.8, 1.5])
+    amp = np.array([0.05, 0.02, 0.1, 0.3, 0.6, 0.2, -0.25, 0.5, -0.2])
+    q = q0 + amp * np.sin(np.outer(t, w + 1.0))
+    q[:, [4, 7]] = 0.3 + amp[[4, 7]] * np.sin(np.outer(t, w[[4, 7]] + 1.0))
+    v = amp * (w + 1.0) * np.cos(np.outer(t, w + 1.0))
+    a = -amp * (w + 1.0) ** 2 * np.sin(np.outer(t, w + 1.0))
+    tau = biped.dynamics.rnea(q, v, a)
+    power = np.einsum("ni,ni->n", tau, v)
+    work = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+    e0, e1 = (sum(biped.dynamics.energy(q[k], v[k])) for k in (0, -1))
+    assert work == pytest.approx(e1 - e0, rel=1e-5, abs=1e-6)
+
+
+def test_contact_point_offset_derivatives(flat_tibia):
+    contact = flat_tibia.leg.contact
+    for what in ("tibia", "contact"):
+        f = offsets(contact, what)
+        phi = np.array([0.1, 0.7, 1.9])
+        _, dp, ddp = f(phi)
+        h = 1e-5
+        np.testing.assert_allclose(dp, (f(phi + h)[0] - f(phi - h)[0]) / (2 * h), atol=1e-9)
+        np.testing.assert_allclose(ddp, (f(phi + h)[1] - f(phi - h)[1]) / (2 * h), atol=1e-7)
+
+
+def test_default_transmission_is_the_papers_for_circles(rolling):
+    assert ProfiledKnee.circles(0.03, 0.07).ratio == pytest.approx(0.3)
+    assert ProfiledKnee.flat(0.05).ratio == 1.0
+    assert ProfiledKnee.circles(0.05, 0.05, slide=0.0).ratio == 1.0
+    assert ProfiledKnee.flat(0.05, ratio_n=0.4).ratio == 0.4
+
+
+def test_bad_profiled_knees(params):
+    with pytest.raises(ParameterError, match="slide"):
+        ProfiledKnee.flat(0.05, slide=1.5)
+    with pytest.raises(ParameterError, match="ratio_n"):
+        ProfiledKnee.flat(0.05, ratio_n=-1.0)
+    with pytest.raises(ParameterError, match="radius"):
+        ProfiledKnee.flat(-0.05)
+
+
+def test_profiled_knee_has_no_constant_coupling(flat_tibia):
+    with pytest.raises(ParameterError, match="circular or revolute"):
+        _ = flat_tibia.full_model
+
+
+@pytest.mark.parametrize("name", ["flat_tibia", "ellipses"])
+def test_closed_form_chains_equal_pinocchio(name, request, rng):
+    """The stance sole sits flat at the origin and the swing points of the closed-form chains
+    (with the knee's nonlinear link) are Pinocchio's frames; velocities by the chain's motion
+    against finite differences of its positions."""
+    biped = request.getfixturevalue(name)
+    theta = rng.uniform(-0.3, 0.3, (3, 6))
+    theta[:, [1, 4]] = np.abs(theta[:, [1, 4]]) + 0.1
+    dtheta = rng.normal(size=(3, 6))
+    q, v, _ = kin.pinocchio_state(biped, "right", theta, dtheta, np.zeros((3, 6)))
+    points = kin.swing_points(biped, theta)
+    for i in range(3):
+        poses = biped.dynamics.frame_poses(q[i], ("right_sole", "left_heel", "left_toe",
+                                                  "left_tibia"))
+        np.testing.assert_allclose(poses[0], 0.0, atol=1e-12)
+        np.testing.assert_allclose(poses[1, :2], points["heel"][i], atol=1e-12)
+        np.testing.assert_allclose(poses[2, :2], points["toe"][i], atol=1e-12)
+        np.testing.assert_allclose(poses[3, :2], points["C1"][i], atol=1e-12)
+        J = biped.dynamics.frame_jacobians(q[i], ("right_sole",))[0]
+        np.testing.assert_allclose(J @ v[i], 0.0, atol=1e-10)  # the stance foot does not move
+    chain = kin.swing_chain(biped, "toe")
+    h = 1e-6
+    _, vel, _ = chain.motion(theta, dtheta, np.zeros_like(theta))
+    fd = (chain.position(theta + h * dtheta) - chain.position(theta - h * dtheta)) / (2 * h)
+    np.testing.assert_allclose(vel, fd, atol=1e-8)
+    Jc = chain.jacobian(theta[0])
+    np.testing.assert_allclose(Jc @ dtheta[0], fd[0], atol=1e-8)
+    H = chain.hessian(theta[0])
+    fdH = (chain.jacobian(theta[0] + h * dtheta[0]) - chain.jacobian(theta[0] - h * dtheta[0]))
+    np.testing.assert_allclose(H @ dtheta[0], fdH / (2 * h), atol=1e-7)

@@ -164,3 +164,27 @@ def test_closed_form_chains_equal_pinocchio(name, request, rng):
     H = chain.hessian(theta[0])
     fdH = (chain.jacobian(theta[0] + h * dtheta[0]) - chain.jacobian(theta[0] - h * dtheta[0]))
     np.testing.assert_allclose(H @ dtheta[0], fdH / (2 * h), atol=1e-7)
+
+
+@pytest.mark.parametrize("spec", ["flat:r2=0.05", "ellipse:a=0.06,b=0.04",
+                                  "arcs:radii=0.02/0.04,angles=-2.8/-0.4/0.5",
+                                  "profile:femur=ellipse:a=0.06,b=0.04;tibia=ellipse:a=0.1,b=0.06"])
+def test_offset_table_equals_the_contact_map(spec, params, rng):
+    """The quintic table the optimizer evaluates against the map it samples: ≤ 1e-11 m, its
+    derivatives ≤ 1e-7, away from the breakpoints and across them."""
+    from rollingknee.knee import parse_knee
+
+    contact = parse_knee(spec).contact_map(params.thigh_length_m, params.tibia_length_m)
+    phi = np.sort(np.concatenate([rng.uniform(-0.2, 2.6, 400), np.array(contact.phi_breaks)]))
+    for what in ("tibia", "contact"):
+        table = offsets(contact, what)(phi)
+        if what == "tibia":
+            d1, d2 = contact.pose_derivatives(phi)
+            ref = (contact.pose(phi)[:, :2], d1[:, :2], d2[:, :2])
+        else:
+            ref = (contact.contact_point(phi),)
+        np.testing.assert_allclose(table[0], ref[0], atol=1e-11)
+        if what == "tibia":
+            far = np.min(np.abs(phi[:, None] - np.array([*contact.phi_breaks, 9.0])), 1) > 1e-6
+            np.testing.assert_allclose(table[1][far], ref[1][far], atol=1e-8)
+            np.testing.assert_allclose(table[2][far], ref[2][far], atol=1e-6)

@@ -23,6 +23,8 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import numpy as np
+
 from ..errors import UnreachableError
 
 __all__ = [
@@ -86,6 +88,11 @@ class LegGeometry:
     #: femur end frame E2 as a function of φ), which replaces the rod; None for the circles
     contact: Any = field(default=None, compare=False, repr=False)
 
+    def _tibia_offset(self, phi: float):
+        from .profiled import offsets
+
+        return offsets(self.contact, "tibia")(np.array(float(phi)))
+
     @property
     def reach_max_m(self) -> float:
         """Hip-to-ankle distance with the knee straight [m]."""
@@ -93,9 +100,10 @@ class LegGeometry:
 
     def hip_to_ankle(self, phi: float) -> tuple[float, float]:
         """A − H (x, z) [m] with the femur vertical (q_femur = 0) at flexion φ [rad]."""
-        if self.contact is not None:
-            w = self.contact.hip_to_ankle(phi, self.femur_m, self.tibia_m)
-            return float(w[0]), float(w[1])
+        if self.contact is not None:  # p(φ) from the map's table (what the dynamics use)
+            p = self._tibia_offset(phi)[0]
+            return (float(p[0]) - self.tibia_m * math.sin(phi),
+                    float(p[1]) - self.tibia_m * math.cos(phi) - self.femur_m)
         rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
         return (
             -rs * math.sin(rho * phi) - l1p * math.sin(phi),
@@ -105,8 +113,9 @@ class LegGeometry:
     def hip_to_ankle_rate(self, phi: float) -> tuple[float, float]:
         """d(A − H)/dφ (x, z) [m/rad] of :meth:`hip_to_ankle`."""
         if self.contact is not None:
-            w = self.contact.hip_to_ankle_rate(phi, self.femur_m, self.tibia_m)
-            return float(w[0]), float(w[1])
+            dp = self._tibia_offset(phi)[1]
+            return (float(dp[0]) - self.tibia_m * math.cos(phi),
+                    float(dp[1]) + self.tibia_m * math.sin(phi))
         rs, l1p, rho = self.rod_m, self.tibia_m, self.ratio
         return (-rs * rho * math.cos(rho * phi) - l1p * math.cos(phi),
                 rs * rho * math.sin(rho * phi) + l1p * math.sin(phi))

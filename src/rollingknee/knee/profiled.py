@@ -30,6 +30,7 @@ import numpy as np
 from ..errors import InvalidStepError, ParameterError
 from .contact_map import ContactMap, RollSlide
 from .curves import Circle, Line, ProfileCurve, parse_curve
+from .offset_table import OffsetTable
 from .profile import KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
 __all__ = ["ProfiledKnee", "offsets"]
@@ -46,7 +47,8 @@ class ProfiledKnee(KneeProfile):
     ratio_n: float | None = None
     kind: ClassVar[str] = "profile"
     legacy_name: ClassVar[str] = "rolling"
-    _maps: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: the contact maps per segment lengths and the default ratio, computed once
+    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("femur", "tibia"):
@@ -59,16 +61,16 @@ class ProfiledKnee(KneeProfile):
             if not (isinstance(n, (int, float)) and math.isfinite(n) and 0.05 <= n <= 20.0):
                 raise ParameterError("knee.ratio_n", n, "a transmission ratio in [0.05, 20]")
             object.__setattr__(self, "ratio_n", float(n))
-        if self.default_ratio <= 0.0:
+        kf, kt = float(self.femur.curvature(0.0)), float(self.tibia.curvature(0.0))
+        if not kf > 0.0:
             raise ParameterError("knee", self.spec, "a femur profile curved at the straight knee "
                                  "(k_f(0) > 0)")
+        self._cache["default_ratio"] = kf / (kf + self.slide * kt)  # asked per evaluation
 
     @property
     def default_ratio(self) -> float:
         """k_f(0) / (k_f(0) + κ k_t(0)) (module docstring)."""
-        kf = float(self.femur.curvature(0.0))
-        kt = float(self.tibia.curvature(0.0))
-        return kf / (kf + self.slide * kt) if kf + self.slide * kt > 0 else 0.0
+        return float(self._cache["default_ratio"])
 
     @property
     def ratio(self) -> float:
@@ -81,10 +83,10 @@ class ProfiledKnee(KneeProfile):
     def contact_map(self, thigh_length_m: float, tibia_length_m: float) -> ContactMap:
         """The contact map of these profiles on segments l2, l1 [m] (built once per lengths)."""
         key = (float(thigh_length_m), float(tibia_length_m))
-        if key not in self._maps:
-            self._maps[key] = ContactMap(self.femur, self.tibia, self.slide,
+        if key not in self._cache:
+            self._cache[key] = ContactMap(self.femur, self.tibia, self.slide,
                                          femur_length_m=key[0], tibia_length_m=key[1])
-        return self._maps[key]
+        return self._cache[key]
 
     def leg(self, thigh_length_m: float, tibia_length_m: float) -> LegGeometry:
         return LegGeometry(float(thigh_length_m), 0.0, float(tibia_length_m), self.ratio, 0.0,
@@ -163,24 +165,39 @@ class ProfiledKnee(KneeProfile):
 
 def offsets(contact: ContactMap, what: str):
     """``offset(φ) -> (p, p', p'')`` (each (..., 2) [m, m/rad, m/rad²]) of the tibia end E1
-    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame; a flexion
-    outside the map's range is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
+    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame, from an
+    :class:`~rollingknee.knee.offset_table.OffsetTable` of the map (built once per map); a
+    flexion outside the map's range is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
     lo, hi = contact.phi_range_rad
+    tables = contact.__dict__.setdefault("_offset_tables", {})  # the map's own cache
+    if what not in tables:
+        tables[what] = OffsetTable({"tibia": _tibia, "contact": _contact}[what](contact), lo, hi,
+                                   contact.phi_breaks)
+    table = tables[what]
 
-    def check(phi: np.ndarray) -> np.ndarray:
+    def offset(phi):
         phi = np.asarray(phi, dtype=float)
         if not np.all((phi >= lo) & (phi <= hi)):
             raise InvalidStepError(f"knee flexion outside the profiles' range [{lo:g}, {hi:g}] "
                                    "rad")
-        return phi
+        return table(phi)
 
-    def tibia(phi):
-        phi = check(phi)
+    return offset
+
+
+def _tibia(contact: ContactMap):
+    """The map's own E1 offset and its derivatives."""
+    def sample(phi):
         d1, d2 = contact.pose_derivatives(phi)
         return contact.pose(phi)[..., :2], d1[..., :2], d2[..., :2]
 
-    def point(phi):
-        phi = check(phi)
+    return sample
+
+
+def _contact(contact: ContactMap):
+    """The contact point on the femur, c_f(s_f(φ)), and its derivatives: t s_f' and
+    k J t s_f'² + t s_f''."""
+    def sample(phi):
         s = contact.arc_lengths(phi)[..., 0]
         rates, curv = contact.arc_length_rates(phi)
         femur = contact.femur
@@ -190,5 +207,4 @@ def offsets(contact: ContactMap, what: str):
         d1 = rates[..., 0:1]
         return femur.point(s), t * d1, k * d1**2 * n + t * curv[..., 0:1]
 
-    return {"tibia": tibia, "contact": point}[what]
-
+    return sample

@@ -47,10 +47,9 @@ class CoupledModel(ReducedModel):
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
         single = q.ndim == 1
         q, v, a = (np.atleast_2d(x) for x in (q, v, a))
-        c = self.coupling
-        qF, vF, aF = c.position(q), c.velocity(q, v), c.acceleration(q, v, a)
+        qF, vF, aF, project = self.coupling.lift(q, v, a)
         rnea, model, data = pin.rnea, self.model, self.data
-        tau = c.project(q, np.array([rnea(model, data, x, y, z) for x, y, z in zip(qF, vF, aF)]))
+        tau = project(np.array([rnea(model, data, x, y, z) for x, y, z in zip(qF, vF, aF)]))
         return tau[0] if single else tau
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

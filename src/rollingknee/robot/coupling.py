@@ -71,6 +71,12 @@ class Coupling(ABC):
         """Gᵀ f (..., 9): generalized forces of the model in the biped's coordinates."""
         return np.einsum("...ij,...i->...j", self.jacobian(q), force_full)
 
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        """(q_F, v_F, a_F, project) in one pass, ``project(f)`` = Gᵀ f at this q: what one
+        inverse dynamics needs (the maps are evaluated once)."""
+        return (self.position(q), self.velocity(q, v), self.acceleration(q, v, a),
+                lambda f: self.project(q, f))
+
 
 @dataclass(frozen=True, eq=False)
 class LinearCoupling(Coupling):
@@ -177,6 +183,29 @@ class KneeCoupling(Coupling):
             rate = k.joint_map.joint_derivatives(q[..., k.index])[1]
             out[..., k.index] = np.einsum("...i,...i->...", rate, f[..., list(k.joints)])
         return out
+
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
+        shape = (*q.shape[:-1], self.nq_full)
+        qF, vF, aF = np.empty(shape), np.empty(shape), np.empty(shape)
+        src, dst = self._columns
+        qF[..., dst], vF[..., dst], aF[..., dst] = q[..., src], v[..., src], a[..., src]
+        rates = []
+        for k in self.knees:
+            f, df, ddf = k.joint_map.joint_derivatives(q[..., k.index])
+            vk, ak = v[..., k.index, None], a[..., k.index, None]
+            cols = list(k.joints)
+            qF[..., cols], vF[..., cols], aF[..., cols] = f, df * vk, df * ak + ddf * vk**2
+            rates.append(df)
+
+        def project(force_full: np.ndarray) -> np.ndarray:
+            out = np.empty((*q.shape[:-1], 9))
+            out[..., src] = force_full[..., dst]
+            for k, df in zip(self.knees, rates):
+                out[..., k.index] = np.einsum("...i,...i->...", df, force_full[..., list(k.joints)])
+            return out
+
+        return qF, vF, aF, project
 
     def _linear(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
         """G(q) x without forming G."""

@@ -188,3 +188,26 @@ def test_offset_table_equals_the_contact_map(spec, params, rng):
             far = np.min(np.abs(phi[:, None] - np.array([*contact.phi_breaks, 9.0])), 1) > 1e-6
             np.testing.assert_allclose(table[1][far], ref[1][far], atol=1e-8)
             np.testing.assert_allclose(table[2][far], ref[2][far], atol=1e-6)
+
+
+def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
+        rolling, circles_general, rng):
+    """Circles through the general path get central differences; through the mimic model, the
+    exact chain rule: the two agree (relative 1e-5 of each block's scale)."""
+    mimic, general = GaitProblem(rolling, 0.5), GaitProblem(circles_general, 0.5)
+    assert (mimic.derivative_method, general.derivative_method) == ("exact",
+                                                                    "central differences")
+    checked = 0
+    # not the initial step: its junction t_m = T/2 falls on a sample, where θ̈ is only one-sided
+    # differentiable in t_m (the spline is C2, not C3) and a central difference averages sides
+    for p in list(_steps(mimic, rng, 5))[1:]:
+        a, b = mimic.evaluate(p, derivatives=True), general.evaluate(p, derivatives=True)
+        if not (a.ok and b.ok):
+            continue
+        checked += 1
+        scale = np.abs(a.criterion_grad).max()
+        np.testing.assert_allclose(b.criterion_grad, a.criterion_grad, atol=1e-5 * scale)
+        for x, y in ((a.path_jac, b.path_jac), (a.impact_jac, b.impact_jac)):
+            for k in range(x.shape[0]):  # each constraint row in its own scale
+                np.testing.assert_allclose(y[k], x[k], atol=1e-5 * max(np.abs(x[k]).max(), 1e-3))
+    assert checked >= 2

@@ -24,7 +24,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,8 +39,8 @@ from .trajectory import StepMotion
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate",
-           "mid_step_index", "trapezoid"]
+__all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes",
+           "evaluate", "mid_step_index", "trapezoid"]
 
 N_PATH = 8  #: rows of path_constraints: Ψ1..Ψ7, then Ψ10 (the friction cone), on the samples
 N_IMPACT = 3  #: impact_constraints: Ψ8, Ψ9, Ψ11
@@ -250,6 +250,8 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     if p.shape != (family.size,) or not np.all(np.isfinite(p)):
         raise ParameterError("params", p.tolist(), f"{family.size} finite numbers")
     if derivatives:
+        if problem.derivatives_unavailable:
+            return _evaluate_with_differences(problem, p, n)
         return _evaluate_with_derivatives(problem, p, n)
     biped = problem.biped
     error = family.domain_error(p)
@@ -319,3 +321,56 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
         impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
         theta_dot_jac=der.theta_dot_jac,
     )
+
+
+#: Central-difference step of each parameter, relative to its scale: near ε^(1/3), where the
+#: truncation error (∝ h²) and the rounding error (∝ ε/h) of a central difference balance.
+DIFFERENCE_STEP = 1e-5
+
+
+def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
+    """The step with its gradient and Jacobians by central differences (step
+    :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order, where a neighbour
+    is no step, e.g. the junction on its bound): for the problems without exact derivatives
+    (:attr:`GaitProblem.derivatives_unavailable`).  2 × 17 more evaluations per call."""
+    import dataclasses
+
+    base = evaluate(problem, p, n)
+    if not base.ok:
+        return base
+    h = DIFFERENCE_STEP * problem.parameter_scales()
+    columns = [_difference(problem, p, n, i, h[i], base) for i in range(p.size)]
+    if any(c is None for c in columns):
+        return GaitEvaluation(problem, p, ok=False, penalized=IGM_ERROR,
+                              error="no step on either side of a parameter (no derivative)")
+    grad, path, impact, torque, speed = (np.stack(x, axis=-1) for x in zip(*columns))
+    limited = not all(np.isinf(x).all() for x in problem.biped.params.limits())
+    return dataclasses.replace(
+        base, criterion_grad=grad, path_jac=path, impact_jac=impact,
+        motor_torque_jac=torque if limited else None, theta_dot_jac=speed if limited else None)
+
+
+def _difference(problem: GaitProblem, p: np.ndarray, n: int, i: int, h: float,
+                base: GaitEvaluation):
+    """d(C, Ψ path, Ψ impact, Γm, θ̇)/dp_i: central, else one-sided from the side that is a step
+    ((−3 f0 + 4 f1 − f2) / 2h), else None."""
+    def at(k: int) -> tuple[Any, ...] | None:
+        q = p.copy()
+        q[i] += k * h
+        ev = evaluate(problem, q, n)
+        if not ev.ok:
+            return None
+        return (ev.criterion, ev.path_constraints, ev.impact_constraints, ev.motor_torque,
+                ev.theta_dot)
+
+    f0: tuple[Any, ...] = (base.criterion, base.path_constraints, base.impact_constraints,
+                           base.motor_torque, base.theta_dot)
+    plus, minus = at(1), at(-1)
+    if plus is not None and minus is not None:
+        return tuple((a - b) / (2 * h) for a, b in zip(plus, minus))
+    for side in (1, -1):
+        f1 = plus if side == 1 else minus
+        f2 = at(2 * side) if f1 is not None else None
+        if f1 is not None and f2 is not None:
+            return tuple(side * (-3 * a + 4 * b - c) / (2 * h) for a, b, c in zip(f0, f1, f2))
+    return None

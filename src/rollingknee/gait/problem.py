@@ -70,8 +70,15 @@ class GaitProblem:
         return other_side(self.stance)
 
     @property
+    def derivative_method(self) -> str:
+        """How ``evaluate(p, derivatives=True)`` differentiates: "exact" (the chain rule of
+        :mod:`rollingknee.gait.derivatives`) or "central differences" (where it cannot:
+        :attr:`derivatives_unavailable` says why)."""
+        return "central differences" if self.derivatives_unavailable else "exact"
+
+    @property
     def derivatives_unavailable(self) -> str:
-        """Why ``evaluate(p, derivatives=True)`` cannot serve this problem ("" if it can)."""
+        """Why the exact derivatives cannot serve this problem ("" if they can)."""
         from .cubic_spline import TwoPieceSpline
 
         if not isinstance(self.family, TwoPieceSpline):

@@ -12,6 +12,7 @@ consistent), and its error is O(step⁶): the tests measure ≤ 1e-11 m against 
 
 from __future__ import annotations
 
+import itertools
 from typing import Any
 
 import numpy as np
@@ -33,7 +34,7 @@ class OffsetTable:
                  step_rad: float = TABLE_STEP_RAD) -> None:
         edges = [lo, *sorted(b for b in breaks if lo < b < hi), hi]
         knots, coeffs = [], []
-        for a, b in zip(edges[:-1], edges[1:]):
+        for a, b in itertools.pairwise(edges):
             n = max(2, int(np.ceil((b - a) / step_rad)) + 1)
             x = np.linspace(a, b, n)
             inner = x.copy()  # the derivatives one-sided at the piece's ends

@@ -74,8 +74,9 @@ def optimize_gait(
 ) -> OptimizationResult:
     """Find the least-energy cyclic gait of ``problem``.
 
-    ``optimizer``: a backend name; None takes :data:`DEFAULT_OPTIMIZER`, or ``slsqp-fd`` where
-    the problem has no exact derivatives (a profiled knee).
+    ``optimizer``: a backend name; None takes :data:`DEFAULT_OPTIMIZER`.  Where the problem has
+    no exact derivatives (a profiled knee), the derivative backends get central differences
+    (:attr:`GaitProblem.derivative_method`).
     ``starts`` runs begin at the family's initial step and at ``starts - 1`` deterministic other
     points: its characteristic variants then Sobol points (``seed``) for the exact-derivative
     backends, whose best end point is then polished; random perturbations (``seed``) for the
@@ -83,12 +84,9 @@ def optimize_gait(
     ``progress=True`` shows a tqdm bar.  Ctrl-C stops the search and returns the best gait so far,
     marked ``interrupted``.
     """
-    if optimizer is None:  # exact derivatives where the problem has them
-        optimizer = "slsqp-fd" if problem.derivatives_unavailable else DEFAULT_OPTIMIZER
+    if optimizer is None:
+        optimizer = DEFAULT_OPTIMIZER
     backend = get_backend(optimizer)
-    if backend.exact_derivatives and problem.derivatives_unavailable:
-        raise ParameterError("optimizer", optimizer, "slsqp-fd or nelder-mead here: "
-                             f"{problem.derivatives_unavailable}")
     if not isinstance(starts, int) or starts < 1:
         raise ParameterError("starts", starts, "an integer >= 1")
     if not isinstance(seed, int) or seed < 0:

@@ -25,7 +25,8 @@ __all__ = [
     "gait_problem",
 ]
 
-STUDIES = ("speed", "radii", "knee", "all")
+#: The studies of tables of gait optima; "all" is the paper's three (speed, radii, knee).
+STUDIES = ("speed", "radii", "knee", "profiles", "all")
 DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
 #: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
@@ -39,7 +40,8 @@ PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
 @dataclass(frozen=True)
 class Case:
     """One gait optimization of a study: speed [m/s], knee ("rolling" circles of radii r1, r2
-    [m], or "revolute"), dry friction on or off."""
+    [m], "revolute", or any ``--knee`` spelling of :func:`rollingknee.knee.parse_knee`, then
+    r1, r2 are the radii it reports), dry friction on or off."""
 
     speed: float
     knee: str = "rolling"  # the gait file's legacy knee name; see :attr:`profile`
@@ -92,6 +94,10 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
         if best_radii is not None and tuple(best_radii) != (r1, r2):
             out += [Case(v, "rolling", *best_radii) for v in speeds]
         return out + [Case(v, "revolute", 0.0, 0.0) for v in speeds]
+    if study == "profiles":
+        from .profiles import profile_cases
+
+        return profile_cases(speeds, best_radii, reference)
     raise ParameterError("study", study, " or ".join(STUDIES))
 
 

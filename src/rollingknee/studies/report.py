@@ -61,7 +61,7 @@ def _table_md(rows: Sequence[StudyRow]) -> str:
     for r in rows:
         c = "n/a" if r["criterion"] is None else f"{r['criterion']:.3f}"
         lines.append(
-            f"| {r['speed']:.2f} | {r['knee']} | {r['r1']:.3f} | {r['r2']:.3f} | "
+            f"| {r['speed']:.2f} | {r.profile.short_label} | {r['r1']:.3f} | {r['r2']:.3f} | "
             f"{r['friction']} | {c} | {'yes' if r['feasible'] else '**no**'} | "
             f"{'yes' if r['optimal'] else 'no'} |"
         )
@@ -390,12 +390,16 @@ def write_report(
     """Figures and ``report.md`` of one study in ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee}[study]
+    from .profiles import report_profiles
+
+    maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee,
+             "profiles": report_profiles}[study]
     files, text = maker(list(rows), out)
     title = {
         "speed": "Criterion vs walking speed, with and without dry friction",
         "radii": "Criterion over the knee radii",
         "knee": "Rolling knee against revolute knee",
+        "profiles": "Knee contact profiles beyond two circles, and sliding",
     }[study]
     n_bad = sum(1 for r in rows if not r["feasible"])
     lines = [f"# Study `{study}`: {title}", ""]

@@ -213,11 +213,16 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     order = ["speed", "radii", "knee"] if study == "all" else [study]
-    if study == "knee":
-        order = ["radii", "knee"]  # the knee study compares with the best radii found
+    if study in ("knee", "profiles"):
+        order = ["radii", study]  # they compare with the best radii found
+    if study == "profiles" and speeds == [float(v) for v in DEFAULT_SPEEDS]:
+        from .profiles import PROFILE_SPEEDS
+
+        speeds = list(PROFILE_SPEEDS)
     results: dict[str, list[StudyRow]] = {}
     for name in order:
-        best = best_radii(results["radii"]) if name == "knee" and "radii" in results else None
+        best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
+                else None)
         cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference)
         if name == "radii":
             cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)

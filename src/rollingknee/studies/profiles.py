@@ -1,0 +1,243 @@
+"""The ``profiles`` study: knee contact profiles beyond two circles (the paper's future work).
+
+Cases, at 0.5 m/s: the revolute knee; the circles r1 = r2 = 0.05 m (the robot file's) and the
+radii study's best; a femur circle on a flat tibia for r2 over :data:`FLAT_R2`; a two-radius
+femoral condyle on a flat tibia (:data:`CONDYLE`, after Iwaki et al. 2000); a femur ellipse on a
+flat tibia and two ellipses (:data:`ELLIPSE_FEMUR`, :data:`TWO_ELLIPSES`, after Lee & Guo 2010);
+the reference circles with a roll–slide ratio κ over :data:`SLIDES` (κ = 1 is the circles
+themselves, κ = 0 a hinge at the femur circle's centre).  Across speeds (:data:`PROFILE_SPEEDS`):
+the revolute knee, the reference circles, the flat tibia at the reference r2, the condyle and
+the two ellipses.  Every knee of these profiles drives its flexion through the default
+transmission n (:class:`~rollingknee.knee.ProfiledKnee`).
+
+The report (:func:`report_profiles`) is computed from the table rows.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from ..knee import CircularRolling, ProfiledKnee, Revolute
+from ..knee.curves import Circle, Line
+from .cases import RADII_SPEED, Case
+from .table import StudyRow
+
+__all__ = ["CONDYLE", "ELLIPSE_FEMUR", "FLAT_R2", "PROFILE_SPEEDS", "SLIDES", "TWO_ELLIPSES",
+           "profile_cases", "report_profiles"]
+
+PROFILE_SPEEDS = (0.3, 0.5, 0.8)
+FLAT_R2 = (0.02, 0.04, 0.06, 0.08, 0.10)
+SLIDES = (0.0, 0.25, 0.5, 0.75)
+#: Femoral condyle of two radii on a flat tibia: 0.04 m distally (tangent angles −0.4 to 0.5
+#: rad, the contact near extension), 0.02 m posteriorly (−2.8 to −0.4 rad, in deep flexion).
+CONDYLE = "arcs:radii=0.02/0.04,angles=-2.8/-0.4/0.5"
+ELLIPSE_FEMUR = "ellipse:a=0.06,b=0.04"
+TWO_ELLIPSES = "profile:femur=ellipse:a=0.06,b=0.04;tibia=ellipse:a=0.1,b=0.06"
+
+
+def _circles(r1: float, r2: float, slide: float) -> str:
+    return f"profile:femur=circle:r={r2!r};tibia=circle:r={r1!r};slide={slide!r}"
+
+
+def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
+                  best_radii: tuple[float, float] | None = None,
+                  reference: tuple[float, float] = (0.05, 0.05)) -> list[Case]:
+    """The study's cases in table order (module docstring); ``speeds`` for the across-speed
+    part (0.5 m/s is always there)."""
+    r1, r2 = reference
+    v0 = RADII_SPEED
+    at = [Case(v0, "revolute", 0.0, 0.0), Case(v0, "rolling", r1, r2)]
+    if best_radii is not None and tuple(best_radii) != (r1, r2):
+        at.append(Case(v0, "rolling", *best_radii))
+    at += [Case(v0, f"flat:r2={r!r}", 0.0, r) for r in FLAT_R2]
+    at += [Case(v0, k, 0.0, 0.0) for k in (CONDYLE, ELLIPSE_FEMUR, TWO_ELLIPSES)]
+    at += [Case(v0, _circles(r1, r2, k), r1, r2) for k in SLIDES]
+    across = [Case(v, k, a, b) for v in speeds if v != v0 for k, a, b in (
+        ("revolute", 0.0, 0.0), ("rolling", r1, r2), (f"flat:r2={r2!r}", 0.0, r2),
+        (CONDYLE, 0.0, 0.0), (TWO_ELLIPSES, 0.0, 0.0))]
+    return list(dict.fromkeys(at + across))
+
+
+def _ok(r: StudyRow | None) -> bool:
+    return r is not None and r.feasible and r.criterion is not None
+
+
+def _gain(r: StudyRow, base: StudyRow | None) -> float | None:
+    if not (_ok(r) and _ok(base)):
+        return None
+    return 100.0 * (base.criterion - r.criterion) / base.criterion  # type: ignore[union-attr,operator]
+
+
+def _pct(x: float | None) -> str:
+    return "n/a" if x is None else f"{x:+.1f}"
+
+
+def _label(r: StudyRow) -> str:
+    return r.profile.short_label
+
+
+def _kind(r: StudyRow) -> str:
+    """"revolute", "circles" (the mimic path), "flat" (a femur circle on a flat tibia),
+    "sliding" (circles through the general path) or "other"."""
+    k = r.profile
+    if isinstance(k, Revolute):
+        return "revolute"
+    if isinstance(k, CircularRolling):
+        return "circles"
+    if isinstance(k, ProfiledKnee) and isinstance(k.femur, Circle):
+        return {Line: "flat", Circle: "sliding"}.get(type(k.tibia), "other")
+    return "other"
+
+
+def _femur_radius(r: StudyRow) -> float:
+    k = r.profile
+    return float(k.femur.radius_m)  # type: ignore[attr-defined]
+
+
+def _slide(r: StudyRow) -> float:
+    return float(r.profile.slide)  # type: ignore[attr-defined]
+
+
+def _transmission(r: StudyRow) -> float:
+    return float(r.profile.ratio)
+
+
+def report_profiles(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], list[str]]:
+    """Figures and report lines of the profiles study (from the rows alone)."""
+    from .report import pyplot, save_figure
+
+    plt = pyplot()
+    at = [r for r in rows if r.speed == RADII_SPEED]
+    rev = next((r for r in at if _kind(r) == "revolute"), None)
+    ref = next((r for r in at if _kind(r) == "circles"), None)
+    files = _bar_figure(plt, save_figure, at, rev, out)
+    files += _sweep_figure(plt, save_figure, at, out)
+    files += _speed_figure(plt, save_figure, rows, out)
+    text = ["| knee (0.5 m/s) | n = dθ/dφ | C [J/m] | vs revolute [%] | vs circles [%] | "
+            "Joule / dry / viscous [%] | optimal |", "| --- | --- | --- | --- | --- | --- | --- |"]
+    for r in at:
+        parts = (r.criterion_joule, r.criterion_dry, r.criterion_viscous)
+        shares = ("n/a" if not _ok(r) or None in parts else " / ".join(
+            f"{100 * float(x) / float(r.criterion):.0f}" for x in parts))  # type: ignore[arg-type]
+        text.append(f"| {_label(r)} | {_transmission(r):.3f} | "
+                    f"{'n/a' if r.criterion is None else f'{r.criterion:.3f}'} | "
+                    f"{_pct(_gain(r, rev))} | {_pct(_gain(r, ref))} | {shares} | "
+                    f"{'yes' if r.optimal else '**no**'} |")
+    text += ["", *_findings(at, rev, ref)]
+    return files, text
+
+
+def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None) -> list[str]:
+    """The report's sentences, each computed from the rows at 0.5 m/s."""
+    good = [r for r in at if _ok(r)]
+    if not good or rev is None:
+        return ["No feasible case at 0.5 m/s: nothing to compare."]
+    best = min(good, key=lambda r: r.criterion)  # type: ignore[arg-type,return-value]
+    out = [f"At 0.5 m/s the least criterion is {best.criterion:.3f} J/m, with the "
+           f"{_label(best)} knee: {_pct(_gain(best, rev))} % against the revolute knee"
+           + (f" and {_pct(_gain(best, ref))} % against the reference circles." if ref else ".")]
+    flat = sorted((r for r in good if _kind(r) == "flat"), key=_femur_radius)
+    if len(flat) >= 2:
+        lo = min(flat, key=lambda r: r.criterion)  # type: ignore[arg-type,return-value]
+        out.append(f"On a flat tibia the criterion runs from {flat[0].criterion:.3f} J/m "
+                   f"(r2 = {_femur_radius(flat[0]):g} m) to {flat[-1].criterion:.3f} J/m (r2 = "
+                   f"{_femur_radius(flat[-1]):g} m), least at r2 = {_femur_radius(lo):g} m; its "
+                   "transmission is n = 1, "
+                   "the hinge's, so what it changes against the hinge is the geometry alone: "
+                   f"{_pct(_gain(lo, rev))} % at its best.")
+    slides = sorted(((_slide(r), r) for r in good if _kind(r) == "sliding"),
+                    key=lambda x: x[0])
+    if ref is not None and _ok(ref):
+        slides.append((1.0, ref))
+    if len(slides) >= 2:
+        cs = [float(r.criterion) for _, r in slides]  # type: ignore[arg-type]
+        steps = [b - a for a, b in itertools.pairwise(cs)]
+        trend = ("falls" if all(d <= 0 for d in steps) else
+                 "rises" if all(d >= 0 for d in steps) else "is not monotone")
+        out.append(f"With sliding on the reference circles the criterion {trend} from κ = "
+                   f"{slides[0][0]:g} ({cs[0]:.3f} J/m, transmission n = "
+                   f"{_transmission(slides[0][1]):.3f}) to κ = {slides[-1][0]:g} ({cs[-1]:.3f} "
+                   f"J/m, n = {_transmission(slides[-1][1]):.3f}).")
+    dry = np.mean([r.criterion_dry / r.criterion for r in good])  # type: ignore[operator]
+    out.append(f"Dry friction is {100 * dry:.0f} % of the criterion on average here: a knee "
+               "whose motor turns less (smaller n) loses less to it and more to Joule heating "
+               "(Γ ∝ 1/n), which is why the transmission n, set by the profiles' curvatures at "
+               "the straight knee, matters as much as the shapes.")
+    n_bad = sum(1 for r in at if not r.optimal)
+    out.append("Every case is a verified optimum." if n_bad == 0 else
+               f"{n_bad} case(s) at 0.5 m/s are not verified optima (marked in the table).")
+    return out
+
+
+def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
+    fig, ax = plt.subplots(figsize=(7, 0.35 * len(at) + 1.5))
+    labels = [_label(r) for r in at]
+    values = [r.criterion if _ok(r) else np.nan for r in at]
+    colors = [{"revolute": "tab:gray", "circles": "tab:blue"}.get(_kind(r), "tab:orange")
+              for r in at]
+    ax.barh(range(len(at)), values, color=colors)
+    for i, r in enumerate(at):
+        if not _ok(r):
+            ax.text(0, i, " infeasible", va="center", color="red")
+    ax.set_yticks(range(len(at)), labels, fontsize=7)
+    ax.invert_yaxis()
+    if rev is not None and _ok(rev):
+        ax.axvline(rev.criterion, color="k", lw=0.8, ls="--", label="revolute knee")
+        ax.legend(fontsize=8)
+    finite = [v for v in values if np.isfinite(v)]
+    if finite:
+        ax.set_xlim(0.95 * min(finite), 1.02 * max(finite))
+    ax.set_xlabel("criterion C [J/m]")
+    ax.set_title("Knee profiles at 0.5 m/s (gray: hinge, blue: circles, orange: general path)")
+    ax.grid(alpha=0.3, axis="x")
+    files = save(fig, out, "profiles_bar")
+    plt.close(fig)
+    return files
+
+
+def _sweep_figure(plt, save, at, out: Path) -> list[str]:
+    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
+    flat = sorted((r for r in at if _kind(r) == "flat" and _ok(r)), key=_femur_radius)
+    a.plot([_femur_radius(r) for r in flat], [r.criterion for r in flat], "o-",
+           color="tab:orange")
+    a.set_xlabel("femur radius r2 [m] on a flat tibia")
+    a.set_ylabel("criterion C [J/m]")
+    a.set_title("Flat tibia")
+    a.grid(alpha=0.3)
+    slides = sorted(((_slide(r), r.criterion) for r in at if _ok(r) and _kind(r) == "sliding"),
+                    key=lambda x: x[0])
+    ref = next((r for r in at if _kind(r) == "circles" and _ok(r)), None)
+    if ref is not None:
+        slides.append((1.0, ref.criterion))
+    b.plot([k for k, _ in slides], [c for _, c in slides], "o-", color="tab:green")
+    b.set_xlabel("roll-slide ratio κ (1: rolling, 0: sliding)")
+    b.set_title("Reference circles with sliding")
+    b.grid(alpha=0.3)
+    files = save(fig, out, "profiles_sweeps")
+    plt.close(fig)
+    return files
+
+
+def _speed_figure(plt, save, rows, out: Path) -> list[str]:
+    series: dict[str, list[StudyRow]] = {}
+    speeds = {r.speed for r in rows}
+    for r in rows:
+        series.setdefault(_label(r), []).append(r)
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, rs in series.items():
+        if len({r.speed for r in rs}) < min(2, len(speeds)):
+            continue
+        rs = sorted((r for r in rs if _ok(r)), key=lambda r: r.speed)
+        ax.plot([r.speed for r in rs], [r.criterion for r in rs], "o-", label=label)
+    ax.set_xlabel("walking speed v [m/s]")
+    ax.set_ylabel("criterion C [J/m]")
+    ax.set_title("Knee profiles across speeds")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    files = save(fig, out, "profiles_speed")
+    plt.close(fig)
+    return files

@@ -11,6 +11,8 @@
    |θ̇|), exact SLSQP in the paper's coordinates and IPOPT, at 0.5 m/s; the default and the old
    one three times each, interleaved, for their median wall time; seeds 0-4 at 0.2, 0.5 and
    1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the same case.
+2b. profiled knees (issue 12): one criterion evaluation of a flat tibia and of two ellipses
+   (through the general path) against the circles', interleaved; their default optimize.
 3. simulate: 10 steps of the default optimal gait with the tracking controller, simulated time
    per wall-clock time, beside one criterion evaluation.
 4. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
@@ -67,6 +69,48 @@ def bench_criterion(problem: GaitProblem, params: np.ndarray, repeat: int) -> di
         t_crit.append(_median_time(criterion, 3, 20))
     r, c = statistics.median(t_rnea), statistics.median(t_crit)
     return {"samples": q.shape[0], "rnea_ms": r * 1e3, "criterion_ms": c * 1e3, "ratio": c / r}
+
+
+#: Profiled knees timed against the circles (issue 12: one evaluation <= 2x the circles').
+PROFILED_KNEES = ("flat:r2=0.05",
+                  "profile:femur=ellipse:a=0.06,b=0.04;tibia=ellipse:a=0.1,b=0.06")
+
+
+def bench_profiles(params, repeat: int) -> dict:
+    """One criterion evaluation (default samples) of each profiled knee at its initial step
+    against the circles' at theirs, interleaved; and the profiled knees' optimize time."""
+    from rollingknee.knee import parse_knee
+
+    problems = {spec: GaitProblem(Biped.from_params(params, knee=parse_knee(spec)), 0.5)
+                for spec in ("circle:r1=0.05,r2=0.05", *PROFILED_KNEES)}
+    times: dict[str, list[float]] = {spec: [] for spec in problems}
+    for _ in range(repeat):
+        for spec, pr in problems.items():
+            p = pr.initial_parameters()
+            assert pr.evaluate(p).ok
+            times[spec].append(_median_time(lambda pr=pr, p=p: pr.evaluate(p), 3, 20))
+    ms = {spec: statistics.median(t) * 1e3 for spec, t in times.items()}
+    base = ms["circle:r1=0.05,r2=0.05"]
+    out = {"circle_ms": base, "knees": {}}
+    for spec in PROFILED_KNEES:
+        r = optimize_gait(problems[spec], seed=0)
+        out["knees"][spec] = {"ms": ms[spec], "ratio": ms[spec] / base, "result": r}
+    return out
+
+
+def _profile_lines(prof: dict) -> list[str]:
+    lines = []
+    for spec, k in prof["knees"].items():
+        r = k["result"]
+        lines.append(
+            f"| criterion value, `--knee {spec}` / circles (general path vs mimic model) | "
+            f"{k['ms']:.3f} ms / {prof['circle_ms']:.3f} ms = **{k['ratio']:.2f}x** | <= 2x |")
+        lines.append(
+            f"| optimize 0.5 m/s, `--knee {spec}` (default; central-difference derivatives) | "
+            f"**{r.wall_time_s:.1f} s**, {r.evaluations} evaluations, C = "
+            f"{r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
+            f"{r.kkt_residual:.1e}, starts agreeing {r.starts_agreeing}/{r.starts} | (reported) |")
+    return lines
 
 
 def _import_time(module_statement: str, repeat: int) -> float:
@@ -308,6 +352,7 @@ def main(argv=None) -> int:
     best = opt[METHODS[0].label][0].evaluation
     crit = bench_criterion(best.problem, best.params, repeat=5)
     der = bench_derivatives(best.problem, best.params, repeat=5)
+    prof = bench_profiles(load_robot(), repeat=3 if args.quick else 5)
     sim = bench_simulation(opt[METHODS[0].label][0], args.quick)
     seeds = {} if args.quick else bench_seeds(biped)
     studies = None if args.skip_studies else bench_studies(args.quick)
@@ -332,6 +377,7 @@ def main(argv=None) -> int:
         f"{der['derivatives_ms']:.3f} ms / {der['rnea_ms']:.3f} ms = "
         f"**{der['derivatives_ratio']:.2f}x** | <= 6x |",
         *_optimize_lines(opt),
+        *_profile_lines(prof),
         *_simulation_lines(sim),
         *_seed_lines(seeds),
         *(_study_lines(studies) if studies else []),

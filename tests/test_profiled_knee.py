@@ -211,3 +211,22 @@ def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
             for k in range(x.shape[0]):  # each constraint row in its own scale
                 np.testing.assert_allclose(y[k], x[k], atol=1e-5 * max(np.abs(x[k]).max(), 1e-3))
     assert checked >= 2
+
+
+def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
+    """A flat-tibia gait, optimized through the inverse dynamics of the coupled model, walks in
+    the forward simulation (the coupled model's constrained dynamics and impacts) with the
+    tracking controller: its criterion and its first impact agree with the gait file's."""
+    from rollingknee import optimize_gait
+    from rollingknee.gait.file import load_gait, save_gait
+    from rollingknee.sim import simulate
+
+    biped = Biped.from_params(params, knee=ProfiledKnee.flat(0.05))
+    result = optimize_gait(GaitProblem(biped, 0.5, n_samples=41), seed=0, starts=1)
+    assert result.is_optimal()
+    gait = load_gait(save_gait(result, tmp_path / "flat.json"))
+    sim = simulate(gait, steps=2)
+    assert sim.walked and sim.completed_steps == 2, sim.detail
+    assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)
+    first = sim.events[0]
+    np.testing.assert_allclose(first["impulse"], gait.impact["impulse"], rtol=1e-6, atol=1e-8)

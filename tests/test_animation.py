@@ -356,3 +356,17 @@ def test_robot_scene_rejects_nothing_on_revolute_knee():
     scene = RobotScene(Biped.from_params(load_robot(), rolling=False))
     assert scene.knee_cylinders == []
     assert scene.placements(np.zeros(9)).shape == (1, len(scene.names), 4, 4)
+
+
+def test_robot_html_of_a_profiled_knee():
+    """A profiled knee's model has 13 coordinates: the scene maps the biped's 9 through the
+    coupling, and draws the profiles and the contact marks."""
+    from rollingknee.knee import parse_knee
+
+    biped = Biped.from_params(load_robot(), knee=parse_knee("flat:r2=0.05"))
+    assert biped.model.nq == 13
+    cmds = list(decode_static_html(robot_html(biped)))
+    paths = {c["path"] for c in cmds if c["type"] == "set_object"}
+    for side in ("left", "right"):
+        for part in ("femur_profile", "tibia_profile", "knee_contact"):
+            assert f"/meshcat/rollingknee/robot/{side}_{part}" in paths

@@ -130,3 +130,128 @@ def test_reduce_refuses_non_biped(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "panda" in err and err.count("\n") == 0
     assert not (tmp_path / "p.toml").exists()
+
+
+# -- knee profiles: bad input, info, self-contained URDF -------------------------------------------
+def _knee_inputs(folder) -> None:
+    """The CSV files the bad-knee cases name, in ``folder``."""
+    import math
+
+    import numpy as np
+
+    def write(name, xz):
+        rows = "\n".join(f"{x!r},{z!r}" for x, z in np.asarray(xz).tolist())
+        (folder / name).write_text("x_m,z_m\n" + rows + "\n", encoding="utf-8")
+
+    def condyle(n):
+        th = np.linspace(-2.9, 1.0, n)
+        return np.stack([0.05 * np.sin(th), 0.035 * (1.0 - np.cos(th))], axis=1)
+
+    x = np.linspace(-0.1, 0.05, 40)
+    write("coarse.csv", condyle(12))
+    write("inflection.csv", np.stack([x, 0.5 * x**2 + 3 * x**3], axis=1))
+    a = np.linspace(-0.8 * math.pi, 0.8 * math.pi, 20001)  # an alpha: turns 1.6π, crosses itself
+    rho = 0.002 + 0.02 * a**2
+    da = np.diff(a)
+    xs = np.concatenate([[0.0], np.cumsum(0.5 * da * (rho[1:] * np.cos(a[1:])
+                                                      + rho[:-1] * np.cos(a[:-1])))])
+    zs = np.concatenate([[0.0], np.cumsum(0.5 * da * (rho[1:] * np.sin(a[1:])
+                                                      + rho[:-1] * np.sin(a[:-1])))])
+    write("loop.csv", (np.stack([xs, zs], axis=1) - [xs[10000], zs[10000]])[::200])
+    (folder / "malformed.csv").write_text("x_m,z_m\n0,0\n1,zero\n", encoding="utf-8")
+    (folder / "header.csv").write_text("x,z\n0,0\n1,1\n", encoding="utf-8")
+    (folder / "empty.csv").write_text("x_m,z_m\n", encoding="utf-8")
+    (folder / "binary.csv").write_bytes(b"\xff\xfe\x00\x81")
+
+
+BAD_KNEES = [  # (knee options, the field named, a piece of the valid range)
+    (["--knee", "flat:r2=0"], "--knee flat:r2", "> 0"),
+    (["--knee", "flat:r2=-0.05"], "--knee flat:r2", "> 0"),
+    (["--knee", "flat:r2=abc"], "--knee", "flat:r2=R"),
+    (["--knee", "circle:r1=0,r2=0.05"], "knee.r1_m", "> 0"),
+    (["--knee", "ellipse:a=0.06,b=0"], "ellipse.b_m", "> 0"),
+    (["--knee", "ellipse:a=-0.06,b=0.04"], "ellipse.a_m", "> 0"),
+    (["--knee", "arcs:radii=0.02/-0.04,angles=-2.8/-0.4/0.5"], "arcs.radii_m", "> 0"),
+    (["--knee", "profile:femur=circle:r=0.05;tibia=circle:r=0"], "--knee tibia circle.radius_m",
+     "> 0"),
+    (["--knee", "ellipse:a=0.6,b=0.4"], "contact.femur_length_m", "does not fit the segment"),
+    (["--knee", "ellipse:a=1e300,b=0.04"], "--knee", "profile sizes"),
+    (["--knee", "profile:femur=circle:r=0.05;tibia=line:half_length=0.001"], "contact.tibia",
+     "covering the contact's excursion"),
+    (["--knee", "flat:r2=0.05", "--slide", "1.5"], "--slide", "[0, 1]"),
+    (["--knee", "flat:r2=0.05", "--slide", "-0.1"], "--slide", "[0, 1]"),
+    (["--knee", "circle:r1=0.05,r2=0.05", "--slide", "nan"], "--slide", "[0, 1]"),
+    (["--knee", "profile:femur=circle:r=0.05;tibia=line;slide=2"], "--knee slide", "[0, 1]"),
+    (["--knee", "flat:r2=0.05", "--knee-ratio", "0"], "--knee-ratio", "[0.05, 20]"),
+    (["--knee", "points:file=missing.csv"], "points.file", "a CSV file"),
+    (["--knee", "points:file=malformed.csv"], "points.file", "a CSV file"),
+    (["--knee", "points:file=header.csv"], "points.file", "header x_m,z_m"),
+    (["--knee", "points:file=binary.csv"], "points.file", "a CSV file"),
+    (["--knee", "points:file=empty.csv"], "points.source", "at least 6"),
+    (["--knee", "points:file=coarse.csv"], "points.source", "fine enough"),
+    (["--knee", "points:file=inflection.csv"], "points.source", "convex"),
+    (["--knee", "points:file=loop.csv"], "points.source", "does not cross itself"),
+    (["--knee", "arcs:radii=0.3/0.01/0.3,angles=-2.5/-2.2/2.2/2.5"], "arcs.angles_rad",
+     "do not cross themselves"),
+    (["--knee", "profile:femur=line;tibia=line"], "knee", "curved"),
+    (["--knee", "hexagon"], "--knee", "flat:r2=R"),
+]
+
+
+@pytest.mark.parametrize("command", [
+    ["optimize", "--speed", "0.5", "--quiet", "--out", "out.json"],
+    ["urdf", "--out", "out.json"],
+], ids=["optimize", "urdf"])
+@pytest.mark.parametrize("knee, field, valid", BAD_KNEES,
+                         ids=[" ".join(k[1:]) for k, _, _ in BAD_KNEES])
+def test_bad_knee_is_one_line_exit_2_nothing_written(command, knee, field, valid, tmp_path,
+                                                     monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    _knee_inputs(tmp_path)
+    earlier = b'{"earlier": "results"}\n'
+    (tmp_path / "out.json").write_bytes(earlier)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    assert main(command + knee) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err and err.startswith("rollingknee: ")
+    assert f"{field} = " in err and valid in err, err
+    assert (tmp_path / "out.json").read_bytes() == earlier  # untouched
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing else written
+
+
+def test_info_describes_a_profiled_knee(capsys):
+    spec = "profile:femur=ellipse:a=0.06,b=0.04;tibia=circle:r=0.1;slide=0.5"
+    assert main(["info", "--knee", spec]) == 0
+    out = capsys.readouterr().out
+    lines = {line.split()[0]: line for line in out.splitlines() if line.startswith("  ")}
+    assert "ellipse:a=0.06,b=0.04" in lines["femur"] and "k(0) = 11.11 1/m" in lines["femur"]
+    assert "circle:r=0.1" in lines["tibia"] and "radius 0.1 m" in lines["tibia"]
+    assert "κ = 0.5" in lines["slide"]
+    assert "n = dθ/dφ = 0.6897 (default" in lines["ratio"]  # 11.11/(11.11 + 0.5·10)
+    assert "φ ∈ [0, 2.5] rad" in lines["flexion"] and "θ = n φ ∈ [0, 1.724] rad" in (
+        lines["flexion"])
+    assert "nq = 13, nv = 13" in out and "left_knee_pitch" in out
+    assert main(["info", "--knee", "flat:r2=0.05", "--knee-ratio", "0.8"]) == 0
+    out = capsys.readouterr().out
+    assert "n = dθ/dφ = 0.8000 (given; the default would be 1)" in out and ": flat" in out
+
+
+def test_urdf_of_a_points_knee_needs_no_csv(tmp_path, params, monkeypatch, capsys):
+    """``urdf --knee points:file=...``: the URDF alone rebuilds the knee once the CSV is gone;
+    ``info`` names the file and its points."""
+    import numpy as np
+
+    from rollingknee.knee import parse_knee
+    from rollingknee.robot.biped import Biped
+
+    monkeypatch.chdir(tmp_path)
+    th = np.linspace(-2.9, 1.0, 80)
+    rows = zip((0.05 * np.sin(th)).tolist(), (0.035 * (1.0 - np.cos(th))).tolist())
+    (tmp_path / "c.csv").write_text("x_m,z_m\n" + "\n".join(f"{x!r},{z!r}" for x, z in rows))
+    assert main(["info", "--knee", "points:file=c.csv"]) == 0
+    assert "c.csv (80 points" in capsys.readouterr().out
+    assert main(["urdf", "--knee", "points:file=c.csv", "--slide", "0.9", "--out", "k.urdf"]) == 0
+    knee = parse_knee("points:file=c.csv", slide=0.9)
+    (tmp_path / "c.csv").unlink()
+    biped = Biped.from_urdf_xml((tmp_path / "k.urdf").read_text(encoding="utf-8"), params)
+    assert biped.knee == knee and biped.model.nq == 13

@@ -177,3 +177,48 @@ def test_load_gait_validates(gait_path, tmp_path):
         assert "\n" not in str(err.value) and name in str(err.value)
     with pytest.raises(GaitFileError, match="no such"):
         load_gait(tmp_path / "absent.json")
+
+
+def _points_gait_file(folder, params):
+    """A gait file (the initial step, not optimized) of a knee whose femur is a points CSV,
+    the CSV deleted once the file is written; returns (path, the knee, the step's criterion)."""
+    from rollingknee import Biped, GaitProblem
+    from rollingknee.gait.file import save_gait
+    from rollingknee.knee import parse_knee
+    from rollingknee.optim.result import OptimizationResult
+
+    th = np.linspace(-2.9, 1.0, 80)
+    xz = np.stack([0.05 * np.sin(th), 0.035 * (1.0 - np.cos(th))], axis=1)
+    csv = folder / "condyle.csv"
+    csv.write_text("x_m,z_m\n" + "\n".join(f"{x!r},{z!r}" for x, z in xz.tolist()) + "\n")
+    knee = parse_knee(f"profile:femur=points:file={csv};tibia=line;slide=0.8")
+    problem = GaitProblem(Biped.from_params(params, knee=knee), 0.5, n_samples=41)
+    ev = problem.evaluate(problem.initial_parameters())
+    assert ev.ok
+    result = OptimizationResult(ev, "none", 1, 0, 0.0, 0, 1, False)
+    path = save_gait(result, folder / "points_gait.json")
+    csv.unlink()
+    return path, knee, ev.criterion
+
+
+def test_a_points_knee_gait_file_is_self_contained(tmp_path, params):
+    """The file alone rebuilds the knee, the model and the step, the CSV gone: knee_profile
+    holds the points, the URDF's element the same knee."""
+    from rollingknee import GaitProblem
+    from rollingknee.knee import knee_from_dict
+    from rollingknee.robot.biped import Biped
+
+    path, knee, criterion = _points_gait_file(tmp_path, params)
+    g = load_gait(path)
+    assert len(g["knee_profile"]["femur_points_m"]) == 80
+    assert g.knee == knee and knee_from_dict(g["knee_profile"]) == knee
+    biped = g.biped()
+    assert biped.knee == knee and biped.model.nq == 13
+    assert Biped.from_urdf_xml(g["urdf_xml"], g.robot).knee == knee  # from the element alone
+    again = GaitProblem(biped, 0.5, n_samples=41).evaluate(np.asarray(g["params"]))
+    assert again.criterion == criterion
+    legacy = json.loads(path.read_text())
+    del legacy["knee_profile"]  # a reader that only has the URDF
+    from rollingknee.gait.file import file_knee
+
+    assert file_knee(legacy) == knee

@@ -160,7 +160,9 @@ def test_stick_points_geometry(gait):
 
 def test_stick_diagram_draws_each_instant_with_knee_circles(gait):
     fig = fig_stick_diagram(gait, instants=7)
+    assert len(fig.axes) == 2  # the diagram and its colour bar: no knee close-ups for circles
     ax = fig.axes[0]
+    assert not [ln for ln in ax.lines if (ln.get_gid() or "").endswith("profile_0")]
     trunks = [ln for ln in ax.lines if ln.get_linewidth() == 3.0]
     assert len(trunks) == 7
     circles = [c for c in ax.patches if type(c).__name__ == "Circle"]

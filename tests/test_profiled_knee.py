@@ -230,3 +230,32 @@ def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)
     first = sim.events[0]
     np.testing.assert_allclose(first["impulse"], gait.impact["impulse"], rtol=1e-6, atol=1e-8)
+
+
+def test_roll_slide_as_a_function_of_flexion(params, rng):
+    """κ(φ) given as a table: the spelling round-trips, the contact map follows it (the slip
+    velocity is (1 − κ(φ)) times the contact's speed along the femur), and the closed-form
+    torques still equal the sole Jacobian's."""
+    from rollingknee.knee import knee_from_dict, parse_knee
+
+    knee = parse_knee("circle:r1=0.05,r2=0.05", slide="0:1/1.2:0.4/2.5:0.2")
+    assert isinstance(knee, ProfiledKnee) and knee.slide == ((0.0, 1.0), (1.2, 0.4), (2.5, 0.2))
+    assert parse_knee(knee.spec) == knee and knee_from_dict(knee.to_dict()) == knee
+    assert knee.ratio == pytest.approx(0.5)  # κ(0) = 1: the circles' ρ
+    contact = knee.contact_map(params.thigh_length_m, params.tibia_length_m)
+    for phi in (0.3, 1.2, 2.0):
+        h = 1e-6
+        s = contact.arc_lengths(np.array([phi - h, phi + h]))
+        ds_f, ds_t = (s[1] - s[0]) / (2 * h)
+        kappa = float(knee.roll_slide.value(phi))
+        assert ds_t == pytest.approx(kappa * ds_f, rel=1e-6)
+    biped = Biped.from_params(params, knee=knee)
+    theta = rng.uniform(-0.3, 0.3, (3, 6))
+    theta[:, [1, 4]] = np.abs(theta[:, [1, 4]]) + 0.2
+    q, v, a = kin.pinocchio_state(biped, "right", theta, rng.normal(size=(3, 6)),
+                                  rng.normal(size=(3, 6)))
+    fast = single_support(biped, "right", q, v, a)
+    ref = single_support(biped, "right", q, v, a, method="jacobian")
+    np.testing.assert_allclose(fast.torque, ref.torque, atol=1e-8)
+    with pytest.raises(ParameterError, match="--slide"):
+        parse_knee("flat:r2=0.05", slide="0:1/0:0.5")

@@ -150,3 +150,50 @@ def test_urdf_for_names_with_double_dash(params):
     p = dataclasses.replace(params, name="hydroid--v2", source="/x/hydroid--r1-30mm.toml")
     xml = urdf_xml(p, rolling=True)
     assert pin.buildModelFromXML(xml, mimic=True).nq == 9
+
+
+# -- a profiled knee's extension element ------------------------------------------------------
+def _without_profile_element(xml: str) -> str:
+    root = etree.fromstring(xml.encode())
+    (element,) = root.findall(f"{{{rk_urdf.KNEE_PROFILE_NS}}}{rk_urdf.KNEE_PROFILE_TAG}")
+    root.remove(element)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8").decode()
+
+
+@pytest.mark.parametrize("spec", ["flat:r2=0.05", "ellipse:a=0.06,b=0.04",
+                                  "profile:femur=circle:r=0.05;tibia=circle:r=0.05;slide=0.5"])
+def test_urdf_tools_ignore_the_knee_profile_element(params, spec):
+    """Pinocchio and yourdfpy load the URDF with the element as without it: the same joints,
+    nq, nv, frames and masses; yourdfpy validates it."""
+    from rollingknee.knee import parse_knee
+
+    xml = urdf_xml(params, knee=parse_knee(spec))
+    bare = _without_profile_element(xml)
+    assert "knee_profile" in xml and "knee_profile" not in bare.split("-->", 1)[1]
+    for mimic in (True, False):
+        a, b = pin.buildModelFromXML(xml, mimic=mimic), pin.buildModelFromXML(bare, mimic=mimic)
+        assert (a.nq, a.nv) == (b.nq, b.nv) == (13, 13)
+        assert list(a.names) == list(b.names)
+        assert [f.name for f in a.frames] == [f.name for f in b.frames]
+        assert [i.mass for i in a.inertias] == [i.mass for i in b.inertias]
+        assert abs(sum(i.mass for i in a.inertias) - 45.0) < 1e-9
+    ours, theirs = _yourdfpy(xml), _yourdfpy(bare)
+    assert ours.validate()
+    assert set(ours.link_map) == set(theirs.link_map) and set(ours.joint_map) == set(
+        theirs.joint_map)
+    assert ours.actuated_joint_names == theirs.actuated_joint_names
+    assert [lk.inertial.mass for lk in ours.robot.links if lk.inertial] == [
+        lk.inertial.mass for lk in theirs.robot.links if lk.inertial]
+
+
+@pytest.mark.parametrize("rolling", [True, False], ids=["rolling", "revolute"])
+def test_shipped_files_still_load_without_a_knee_element(rolling, params):
+    """The circular and revolute URDFs carry no element: today's mimic files, read as before."""
+    from rollingknee.robot.biped import Biped
+
+    xml = _shipped(rolling).read_text(encoding="utf-8")
+    assert "knee_profile" not in xml
+    biped = Biped.from_urdf_xml(xml, params, rolling=None if rolling else False)
+    assert biped.model.nq == 9 and biped.knee.legacy_name == ("rolling" if rolling else "revolute")
+    if rolling:
+        assert biped.knee == Biped.from_params(params).knee  # the robot file's circles

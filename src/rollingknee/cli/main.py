@@ -74,8 +74,9 @@ def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
             "--revolute", action="store_true", help="plain hinge knee (= --knee revolute)"
         )
         p.add_argument("--knee", default=None, metavar="SPEC", help=_knee_help())
-        p.add_argument("--slide", type=float, default=None, metavar="K",
-                       help="roll-slide ratio κ in [0, 1] of a rolling knee (1: rolling "
+        p.add_argument("--slide", default=None, metavar="K",
+                       help="roll-slide ratio κ in [0, 1] of a rolling knee, or a table "
+                            "PHI:K/PHI:K/... of κ at flexions φ [rad] (1: rolling "
                             "without slip; 0: pure sliding); takes the general path")
         p.add_argument("--knee-ratio", type=float, default=None, metavar="N",
                        help="transmission n = dθ/dφ of the knee motor on the flexion (default: "
@@ -94,7 +95,7 @@ def _optimizer_help() -> str:
 
     return "; ".join(f"{n}: {BACKENDS[n].description}" + (" (default)" if n == DEFAULT_OPTIMIZER
                                                           else "") for n in BACKENDS) + (
-        "; a profiled knee's default is slsqp-fd (no exact derivatives yet)")
+        "; a profiled knee's derivatives are central differences (no exact ones yet)")
 
 
 # -- commands -------------------------------------------------------------------------------------
@@ -113,6 +114,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         f"ground       friction coefficient μ = {p.friction_coefficient:g} (friction cones Ψ10-11)",
         f"knee         {biped.knee.label} (--knee {biped.knee.spec}), transmission ratio "
         f"ρ = dθ/dφ = {biped.knee_ratio:.4f}",
+        *_knee_details(biped),
         f"segments     trunk {p.trunk.mass_kg:g} kg, thigh {p.thigh.mass_kg:g} kg, "
         f"shank {p.shank.mass_kg:g} kg, foot {p.foot.mass_kg:g} kg",
         f"model        nq = {biped.model.nq}, nv = {biped.model.nv}",
@@ -130,6 +132,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
     ]
     print("\n".join(lines))
     return 0
+
+
+def _knee_details(biped) -> list[str]:
+    """The knee's own description lines (a profiled knee's profiles, κ, n, flexion range)."""
+    details = getattr(biped.knee, "info_lines", None)
+    if details is None:
+        return []
+    p = biped.params
+    return [f"  {name:<11s}{text}" for name, text in details(p.thigh_length_m, p.tibia_length_m)]
 
 
 def _cmd_urdf(args: argparse.Namespace) -> int:

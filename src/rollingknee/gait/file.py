@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
-from ..errors import GaitFileError, ParameterError
+from ..errors import GaitFileError, ParameterError, UrdfError
 from ..io import atomic_write_json, read_json
 from ..knee import KneeProfile, knee_from_dict, parse_knee
 from ..robot.biped import GRAVITY, Biped
@@ -140,6 +140,8 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         },
         "optimizer": {
             "name": result.optimizer,
+            #: how the derivative backends got their gradients ("exact" or "central differences")
+            "derivatives": ev.problem.derivative_method,
             "evaluations": result.evaluations,
             "iterations": result.iterations,
             "wall_time_s": result.wall_time_s,
@@ -248,7 +250,7 @@ def gait_from_document(p: Path, doc: Any) -> GaitFile:
         raise GaitFileError(f"{p}: missing field(s) {', '.join(missing)}")
     try:
         file_knee(doc)
-    except ParameterError as exc:
+    except (ParameterError, UrdfError) as exc:
         raise GaitFileError(f"{p}: {exc}") from None
     samples: dict[str, np.ndarray] = {}
     n = None
@@ -293,9 +295,18 @@ def as_gait(gait: GaitFile | str | os.PathLike, purpose: str = "use") -> GaitFil
 
 
 def file_knee(doc: dict[str, Any]) -> KneeProfile:
-    """The knee of a gait document: ``knee_profile``, else the legacy ``knee``/``r1``/``r2``."""
+    """The knee of a gait document: ``knee_profile`` (self-contained: a points curve's points
+    are in it, ``*_points_m``, so no CSV file is read; files written before they were read
+    it), else the knee its ``urdf_xml`` carries (``<rollingknee:knee_profile>``), else the
+    legacy ``knee``/``r1``/``r2``."""
     if "knee_profile" in doc:
         return knee_from_dict(doc["knee_profile"])
+    if isinstance(doc.get("urdf_xml"), str):
+        from ..robot.urdf import knee_profile_from_urdf
+
+        carried = knee_profile_from_urdf(doc["urdf_xml"])  # UrdfError if broken
+        if carried is not None:
+            return carried
     radii = (float(doc.get("r1", 0.0)), float(doc.get("r2", 0.0)))
     return parse_knee(str(doc.get("knee")), default_radii=radii)
 

@@ -20,11 +20,12 @@ either, take the general path too.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 from ..errors import ParameterError
 from .circular import CircularRolling
-from .curves import CURVE_KINDS, Line, ProfileCurve, parse_curve
+from .curves import CURVE_KINDS, Circle, Line, ProfileCurve, parse_curve
 from .profile import (
     KNEE_JOINT_AXES,
     MAX_KNEE_FLEXION_RAD,
@@ -33,7 +34,7 @@ from .profile import (
     KneeSurface,
     LegGeometry,
 )
-from .profiled import ProfiledKnee
+from .profiled import RATIO_RANGE, ProfiledKnee, slide_law
 from .revolute import Revolute
 
 __all__ = [
@@ -73,21 +74,31 @@ def kinds_text() -> str:
 
 
 def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
-               slide: float | None = None, ratio: float | None = None) -> KneeProfile:
+               slide: Any = None, ratio: float | None = None) -> KneeProfile:
     """A knee from its CLI spelling: ``revolute``, ``circle:r1=0.05,r2=0.05`` [m], or a profiled
     knee (module docstring); ``slide`` κ ∈ [0, 1] and ``ratio`` n (the knee motor's
     transmission) make it a :class:`ProfiledKnee`.
 
     ``circle`` (or ``rolling``) without arguments takes ``default_radii`` (the robot file's r1,
-    r2).  Bad input raises :class:`~rollingknee.errors.ParameterError` naming the valid kinds.
+    r2).  Bad input raises :class:`~rollingknee.errors.ParameterError` naming the valid kinds,
+    or the option (``--slide``, ``--knee-ratio``, ``--knee slide``, ``--knee femur
+    ellipse.a_m``, ...) and its valid range.
     """
+    slide = None if slide is None else slide_law(slide, "--slide")
+    ratio = _option("--knee-ratio", ratio, RATIO_RANGE, "a transmission ratio n")
     text = str(spec).strip()
     kind, _, rest = text.partition(":")
     kind = _LEGACY.get(kind, kind)
     if kind not in KNEE_KINDS:
         if kind not in (*PROFILED_KINDS, *CURVE_KINDS):
             raise ParameterError("--knee", spec, f"one of {kinds_text()}")
-        return _profiled(kind, rest, spec, slide, ratio)
+        with warnings.catch_warnings():  # a profile that overflows is refused, not warned of
+            warnings.simplefilter("error", RuntimeWarning)
+            try:
+                return _profiled(kind, rest, spec, slide, ratio)
+            except (RuntimeWarning, ArithmeticError) as exc:
+                raise ParameterError("--knee", spec, "profile sizes of a knee, in metres (the "
+                                     f"curve does not compute: {exc})") from None
     knee = _circle_or_hinge(kind, rest, spec, default_radii)
     if (slide is None and ratio is None) or not isinstance(knee, CircularRolling):
         if slide is not None or ratio is not None:
@@ -100,7 +111,7 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
 PROFILED_KINDS = ("flat", "profile")
 
 
-def _profiled(kind: str, rest: str, spec: str, slide: float | None,
+def _profiled(kind: str, rest: str, spec: str, slide: Any,
               ratio: float | None) -> ProfiledKnee:
     """``flat:r2=R``, ``profile:femur=C;tibia=C[;slide=K][;ratio=N]`` or a femur curve."""
     options = {"slide": 1.0 if slide is None else slide, "ratio_n": ratio}
@@ -108,33 +119,58 @@ def _profiled(kind: str, rest: str, spec: str, slide: float | None,
     tibia: ProfileCurve
     if kind == "flat":
         key, _, value = rest.partition("=")
-        if key.strip() != "r2":
-            raise ParameterError("--knee", spec, "flat:r2=R (the femur radius [m])")
-        femur, tibia = parse_curve(f"circle:r={value}", "--knee"), Line()
+        radius = _float(value)
+        if key.strip() != "r2" or not math.isfinite(radius):
+            raise ParameterError("--knee", spec, "flat:r2=R (R the femur circle's radius [m])")
+        if not radius > 0.0:
+            raise ParameterError("--knee flat:r2", radius, "a femur radius > 0 [m]")
+        femur, tibia = Circle(radius), Line()
     elif kind == "profile":
         parts = dict(item.partition("=")[::2] for item in filter(None, rest.split(";")))
         if set(parts) - {"femur", "tibia", "slide", "ratio"} or not {"femur", "tibia"} <= set(
                 parts):
             raise ParameterError("--knee", spec, "profile:femur=CURVE;tibia=CURVE[;slide=K]"
                                  f"[;ratio=N], CURVE one of {', '.join(CURVE_KINDS)}")
-        femur = parse_curve(parts["femur"], "--knee femur")
-        tibia = parse_curve(parts["tibia"], "--knee tibia")
-        for key, name in (("slide", "slide"), ("ratio", "ratio_n")):
-            if key in parts:
-                options[name] = _number(parts[key], spec)
+        femur = _curve(parts["femur"], "femur")
+        tibia = _curve(parts["tibia"], "tibia")
+        if "slide" in parts:
+            options["slide"] = slide_law(parts["slide"], "--knee slide")
+        if "ratio" in parts:
+            options["ratio_n"] = _option("--knee ratio", _float(parts["ratio"]), RATIO_RANGE,
+                                         "a transmission ratio n")
     else:
-        femur, tibia = parse_curve(spec, "--knee"), Line()
+        femur, tibia = _curve(spec, "femur"), Line()
     return ProfiledKnee(femur, tibia, **options)  # type: ignore[arg-type]
 
 
-def _number(text: str, spec: str) -> float:
+def _float(text: str) -> float:
     try:
-        x = float(text)
+        return float(text)
     except ValueError:
-        x = math.nan
-    if not math.isfinite(x):
-        raise ParameterError("--knee", spec, "finite numbers for slide and ratio")
-    return x
+        return math.nan
+
+
+def _option(name: str, value: float | None, valid: tuple[float, float],
+            what: str) -> float | None:
+    """``value`` (None: not given) checked inside ``valid``, else ParameterError ``name``."""
+    if value is None:
+        return None
+    lo, hi = valid
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+    if not (ok and lo <= value <= hi):
+        raise ParameterError(name, value, f"{what} in [{lo:g}, {hi:g}]")
+    return float(value)
+
+
+def _curve(spec: str, body: str) -> ProfileCurve:
+    """The ``body``'s curve of a ``--knee`` spelling; a bad value names the option, the body
+    and the curve's field (``--knee tibia circle.radius_m = 0.0 is invalid; ...``)."""
+    try:
+        return parse_curve(spec, f"--knee {body}")
+    except ParameterError as exc:
+        if exc.field.startswith("--knee"):
+            raise
+        raise ParameterError(f"--knee {body} {exc.field}", exc.value, exc.valid) from None
 
 
 def _circle_or_hinge(kind: str, rest: str, spec: str,

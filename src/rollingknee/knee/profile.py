@@ -38,11 +38,96 @@ MAX_KNEE_FLEXION_RAD = 2.5
 
 @dataclass(frozen=True)
 class KneeSurface:
-    """A contact surface to draw: a circle of ``radius_m`` [m] centred on a body's point."""
+    """A contact surface a drawing shows, attached to ``body`` ("femur" or "tibia").
+
+    Its frame is the body's knee end: on the femur the point ``LegGeometry.femur_m`` below the
+    hip on the femur axis (C2 for the circles, the femur end E2 for a profiled knee), with the
+    femur's axes (x forward, z up the femur toward the hip); on the tibia the tibia's own frame
+    (origin C1, or the tibia end E1; z up the tibia toward the knee).  Two forms:
+
+    * a circle of ``radius_m`` [m] centred on the frame's origin, ``point`` "C2" (the femur
+      cylinder's centre) or "C1" (the tibia cylinder's): the circular knee;
+    * a profile, ``point`` "E2" or "E1": the polyline ``polyline_m`` of (x, z) points [m] in
+      the body's end frame (:mod:`rollingknee.knee.curves.curve`), the points of ``curve`` (a
+      :class:`~rollingknee.knee.curves.ProfileCurve`) at the increasing arc lengths ``arc_m``
+      [m]: :meth:`profile` samples the part of the curve the contact sweeps, plus a margin.
+      :meth:`points` adds vertices (e.g. the contact point at the drawn instant).
+
+    ``label`` says what it is, for a legend (e.g. ``femur profile ellipse:a=0.06,b=0.04``).
+    """
 
     body: str  #: "femur" or "tibia"
-    point: str  #: "C2" (femur centre) or "C1" (tibia centre)
-    radius_m: float
+    point: str  #: "C2" / "C1" (a circle's centre) or "E2" / "E1" (a profile's end frame)
+    radius_m: float | None = None  #: a circle's radius [m]; None for a profile
+    polyline_m: tuple[tuple[float, float], ...] = ()  #: a profile's (x, z) points [m]
+    arc_m: tuple[float, ...] = ()  #: the arc length [m] of each point on ``curve``
+    label: str = ""
+    curve: Any = field(default=None, compare=False, repr=False)  #: the profile's curve
+
+    #: Points a profile is sampled at (uniform in arc length, plus the curve's breakpoints).
+    SAMPLES: ClassVar[int] = 121
+    #: Share of the swept arc length a profile drawing adds at each end [-], and its least
+    #: value [m] (a tibia that only slides, κ = 0, sweeps no length of itself).
+    MARGIN: ClassVar[float] = 0.1
+    MIN_MARGIN_M: ClassVar[float] = 0.01
+
+    def __post_init__(self) -> None:
+        from ..errors import ParameterError
+
+        if self.body not in ("femur", "tibia"):
+            raise ParameterError("surface.body", self.body, '"femur" or "tibia"')
+        if self.radius_m is not None:
+            r = self.radius_m
+            if self.polyline_m or not (isinstance(r, (int, float)) and math.isfinite(r)
+                                       and r > 0):
+                raise ParameterError("surface.radius_m", r, "a circle's radius > 0 [m] (and no "
+                                     "polyline)")
+            return
+        poly = tuple((float(x), float(z)) for x, z in self.polyline_m)
+        arc = tuple(float(s) for s in self.arc_m)
+        ok = len(poly) >= 2 and len(arc) == len(poly) and all(
+            math.isfinite(v) for xz in poly for v in xz)
+        if not ok or np.any(np.diff(arc) <= 0):
+            raise ParameterError("surface.polyline_m", len(poly), "a circle's radius, or >= 2 "
+                                 "finite (x, z) points at as many increasing arc lengths")
+        object.__setattr__(self, "polyline_m", poly)
+        object.__setattr__(self, "arc_m", arc)
+
+    @property
+    def is_circle(self) -> bool:
+        """True for a circle (``radius_m``), False for a profile (``polyline_m``)."""
+        return self.radius_m is not None
+
+    def points(self, arc_m: Any = ()) -> Any:
+        """A profile's polyline as an (n, 2) array [m] in its frame, with vertices added at the
+        arc lengths ``arc_m`` [m] (points of ``curve``, in arc-length order): a drawing that
+        passes exactly through the contact point."""
+        if self.is_circle:
+            raise ValueError("a circle surface has no polyline")
+        extra = np.ravel(np.asarray(arc_m, dtype=float))
+        if extra.size == 0:
+            return np.array(self.polyline_m)
+        if self.curve is None:
+            raise ValueError("the surface has no curve to add points of")
+        return np.asarray(self.curve.point(np.union1d(self.arc_m, extra), self.body))
+
+    @classmethod
+    def profile(cls, curve: Any, body: str, point: str, swept_m: Any,
+                label: str = "") -> KneeSurface:
+        """The drawing of ``curve`` on ``body`` over the arc lengths [m] ``swept_m`` (any values
+        whose min and max are the ends the contact reaches), widened at each end by
+        :attr:`MARGIN` of that length (at least :attr:`MIN_MARGIN_M`) within the curve's
+        range: :attr:`SAMPLES` points uniform in arc length, plus the curve's breakpoints."""
+        s = np.asarray(swept_m, dtype=float)
+        lo, hi = float(s.min()), float(s.max())
+        margin = max(cls.MARGIN * (hi - lo), cls.MIN_MARGIN_M)
+        s_min, s_max = curve.s_range
+        lo, hi = max(lo - margin, s_min), min(hi + margin, s_max)
+        arc = np.linspace(lo, hi, cls.SAMPLES)
+        arc = np.union1d(arc, [b for b in curve.breakpoints if lo < b < hi])
+        xz = np.asarray(curve.point(arc, body))
+        return cls(body, point, None, tuple(map(tuple, xz.tolist())), tuple(arc.tolist()),
+                   label, curve)
 
 
 #: URDF joint kinds of a knee chain: (URDF type, axis).
@@ -209,7 +294,10 @@ class KneeProfile(ABC):
 
     @abstractmethod
     def surfaces(self) -> tuple[KneeSurface, ...]:
-        """The contact surfaces a drawing shows (none for a hinge)."""
+        """The contact surfaces a drawing shows, in the frames :class:`KneeSurface` describes:
+        none for a hinge, circles for the circular knee (the femur's at C2, the tibia's at C1),
+        the two profiles' polylines for a profiled knee (the femur's in the femur end frame
+        E2, the tibia's in the tibia frame E1, over the part the contact sweeps)."""
 
     @abstractmethod
     def urdf_joints(self, femur_m: float, rod_m: float) -> tuple[KneeJoint, ...]:

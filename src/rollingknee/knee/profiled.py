@@ -21,29 +21,37 @@ prismatic z, revolute pitch from E2 to E1), loaded without mimic and reduced thr
 
 from __future__ import annotations
 
-import math
+import itertools
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ..errors import InvalidStepError, ParameterError
-from .contact_map import ContactMap, RollSlide
-from .curves import Circle, Line, ProfileCurve, parse_curve
+from .contact_map import PHI_RANGE_RAD, ContactMap, RollSlide
+from .curves import Circle, Line, Points, ProfileCurve, parse_curve
 from .offset_table import OffsetTable
-from .profile import KneeJoint, KneeProfile, KneeSurface, LegGeometry
+from .profile import MAX_KNEE_FLEXION_RAD, KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
-__all__ = ["ProfiledKnee", "offsets"]
+__all__ = ["RATIO_RANGE", "SLIDE_RANGE", "ProfiledKnee", "offsets", "slide_law"]
+
+#: The roll–slide ratios κ a profiled knee takes (1: rolling without slip, 0: sliding on one
+#: point of the tibia).
+SLIDE_RANGE = (0.0, 1.0)
+#: The transmission ratios n = dθ/dφ a profiled knee accepts.
+RATIO_RANGE = (0.05, 20.0)
 
 
 @dataclass(frozen=True)
 class ProfiledKnee(KneeProfile):
-    """``femur`` profile on ``tibia`` profile, roll–slide ratio ``slide`` κ ∈ [0, 1] (constant),
+    """``femur`` profile on ``tibia`` profile, roll–slide ratio ``slide`` κ ∈ [0, 1]: a constant,
+    or a function of the flexion given as (φ [rad], κ) pairs, interpolated by a monotone cubic
+    (PCHIP: C1, within the given values) and held constant beyond the first and last φ;
     transmission ``ratio_n`` n = dθ/dφ (None: the default of the module docstring)."""
 
     femur: ProfileCurve
     tibia: ProfileCurve
-    slide: float = 1.0
+    slide: float | tuple[tuple[float, float], ...] = 1.0
     ratio_n: float | None = None
     kind: ClassVar[str] = "profile"
     legacy_name: ClassVar[str] = "rolling"
@@ -54,18 +62,37 @@ class ProfiledKnee(KneeProfile):
         for name in ("femur", "tibia"):
             if not isinstance(getattr(self, name), ProfileCurve):
                 raise ParameterError(f"knee.{name}", getattr(self, name), "a profile curve")
-        RollSlide(self.slide)  # κ in [0, 1]
-        object.__setattr__(self, "slide", float(self.slide))
+        object.__setattr__(self, "slide", slide_law(self.slide, "knee.slide"))
         if self.ratio_n is not None:
             n = self.ratio_n
-            if not (isinstance(n, (int, float)) and math.isfinite(n) and 0.05 <= n <= 20.0):
-                raise ParameterError("knee.ratio_n", n, "a transmission ratio in [0.05, 20]")
+            lo, hi = RATIO_RANGE
+            if not (isinstance(n, (int, float)) and not isinstance(n, bool) and lo <= n <= hi):
+                raise ParameterError("knee.ratio_n", n, f"a transmission ratio n in [{lo:g}, "
+                                     f"{hi:g}]")
             object.__setattr__(self, "ratio_n", float(n))
         kf, kt = float(self.femur.curvature(0.0)), float(self.tibia.curvature(0.0))
         if not kf > 0.0:
             raise ParameterError("knee", self.spec, "a femur profile curved at the straight knee "
                                  "(k_f(0) > 0)")
-        self._cache["default_ratio"] = kf / (kf + self.slide * kt)  # asked per evaluation
+        kappa0 = float(self.roll_slide.value(0.0))
+        self._cache["default_ratio"] = kf / (kf + kappa0 * kt)  # asked per evaluation
+
+    @property
+    def roll_slide(self) -> RollSlide:
+        """κ(φ) as the contact map takes it (a table is extended flat beyond its ends)."""
+        if isinstance(self.slide, float):
+            return RollSlide(self.slide)
+        phi, kappa = (np.array(x) for x in zip(*self.slide))
+        lo, hi = PHI_RANGE_RAD
+        phi = np.concatenate([[min(lo, phi[0] - 1.0)], phi, [max(hi, phi[-1] + 1.0)]])
+        return RollSlide((phi, np.concatenate([[kappa[0]], kappa, [kappa[-1]]])))
+
+    @property
+    def slide_text(self) -> str:
+        """κ as spelled: ``0.3``, or ``PHI:K/PHI:K/...`` for a table (exact numbers)."""
+        if isinstance(self.slide, float):
+            return repr(self.slide)
+        return "/".join(f"{p!r}:{k!r}" for p, k in self.slide)
 
     @property
     def default_ratio(self) -> float:
@@ -84,7 +111,7 @@ class ProfiledKnee(KneeProfile):
         """The contact map of these profiles on segments l2, l1 [m] (built once per lengths)."""
         key = (float(thigh_length_m), float(tibia_length_m))
         if key not in self._cache:
-            self._cache[key] = ContactMap(self.femur, self.tibia, self.slide,
+            self._cache[key] = ContactMap(self.femur, self.tibia, self.roll_slide,
                                          femur_length_m=key[0], tibia_length_m=key[1])
         return self._cache[key]
 
@@ -101,7 +128,19 @@ class ProfiledKnee(KneeProfile):
         return radius(self.tibia), radius(self.femur)
 
     def surfaces(self) -> tuple[KneeSurface, ...]:
-        return ()
+        """The femur profile in the femur end frame E2 and the tibia profile in the tibia end
+        frame E1, each over the arc lengths its contact point sweeps on the contact map's
+        flexion range (:data:`~rollingknee.knee.contact_map.PHI_RANGE_RAD`), with a margin
+        (:meth:`KneeSurface.profile`).  The arc lengths do not depend on the segment lengths:
+        a map already built for a leg serves."""
+        contact = next((m for m in self._cache.values() if isinstance(m, ContactMap)), None)
+        if contact is None:
+            contact = ContactMap(self.femur, self.tibia, self.roll_slide)
+        swept = contact.arc_lengths(np.array(contact.phi_range_rad))  # rows φ lo, hi
+        return (KneeSurface.profile(self.femur, "femur", "E2", swept[:, 0],
+                                    f"femur profile {self.femur.label}"),
+                KneeSurface.profile(self.tibia, "tibia", "E1", swept[:, 1],
+                                    f"tibia profile {self.tibia.label}"))
 
     def urdf_joints(self, femur_m: float, rod_m: float) -> tuple[KneeJoint, ...]:
         return (
@@ -114,19 +153,33 @@ class ProfiledKnee(KneeProfile):
         return {"C2": f"{side}_knee_x_link", "C1": f"{side}_tibia"}
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "femur": self.femur.spec, "tibia": self.tibia.spec,
-                "slide": self.slide, "ratio_n": self.ratio_n}
+        """``{"kind": "profile", "femur": SPEC, "tibia": SPEC, "slide": κ, "ratio_n": n or
+        None}`` with each curve's CLI spelling, plus ``"femur_points_m"`` / ``"tibia_points_m"``
+        ([[x, z], ...] [m], as given) for a :class:`~rollingknee.knee.curves.Points` curve: the
+        document is self-contained, :meth:`from_dict` rebuilds the identical curve without its
+        CSV file (whose name the spelling keeps, for the record)."""
+        out: dict[str, Any] = {"kind": self.kind}
+        for name in ("femur", "tibia"):
+            curve = getattr(self, name)
+            out[name] = _curve_spec(curve)
+        slide = self.slide if isinstance(self.slide, float) else [list(x) for x in self.slide]
+        out.update(slide=slide, ratio_n=self.ratio_n)
+        for name in ("femur", "tibia"):
+            curve = getattr(self, name)
+            if isinstance(curve, Points):
+                out[f"{name}_points_m"] = [list(xz) for xz in curve.points_m]
+        return out
 
     @property
     def spec(self) -> str:
-        text = f"profile:femur={self.femur.spec};tibia={self.tibia.spec}"
+        text = f"profile:femur={_curve_spec(self.femur)};tibia={_curve_spec(self.tibia)}"
         if self.slide != 1.0:
-            text += f";slide={self.slide:g}"
-        return text + (f";ratio={self.ratio_n:g}" if self.ratio_n is not None else "")
+            text += f";slide={self.slide_text}"  # exact: the spelling round-trips
+        return text + (f";ratio={self.ratio_n!r}" if self.ratio_n is not None else "")
 
     @property
     def label(self) -> str:
-        slide = "" if self.slide == 1.0 else f", roll-slide {self.slide:g}"
+        slide = "" if self.slide == 1.0 else f", roll-slide {self._slide_short}"
         return (f"profiled knee: femur {self.femur.label} on tibia {self.tibia.label}{slide}, "
                 f"transmission n = {self.ratio:.4g}")
 
@@ -134,10 +187,52 @@ class ProfiledKnee(KneeProfile):
     def drawing_legend(self) -> str:
         return "profiled knee: the femur and tibia profiles in contact"
 
+    def info_lines(self, thigh_length_m: float, tibia_length_m: float) -> list[tuple[str, str]]:
+        """(name, text) lines describing the knee on segments l2, l1 [m] (``rollingknee info``):
+        each profile, κ, n, and the flexion range with what the contact sweeps of each
+        profile."""
+        contact = self.contact_map(thigh_length_m, tibia_length_m)
+        hi = MAX_KNEE_FLEXION_RAD
+        swept = contact.arc_lengths(np.array([hi, 0.0]))  # s decreases with φ
+        lines = []
+        for i, name in enumerate(("femur", "tibia")):
+            curve = getattr(self, name)
+            lo_s, hi_s = float(swept[0, i]) + 0.0, float(swept[1, i]) + 0.0  # no -0
+            text = curve.label + (f" ({len(curve.points_m)} points, C2 cubic spline)"
+                                  if isinstance(curve, Points) else "")
+            k_const = curve.constant_curvature
+            if k_const == 0.0:
+                text += ": flat"
+            elif k_const is not None:
+                text += f": curvature k = {k_const:.4g} 1/m (radius {1.0 / k_const:.4g} m)"
+            else:
+                k = curve.curvature(np.linspace(lo_s, hi_s, 201)) if hi_s > lo_s else np.array(
+                    [curve.curvature(0.0)])
+                text += (f": curvature k(0) = {float(curve.curvature(0.0)):.4g} 1/m, "
+                         f"{float(k.min()):.4g} to {float(k.max()):.4g} 1/m where it touches")
+            text += f"; the contact sweeps s ∈ [{lo_s:.4g}, {hi_s:.4g}] m of it"
+            lines.append((name, text))
+        lines.append(("slide κ", f"κ = {self._slide_short} (1: rolling without slip, 0: the "
+                                    "femur slides on one tibia point)"))
+        how = ("default k_f(0)/(k_f(0) + κ k_t(0))" if self.ratio_n is None
+               else f"given; the default would be {self.default_ratio:.4g}")
+        lines.append(("ratio n", f"n = dθ/dφ = {self.ratio:.4f} ({how})"))
+        lo_phi, hi_phi = contact.phi_range_rad
+        lines.append(("flexion", f"φ ∈ [0, {hi:g}] rad for the IGM (knee motor θ = n φ ∈ [0, "
+                                 f"{self.ratio * hi:.4g}] rad); contact map over φ ∈ "
+                                 f"[{lo_phi:g}, {hi_phi:g}] rad"))
+        return lines
+
     @property
     def short_label(self) -> str:
-        return f"{self.femur.spec} on {self.tibia.spec}" + (
-            f", κ={self.slide:g}" if self.slide != 1.0 else "")
+        return f"{_curve_spec(self.femur)} on {_curve_spec(self.tibia)}" + (
+            f", κ={self._slide_short}" if self.slide != 1.0 else "")
+
+    @property
+    def _slide_short(self) -> str:
+        if isinstance(self.slide, float):
+            return f"{self.slide:g}"
+        return "(φ:κ) " + "/".join(f"{p:g}:{k:g}" for p, k in self.slide)
 
     @property
     def file_key(self) -> str:
@@ -146,21 +241,62 @@ class ProfiledKnee(KneeProfile):
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> ProfiledKnee:
-        """Inverse of :meth:`to_dict`."""
-        return cls(parse_curve(data["femur"], "knee.femur"),
-                   parse_curve(data["tibia"], "knee.tibia"),
-                   float(data.get("slide", 1.0)), data.get("ratio_n"))
+        """Inverse of :meth:`to_dict` (a points curve from its ``*_points_m`` when present,
+        else, as in files written before they were, from its file).  A defect raises
+        :class:`~rollingknee.errors.ParameterError` naming the ``knee_profile`` field."""
+        if not isinstance(data, dict):
+            raise ParameterError("knee_profile", data, "an object with femur, tibia, slide, "
+                                 "ratio_n")
+        curves = [_curve_from_dict(data, name) for name in ("femur", "tibia")]
+        slide = data.get("slide", 1.0)
+        if isinstance(slide, str):  # a document holds a number or [[φ, κ], ...], not a spelling
+            raise ParameterError("knee_profile.slide", slide, "κ, a number in [0, 1], or a list "
+                                 "of [φ, κ] pairs")
+        slide = slide_law(slide, "knee_profile.slide")
+        ratio = data.get("ratio_n")
+        if ratio is not None and (isinstance(ratio, bool) or not isinstance(ratio, (int, float))):
+            raise ParameterError("knee_profile.ratio_n", ratio, "null (the default) or a number "
+                                 f"in [{RATIO_RANGE[0]:g}, {RATIO_RANGE[1]:g}]")
+        return cls(curves[0], curves[1], slide, ratio)
 
     @classmethod
-    def circles(cls, r1_m: float, r2_m: float, slide: float = 1.0,
+    def circles(cls, r1_m: float, r2_m: float, slide: Any = 1.0,
                 ratio_n: float | None = None) -> ProfiledKnee:
         """Femur circle r2 on tibia circle r1 [m] through the general path."""
         return cls(Circle(r2_m), Circle(r1_m), slide, ratio_n)
 
     @classmethod
-    def flat(cls, r2_m: float, slide: float = 1.0, ratio_n: float | None = None) -> ProfiledKnee:
+    def flat(cls, r2_m: float, slide: Any = 1.0, ratio_n: float | None = None) -> ProfiledKnee:
         """Femur circle r2 [m] on a flat tibia."""
         return cls(Circle(r2_m), Line(), slide, ratio_n)
+
+
+def _curve_spec(curve: ProfileCurve) -> str:
+    """The curve's CLI spelling; ``points`` for points given as an array without a file name
+    (their ``*_points_m`` say what they are)."""
+    if isinstance(curve, Points) and curve.file is None:
+        return curve.kind
+    return curve.spec
+
+
+def _curve_from_dict(data: dict[str, Any], name: str) -> ProfileCurve:
+    """``data[name]`` (a spelling), or the points of ``data[name + "_points_m"]``."""
+    spec = data.get(name)
+    if not isinstance(spec, str):
+        raise ParameterError(f"knee_profile.{name}", spec, "a curve spelling, e.g. "
+                             "circle:r=0.05")
+    points = data.get(f"{name}_points_m")
+    if points is None:
+        return parse_curve(spec, f"knee_profile.{name}")
+    kind, _, rest = spec.partition(":")
+    if kind != Points.kind:
+        raise ParameterError(f"knee_profile.{name}", spec, f"points (the {name}_points_m are "
+                             "a points curve's)")
+    file = rest.removeprefix("file=") if rest.startswith("file=") else None
+    try:
+        return Points(points, file=file)
+    except ParameterError as exc:
+        raise ParameterError(f"knee_profile.{name}_points_m", exc.value, exc.valid) from None
 
 
 def offsets(contact: ContactMap, what: str):
@@ -208,3 +344,33 @@ def _contact(contact: ContactMap):
         return femur.point(s), t * d1, k * d1**2 * n + t * curv[..., 0:1]
 
     return sample
+
+
+def slide_law(value: Any, field: str = "--slide") -> float | tuple[tuple[float, float], ...]:
+    """κ normalized: a number in [0, 1], or a table of (φ [rad], κ) pairs (a sequence of pairs,
+    or the text ``PHI:K/PHI:K/...``) with increasing φ and κ in [0, 1]; else ParameterError
+    naming ``field``."""
+    lo, hi = SLIDE_RANGE
+    valid = (f"a roll-slide ratio κ in [{lo:g}, {hi:g}], or a table PHI:K/PHI:K/... of κ at "
+             "increasing flexions φ [rad]")
+    raw = value  # what the user gave, for the message
+    if isinstance(value, str):
+        try:
+            value = (float(value) if ":" not in value else
+                     tuple(tuple(float(x) for x in item.split(":")) for item in value.split("/")))
+        except ValueError:
+            raise ParameterError(field, raw, valid) from None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if not lo <= value <= hi:
+            raise ParameterError(field, raw, valid)
+        return float(value)
+    try:
+        pairs = tuple((float(p), float(k)) for p, k in value)
+    except (TypeError, ValueError):
+        raise ParameterError(field, raw, valid) from None
+    phi = [p for p, _ in pairs]
+    ok = (len(pairs) >= 2 and all(np.isfinite(phi))
+          and all(b > a for a, b in itertools.pairwise(phi)))
+    if not ok or not all(lo <= k <= hi for _, k in pairs):
+        raise ParameterError(field, raw, valid)
+    return pairs

@@ -63,8 +63,22 @@ class Biped:
     def from_urdf_xml(cls, xml: str, params: RobotParams, rolling: bool | None = None,
                       knee: KneeProfile | str | None = None) -> Biped:
         """Load URDF text (e.g. a gait file's ``urdf_xml``); check it has the expected structure
-        and the joints of ``knee`` (see :meth:`from_params`)."""
-        profile = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
+        and the joints of ``knee`` (see :meth:`from_params`).
+
+        Neither ``knee`` nor ``rolling`` given: the knee the URDF carries in its
+        ``<rollingknee:knee_profile>`` element (a profiled knee, :mod:`rollingknee.robot.urdf`),
+        else the circles of ``params``.  A ``knee`` given must be the element's when there is
+        one (else :class:`~rollingknee.errors.UrdfError`)."""
+        from .urdf import knee_profile_from_urdf
+
+        carried = knee_profile_from_urdf(xml)
+        if carried is not None and knee is None and rolling is None:
+            profile = carried
+        else:
+            profile = resolve_knee(knee, rolling, (params.r1_m, params.r2_m))
+            if carried is not None and carried != profile:
+                raise UrdfError(f"URDF carries the knee {carried.label}, not the {profile.label} "
+                                "given")
         try:
             model = pin.buildModelFromXML(xml, mimic=True)
         except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError

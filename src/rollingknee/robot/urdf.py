@@ -20,10 +20,29 @@ All revolute axes are +y (y to the robot's left, x forward, z up).  A joint's an
 absolute angle of its proximal body minus that of its distal body in the paper's counter-clockwise
 convention, i.e. exactly the paper's theta (eq. 8).  The revolute-knee variant has one hinge
 ``{s}_knee`` at the knee point K and no rod.
+
+A profiled knee (:class:`~rollingknee.knee.ProfiledKnee`) has no URDF joint for its motor: the
+tibia hangs from the femur end by ``{s}_knee_x``, ``{s}_knee_z`` (prismatic) and
+``{s}_knee_pitch``, which the contact map drives.  Its profiles cannot be read off the joints, so
+the URDF carries them in one extension element, the first child of ``<robot>``::
+
+    <rollingknee:knee_profile xmlns:rollingknee="https://rollingknee.invalid/urdf/knee_profile/1"
+        femur="ellipse:a=0.06,b=0.04" tibia="line" slide="1.0" ratio="1.0">
+      {"kind": "profile", "femur": "ellipse:a=0.06,b=0.04", "tibia": "line", ...}
+    </rollingknee:knee_profile>
+
+The text is the JSON of :meth:`KneeProfile.to_dict` (femur and tibia spellings, κ ``slide``,
+``ratio_n`` (null: the default n), a points curve's ``*_points_m``) and is what
+:func:`knee_profile_from_urdf` (and so ``Biped.from_urdf_xml`` without ``knee=``) reads; the
+attributes repeat the spellings, κ and the effective n for a reader of the file.  The namespace
+is an identifier (the reserved ``.invalid`` domain: no page behind it), matched exactly.  URDF
+parsers skip unknown elements: Pinocchio and yourdfpy load the file unchanged (tested).  The
+circular and revolute knees write no such element (their URDF is the mimic tree above).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -38,7 +57,13 @@ from .params import RobotParams
 if TYPE_CHECKING:  # yourdfpy (and trimesh) cost 0.5 s to import: only when a URDF is written
     import yourdfpy
 
-__all__ = ["COLORS", "SIDES", "urdf_xml", "write_urdf"]
+__all__ = ["COLORS", "KNEE_PROFILE_NS", "KNEE_PROFILE_TAG", "SIDES", "knee_profile_from_urdf",
+           "urdf_xml", "write_urdf"]
+
+#: Namespace of the knee-profile extension element (module docstring): an identifier only.
+KNEE_PROFILE_NS = "https://rollingknee.invalid/urdf/knee_profile/1"
+#: Local name of that element (written with the prefix ``rollingknee``).
+KNEE_PROFILE_TAG = "knee_profile"
 
 COLORS = {
     "trunk": (0.20, 0.35, 0.70, 1.0),
@@ -98,6 +123,22 @@ def _cylinder_y(name: str, radius: float, color: str, z: float = 0.0) -> yourdfp
         geometry=yourdfpy.Geometry(cylinder=yourdfpy.Cylinder(radius=radius, length=0.05)),
         material=yourdfpy.Material(name=color),
     )
+
+
+def _profile_inset(surface, half_width: float = 0.5 * _SEG_W) -> float:
+    """How far [m] into its body a profile surface (:class:`~rollingknee.knee.KneeSurface`
+    polyline, in the body's end frame) lies within ``half_width`` of the segment's axis, on
+    the profile's arc through the end point: where a segment's box of that width must end so
+    that its corners stay behind the profile (0 for a flat one)."""
+    xz = np.asarray(surface.polyline_m, dtype=float)
+    arc = np.asarray(surface.arc_m, dtype=float)
+    i0 = int(np.argmin(np.abs(arc)))  # the end point, s = 0
+    lo, hi = i0, i0
+    while lo > 0 and abs(xz[lo, 0]) <= half_width:
+        lo -= 1
+    while hi < len(xz) - 1 and abs(xz[hi, 0]) <= half_width:
+        hi += 1
+    return float(np.max(np.abs(xz[lo:hi + 1, 1])))  # one point past the width: a bound
 
 
 def _revolute(name, parent, child, xyz, mimic: tuple[str, float] | None = None,
@@ -173,14 +214,23 @@ def build_robot(params: RobotParams, rolling: bool = True,
         femur, tibia, foot = f"{side}_femur", f"{side}_tibia", f"{side}_foot"
         leg = knee.leg(l2, l1)
         tibia_top = leg.tibia_m  # A to C1
-        femur_visuals = [_box_z(f"{femur}_body", 0.0, -leg.femur_m, "femur")]
-        tibia_visuals = [_box_z(f"{tibia}_body", 0.0, -tibia_top, "tibia")]
-        for surface in knee.surfaces():  # drawn at C2 (end of the femur) or C1 (tibia frame)
+        surfaces = knee.surfaces()
+        # a profile is no URDF shape (the viewer draws it from knee.surfaces()): the segment's
+        # box stops where the profile is, at the box's edges, instead of poking through it
+        inset = {s.body: _profile_inset(s) for s in surfaces if not s.is_circle}
+        femur_visuals = [_box_z(f"{femur}_body", 0.0, -leg.femur_m + inset.get("femur", 0.0),
+                                "femur")]
+        tibia_visuals = [_box_z(f"{tibia}_body", -inset.get("tibia", 0.0), -tibia_top,
+                                "tibia")]
+        for surface in surfaces:  # circles drawn at C2 (end of the femur) or C1 (tibia frame)
+            radius = surface.radius_m
+            if radius is None:
+                continue
             if surface.body == "femur":
-                femur_visuals.append(_cylinder_y(f"{femur}_cylinder", surface.radius_m,
-                                                 "femur_cylinder", -leg.femur_m))
+                femur_visuals.append(_cylinder_y(f"{femur}_cylinder", radius, "femur_cylinder",
+                                                 -leg.femur_m))
             else:
-                tibia_visuals.insert(0, _cylinder_y(f"{tibia}_cylinder", surface.radius_m,
+                tibia_visuals.insert(0, _cylinder_y(f"{tibia}_cylinder", radius,
                                                     "tibia_cylinder"))
         links.append(yourdfpy.Link(
             name=femur,
@@ -275,18 +325,77 @@ def urdf_xml(params: RobotParams, rolling: bool = True, knee: KneeProfile | None
     # "--" may not appear inside an XML comment
     source = Path(params.source).name.replace("--", "- -")
     name = params.name.replace("--", "- -")
+    extension = ""
+    if "knee" not in {j.suffix for j in knee.urdf_joints(0.0, 0.0)}:
+        # the knee motor is no joint: the profiles are not in the tree, carry them
+        root.insert(0, _knee_profile_element(knee))
+        extension = (
+            f"The {_PREFIX}:{KNEE_PROFILE_TAG} element (namespace {KNEE_PROFILE_NS}) holds the "
+            "knee profile as JSON (rollingknee.knee.knee_from_dict: femur and tibia curves, "
+            "roll-slide ratio kappa, transmission n, a points curve's points): URDF tools ignore "
+            "it, rollingknee.robot.Biped.from_urdf_xml reads it back. The knee joints knee_x, "
+            "knee_z, knee_pitch are the tibia end's pose in the femur end, driven by the "
+            "profiles' contact map (no mimic: load with mimic=False or True alike). "
+        )
     root.insert(
         0,
         etree.Comment(
-            f" Generated by rollingknee from {source}: {name}, {knee.exact_label}. "
-            "Planar: world -> base_x -> base_z -> base_pitch -> trunk (trunk origin = hip point "
-            "H). Axes: x forward, z up, revolute joints about +y. Only the pitch inertia iyy is "
-            "physical; ixx = izz = iyy. "
+            (f" Generated by rollingknee from {source}: {name}, {knee.exact_label}. "
+             "Planar: world -> base_x -> base_z -> base_pitch -> trunk (trunk origin = hip point "
+             "H). Axes: x forward, z up, revolute joints about +y. Only the pitch inertia iyy is "
+             "physical; ixx = izz = iyy. " + extension).replace("--", "- -")
         ),
     )
     return etree.tostring(root, pretty_print=True, xml_declaration=True, encoding="UTF-8").decode(
         "utf-8"
     )
+
+
+_PREFIX = "rollingknee"
+
+
+def _knee_profile_element(knee: KneeProfile):
+    """The ``<rollingknee:knee_profile>`` element of ``knee`` (module docstring)."""
+    from lxml import etree
+
+    data = knee.to_dict()
+    attrib: dict[str, str] = {k: str(data[k]) for k in ("femur", "tibia", "slide") if k in data}
+    attrib["ratio"] = repr(float(knee.ratio))
+    element = etree.Element(f"{{{KNEE_PROFILE_NS}}}{KNEE_PROFILE_TAG}", attrib=attrib,
+                            nsmap={_PREFIX: KNEE_PROFILE_NS})
+    element.text = json.dumps(data, allow_nan=False)
+    return element
+
+
+def knee_profile_from_urdf(xml: str) -> KneeProfile | None:
+    """The knee of a URDF's ``<rollingknee:knee_profile>`` element (module docstring), or None
+    if it has none (a circular or revolute knee, or a file written before the element existed).
+    A broken element raises a one-line :class:`~rollingknee.errors.UrdfError`."""
+    if KNEE_PROFILE_NS not in xml:
+        return None
+    import xml.etree.ElementTree as ET
+
+    from ..errors import ParameterError
+    from ..knee import knee_from_dict
+
+    where = f"URDF {_PREFIX}:{KNEE_PROFILE_TAG}"
+    try:
+        root = ET.fromstring(xml)
+    except ET.ParseError as exc:
+        raise UrdfError(f"URDF is not well-formed XML: {exc}") from None
+    found = root.findall(f"{{{KNEE_PROFILE_NS}}}{KNEE_PROFILE_TAG}")
+    if not found:
+        return None
+    if len(found) > 1:
+        raise UrdfError(f"{where}: {len(found)} elements, expected one")
+    try:
+        data = json.loads(found[0].text or "")
+    except ValueError as exc:
+        raise UrdfError(f"{where}: the text is not JSON ({exc})") from None
+    try:
+        return knee_from_dict(data)
+    except ParameterError as exc:
+        raise UrdfError(f"{where}: {exc}") from None
 
 
 def write_urdf(params: RobotParams, path: str | Path, rolling: bool = True,

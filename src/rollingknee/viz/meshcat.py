@@ -228,9 +228,108 @@ def connect(zmq_url: str, timeout_ms: int = 20000):
 
 
 # -- the robot's URDF visuals in meshcat ----------------------------------------------------------
+PROFILE_WIDTH_M = 0.05  #: a knee profile's extrusion across the leg (the cylinders' length) [m]
+PROFILE_THICKNESS_M = 0.008  #: a drawn knee profile's depth into its body [m]
+CONTACT_MARK_M = 0.006  #: side of the bar marking the knee's contact line [m]
+
+
+def profile_mesh(xz: np.ndarray, body: str, width: float = PROFILE_WIDTH_M,
+                 thickness: float = PROFILE_THICKNESS_M) -> tuple[np.ndarray, np.ndarray]:
+    """A knee profile as a thin extruded band: (vertices (m, 3) [m], triangles (k, 3)).
+
+    ``xz`` (n, 2) is the profile's polyline in its body's end frame (a
+    :class:`~rollingknee.knee.KneeSurface`); the band runs from that contact surface
+    ``thickness`` into the body (along the inward normal: to the left of the polyline on the
+    femur, to the right on the tibia, whose profile is mirrored; thinner where the profile is
+    curved tighter than that) and across y ∈ [−width/2, width/2].  The contact surface, the
+    inner surface, the two faces and the two ends each have their own vertices, so that the
+    normals meshcat computes stay sharp at the edges."""
+    xz = np.asarray(xz, dtype=float)
+    n = len(xz)
+    tangent = np.gradient(xz, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1)[:, None]
+    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    inward = left if body == "femur" else -left
+    step = np.linalg.norm(np.diff(xz, axis=0), axis=1)
+    turn = np.abs(np.diff(np.unwrap(np.arctan2(tangent[:, 1], tangent[:, 0]))))
+    radius = float(np.min(step / np.maximum(turn, 1e-12)))
+    depth = min(thickness, 0.8 * radius)
+    inner = xz + depth * inward
+    y0, y1 = -0.5 * width, 0.5 * width
+
+    def lift(points: np.ndarray, y: float) -> np.ndarray:
+        return np.column_stack([points[:, 0], np.full(len(points), y), points[:, 1]])
+
+    i = np.arange(n - 1)
+    strip = np.concatenate([np.stack([i, i + 1, n + i + 1], 1), np.stack([i, n + i + 1, n + i], 1)])
+    groups = [
+        np.vstack([lift(xz, y0), lift(xz, y1)]),  # the contact surface
+        np.vstack([lift(inner, y0), lift(inner, y1)]),
+        np.vstack([lift(xz, y0), lift(inner, y0)]),  # the faces
+        np.vstack([lift(xz, y1), lift(inner, y1)]),
+    ]
+    vertices, faces = [], []
+    offset = 0
+    for g in groups:
+        vertices.append(g)
+        faces.append(strip + offset)
+        offset += len(g)
+    for k in (0, n - 1):  # the ends
+        vertices.append(np.array([lift(xz[k:k + 1], y0)[0], lift(inner[k:k + 1], y0)[0],
+                                  lift(inner[k:k + 1], y1)[0], lift(xz[k:k + 1], y1)[0]]))
+        faces.append(np.array([[0, 1, 2], [0, 2, 3]]) + offset)
+        offset += 4
+    return np.vstack(vertices), np.vstack(faces)
+
+
+class _Attached:
+    """A drawn object that is no URDF visual, fixed to a Pinocchio frame: a knee profile (its
+    mesh in the frame ``offset`` places) or the knee's contact mark (moved per configuration to
+    the contact point of the flexion, in the femur end frame)."""
+
+    def __init__(self, name: str, kind: str, frame: str, offset_z: float, rgba,
+                 surface=None, side: str = "") -> None:
+        self.name, self.kind, self.frame, self.side = name, kind, frame, side
+        self.offset = homogeneous(p=(0.0, 0.0, offset_z))
+        self.rgba = tuple(float(c) for c in rgba)
+        self.mesh = None if surface is None else profile_mesh(np.array(surface.polyline_m),
+                                                              surface.body)
+
+
+def _attached(biped) -> list[_Attached]:
+    """The knee profiles (:meth:`KneeProfile.surfaces` polylines) and the contact marks of a
+    knee with a contact map, per side; none for the circles (URDF cylinders) or a hinge."""
+    from ..robot.layout import SIDES
+    from ..robot.urdf import COLORS
+    from .profiles import profile_surfaces, surface_frame
+
+    if biped.leg.contact is None:
+        return []
+    surfaces = profile_surfaces(biped)
+    out = []
+    for side in SIDES:
+        for s in surfaces:
+            frame, dz = surface_frame(biped, side, s.body)
+            out.append(_Attached(f"{side}_{s.body}_profile", "Profile", frame, dz,
+                                 COLORS[f"{s.body}_cylinder"], surface=s))
+        if surfaces:
+            frame, dz = surface_frame(biped, side, "femur")
+            out.append(_Attached(f"{side}_knee_contact", "Contact", frame, dz, SPOKE_RGBA,
+                                 side=side))
+    return out
+
+
 class RobotScene:
     """The URDF visual geometry of a biped (boxes, knee cylinders, URDF colours) as meshcat
-    objects, placed with Pinocchio's ``updateGeometryPlacements`` for any configuration."""
+    objects, placed with Pinocchio's ``updateGeometryPlacements`` for any configuration of the
+    biped's 9 coordinates (mapped to the model's own by its coupling when they differ: a
+    profiled knee's planar knee joints).
+
+    A knee with profiles adds, after the URDF visuals, per side: ``{side}_femur_profile`` and
+    ``{side}_tibia_profile`` (kind "Profile": :func:`profile_mesh` of each
+    :class:`~rollingknee.knee.KneeSurface` polyline, fixed to the femur end frame and the tibia
+    frame, so that they roll on each other) and ``{side}_knee_contact`` (kind "Contact": a dark
+    bar across the leg at the contact point of the flexion)."""
 
     def __init__(self, biped) -> None:
         import pinocchio as pin
@@ -245,6 +344,9 @@ class RobotScene:
         if unsupported:
             raise ViewerError(f"URDF visuals of type {', '.join(unsupported)} are not drawn; "
                               "expected boxes and cylinders")
+        self.attached = _attached(biped)
+        self.names += [a.name for a in self.attached]
+        self.kinds += [a.kind for a in self.attached]
         # meshcat cylinders lie along local y, URDF ones along z
         self._corrections = np.array([_Y_TO_Z if k == "Cylinder" else np.eye(4)
                                       for k in self.kinds])
@@ -254,25 +356,58 @@ class RobotScene:
         """Names of the cylinder visuals (the knees' rolling surfaces); each gets a spoke."""
         return [n for n, k in zip(self.names, self.kinds) if k == "Cylinder"]
 
+    @property
+    def knee_profiles(self) -> list[str]:
+        """Names of the knee profiles' meshes (none for the circles or a hinge)."""
+        return [n for n, k in zip(self.names, self.kinds) if k == "Profile"]
+
     def color(self, name: str) -> tuple[float, float, float, float]:
-        """RGBA of a visual, as Pinocchio read it from the URDF material."""
-        go = self.geom_model.geometryObjects[self.names.index(name)]
+        """RGBA of a visual, as Pinocchio read it from the URDF material (a knee profile: the
+        knee cylinders' colour of its body)."""
+        i = self.names.index(name)
+        n_urdf = len(self.geom_model.geometryObjects)
+        if i >= n_urdf:
+            return self.attached[i - n_urdf].rgba  # type: ignore[return-value]
+        go = self.geom_model.geometryObjects[i]
         return tuple(float(c) for c in go.meshColor)  # type: ignore[return-value]
 
+    def model_configurations(self, qs: np.ndarray) -> np.ndarray:
+        """(F, model.nq) configurations of the Pinocchio model for the biped's (F, 9) ``qs``."""
+        qs = np.atleast_2d(np.asarray(qs, dtype=float))
+        if self.biped.coupled:
+            return np.atleast_2d(self.biped.dynamics.coupling.position(qs))
+        return qs
+
     def placements(self, qs: np.ndarray) -> np.ndarray:
-        """(F, G, 4, 4) meshcat transforms of the G visuals for each configuration of ``qs``."""
+        """(F, G, 4, 4) meshcat transforms of the G visuals for each configuration of ``qs``
+        (the biped's 9 coordinates)."""
         import pinocchio as pin
+
+        from .profiles import knee_flexion
 
         qs = np.atleast_2d(np.asarray(qs, dtype=float))
         model = self.biped.model
         data = model.createData()
         gdata = pin.GeometryData(self.geom_model)
+        n_urdf = len(self.geom_model.geometryObjects)
         out = np.empty((len(qs), len(self.names), 4, 4))
-        for f, q in enumerate(qs):
+        fids = [int(model.getFrameId(a.frame)) for a in self.attached]
+        contact = self.biped.leg.contact
+        marks = {a.side: contact.contact_point(knee_flexion(self.biped, qs, a.side))
+                 for a in self.attached if a.kind == "Contact"}
+        for f, q in enumerate(self.model_configurations(qs)):
             pin.forwardKinematics(model, data, q)
             pin.updateGeometryPlacements(model, data, self.geom_model, gdata)
-            for g in range(len(self.names)):
+            for g in range(n_urdf):
                 out[f, g] = gdata.oMg[g].homogeneous
+            if self.attached:
+                pin.updateFramePlacements(model, data)
+            for j, (a, fid) in enumerate(zip(self.attached, fids)):
+                T = data.oMf[fid].homogeneous @ a.offset
+                if a.kind == "Contact":
+                    x, z = marks[a.side][f]
+                    T = T @ homogeneous(p=(x, 0.0, z))
+                out[f, n_urdf + j] = T
         return out @ self._corrections[None]
 
     def load(self, node) -> None:
@@ -293,6 +428,13 @@ class RobotScene:
                 # with the cylinder, so that one sees the two knee cylinders roll on each other
                 child["spoke"].set_object(mg.Box([1.9 * r, h + 0.006, 0.012]),
                                           mg.MeshLambertMaterial(color=hex_color(SPOKE_RGBA)))
+        for a in self.attached:
+            material = mg.MeshLambertMaterial(color=hex_color(a.rgba), opacity=a.rgba[3])
+            if a.mesh is not None:
+                node[a.name].set_object(mg.TriangularMeshGeometry(*a.mesh), material)
+            else:  # the contact line, sticking out of both faces of the profiles
+                m = CONTACT_MARK_M
+                node[a.name].set_object(mg.Box([m, PROFILE_WIDTH_M + 2 * m, m]), material)
 
     def set_configuration(self, node, q: np.ndarray) -> None:
         """Place every visual at configuration ``q``."""

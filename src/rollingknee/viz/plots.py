@@ -43,7 +43,8 @@ FIGURES = {
     "zmp": "zero-moment point against the stance foot's heel and toe",
     "swing_clearance": "height of the swing foot's heel and toe above the ground",
     "joint_power": "joint power Γ·θ̇ of each joint and in total",
-    "stick_diagram": "the robot drawn at ~10 instants of the step",
+    "stick_diagram": "the robot drawn at ~10 instants of the step (a profiled knee: its "
+                     "profiles touching at the contact point, and close-ups of both knees)",
 }
 #: simulation figure name -> what it shows (NAME.png and NAME.svg)
 SIM_FIGURES = {
@@ -210,7 +211,16 @@ def stick_points(gait: GaitFile, instants: int = STICK_INSTANTS,
     ``H`` (hip), ``N`` (top of the trunk) and per side s: ``{s}_C2`` (femur cylinder centre =
     ``{s}_rod`` frame), ``{s}_C1`` (tibia cylinder centre = ``{s}_tibia`` frame), ``{s}_A``
     (ankle = ``{s}_foot``), ``{s}_heel``, ``{s}_toe``.  For a revolute knee C1 = C2 = the knee.
+
+    A knee with profiles (:func:`rollingknee.viz.profiles.knee_drawing`) adds per side
+    ``{s}_E2`` (the femur end, l2 below the hip on the femur axis), ``{s}_E1`` (the tibia end,
+    the ``{s}_tibia`` frame), ``{s}_K`` (the contact point of the flexion, from the femur's
+    side: ``ContactMap.contact_point`` placed by the femur end frame; ``{s}_K_tibia`` from the
+    tibia's), ``{s}_phi`` (the flexion [rad]) and ``{s}_{body}_profile`` for body femur and
+    tibia: the (n, 2) polyline of the profile placed by its frame, with a vertex at K.
     """
+    from .profiles import knee_drawing, profile_surfaces
+
     if not (isinstance(instants, int) and instants >= 1):
         raise ParameterError("instants", instants, "an integer >= 1")
     biped = biped or gait.biped()
@@ -222,18 +232,34 @@ def stick_points(gait: GaitFile, instants: int = STICK_INSTANTS,
         names[f"{s}_hip"] = f"{s}_femur"
         names.update({f"{s}_{point}": frame for point, frame in biped.knee.point_frames(s).items()})
         names.update({f"{s}_A": f"{s}_foot", f"{s}_heel": f"{s}_heel", f"{s}_toe": f"{s}_toe"})
+    profiles = profile_surfaces(biped) if biped.leg.contact is not None else ()
+    knee_frames = tuple(f"{s}_{body}" for s in SIDES for body in ("femur", "tibia"))
+    frames = tuple(names.values()) + (knee_frames if profiles else ())
     out = []
     for r in rows:
-        poses = biped.dynamics.frame_poses(q[r], tuple(names.values()))
+        poses = biped.dynamics.frame_poses(q[r], frames)
         pts = {"t": np.array(float(t[r]))}
         pts.update({key: pose[:2].copy() for key, pose in zip(names, poses)})
         pitch = poses[0, 2]  # the trunk's top, trunk_len along its z axis (pitch about +y)
         pts["N"] = pts["H"] + trunk_len * np.array([np.sin(pitch), np.cos(pitch)])
+        for i, s in enumerate(SIDES if profiles else ()):
+            k = len(names) + 2 * i
+            drawing = knee_drawing(biped, q[r], s, poses[k:k + 2], profiles)
+            assert drawing is not None
+            pts.update({f"{s}_E2": drawing.femur_end, f"{s}_E1": drawing.tibia_end,
+                        f"{s}_K": drawing.contact, f"{s}_K_tibia": drawing.contact_from_tibia,
+                        f"{s}_phi": np.array(drawing.phi)})
+            pts.update({f"{s}_{body}_profile": xz for body, xz in drawing.profiles.items()})
         out.append(pts)
     return out
 
 
 def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
+    """The robot at ``instants`` instants of the step (colour: time; stance leg solid, swing
+    leg dashed).  Circles: the circular knee's cylinders.  A knee with profiles draws them at
+    each instant, placed by the femur end and tibia frames, with the contact point K, and adds
+    two close-ups of the knees in their femur end frame E2 (the femur still, the tibia rolling
+    on it)."""
     from matplotlib import colormaps
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
@@ -242,29 +268,48 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
     biped = gait.biped()
     frames = stick_points(gait, instants, biped)
     surfaces = biped.knee.surfaces()
+    circles = [(s.point, s.radius_m) for s in surfaces if s.radius_m is not None]
+    profiled = f"{SIDES[0]}_K" in frames[0]
     stance = gait.doc["stance_side"]
     swing = other_side(stance)
     t = gait.samples["t"]
     norm = Normalize(float(t[0]), float(t[-1]))
     cmap = colormaps["viridis"]
-    fig = _figure(7.5, 8.5)
-    ax = fig.subplots()
-    for pts in frames:
+    if profiled:
+        fig = _figure(11.5, 8.5)
+        grid = fig.add_gridspec(2, 2, width_ratios=(2.3, 1.0))
+        ax = fig.add_subplot(grid[:, 0])
+        closeups = [fig.add_subplot(grid[0, 1]), fig.add_subplot(grid[1, 1])]
+    else:
+        fig = _figure(7.5, 8.5)
+        ax = fig.subplots()
+    for i, pts in enumerate(frames):
         c = cmap(norm(float(pts["t"])))
         ax.plot(*np.array([pts["H"], pts["N"]]).T, color=c, lw=3.0, solid_capstyle="round")
         for side, style in ((stance, "-"), (swing, "--")):
-            leg = np.array([pts[f"{side}_hip"], pts[f"{side}_C2"]])
-            ax.plot(*leg.T, color=c, lw=1.8, ls=style)  # femur
-            rod = np.array([pts[f"{side}_C2"], pts[f"{side}_C1"]])
-            ax.plot(*rod.T, color="k", lw=0.8, alpha=0.7)  # rod C2-C1
-            ax.plot(*np.array([pts[f"{side}_C1"], pts[f"{side}_A"]]).T, color=c, lw=1.8,
-                    ls=style)  # tibia
+            if profiled:  # femur H-E2, the profiles touching at K, tibia E1-A
+                ax.plot(*np.array([pts[f"{side}_hip"], pts[f"{side}_E2"]]).T, color=c, lw=1.8,
+                        ls=style)
+                ax.plot(*np.array([pts[f"{side}_E1"], pts[f"{side}_A"]]).T, color=c, lw=1.8,
+                        ls=style)
+                for body in ("femur", "tibia"):
+                    ax.plot(*pts[f"{side}_{body}_profile"].T, color=c, lw=1.0, ls=style,
+                            gid=f"{side}_{body}_profile_{i}")
+                ax.plot(*pts[f"{side}_K"], marker="o", ms=2.5, color="k", ls="none",
+                        gid=f"{side}_K_{i}")
+            else:
+                leg = np.array([pts[f"{side}_hip"], pts[f"{side}_C2"]])
+                ax.plot(*leg.T, color=c, lw=1.8, ls=style)  # femur
+                rod = np.array([pts[f"{side}_C2"], pts[f"{side}_C1"]])
+                ax.plot(*rod.T, color="k", lw=0.8, alpha=0.7)  # rod C2-C1
+                ax.plot(*np.array([pts[f"{side}_C1"], pts[f"{side}_A"]]).T, color=c, lw=1.8,
+                        ls=style)  # tibia
             foot = np.array([pts[f"{side}_A"], pts[f"{side}_heel"], pts[f"{side}_toe"],
                              pts[f"{side}_A"]])
             ax.plot(*foot.T, color=c, lw=1.2, ls=style)
-            for surface in surfaces:  # the knee's contact surfaces, at C2 / C1
-                ax.add_patch(Circle(tuple(pts[f"{side}_{surface.point}"]), surface.radius_m,
-                                    fill=False, ec=c, lw=0.9, ls=style))
+            for point, radius in circles:  # the knee's contact cylinders, at C2 / C1
+                ax.add_patch(Circle(tuple(pts[f"{side}_{point}"]), radius, fill=False, ec=c,
+                                    lw=0.9, ls=style))
     heel, toe = float(gait.doc["foot"]["heel"]), float(gait.doc["foot"]["toe"])
     d = float(gait.doc["step_length"])
     ax.axhline(0.0, color="0.3", lw=1.0)
@@ -276,17 +321,65 @@ def fig_stick_diagram(gait: GaitFile, instants: int = STICK_INSTANTS):
             label=f"next stance ankle x = d = {d:.3f} m")
     ax.plot([], [], color="0.4", ls="-", label=f"stance leg ({stance})")
     ax.plot([], [], color="0.4", ls="--", label=f"swing leg ({swing})")
+    if profiled:
+        profiles = [s for s in surfaces if not s.is_circle]
+        ax.plot([], [], color="0.4", lw=1.0, label="knee profiles: " + ", ".join(
+            s.label for s in profiles))
+        ax.plot([], [], marker="o", ms=3, color="k", ls="none",
+                label="contact point K (ContactMap.contact_point)")
+        for cax, side, role in ((closeups[0], stance, "stance"), (closeups[1], swing, "swing")):
+            _knee_closeup(cax, frames, side, role, profiles, cmap, norm)
     ax.set_aspect("equal")
     ax.set_xlabel("x [m] (forward, from the stance ankle)")
     ax.set_ylabel("z [m] (up)")
     ax.grid(True, alpha=0.25)
     fig.legend(fontsize=8, loc="outside lower center", ncols=3)
     sm = ScalarMappable(norm=norm, cmap=cmap)
-    fig.colorbar(sm, ax=ax, label="time t [s]", shrink=0.7)
+    fig.colorbar(sm, ax=[ax, *closeups] if profiled else ax, label="time t [s]", shrink=0.7)
     legend = biped.knee.drawing_legend
     ax.set_title(f"Stick diagram of one step, {len(frames)} instants\n({legend})", fontsize=9)
     fig.suptitle(_subtitle(gait).replace("; ", "\n", 1), fontsize=9)
     return fig
+
+
+def _knee_closeup(ax, frames: list[dict[str, np.ndarray]], side: str, role: str, profiles,
+                  cmap, norm) -> None:
+    """One knee at each drawn instant in its femur end frame E2 (from the stick points: the
+    femur axis is E2 → H): the femur profile still, the tibia profile, the tibia's axis and the
+    contact point K of each instant in its time colour."""
+    from .profiles import world_to_frame
+
+    femur = next(s for s in profiles if s.body == "femur")
+    fem = femur.points()
+    ax.plot(*fem.T, color="k", lw=1.6, zorder=3)
+    seen = [fem[np.abs(fem[:, 0]) < 2.0 * np.ptp(fem[:, 1]) + 0.02]]
+    for i, pts in enumerate(frames):
+        c = cmap(norm(float(pts["t"])))
+        up = pts[f"{side}_hip"] - pts[f"{side}_E2"]
+        pose = (*pts[f"{side}_E2"], np.arctan2(up[0], up[1]))  # the femur end frame's pose
+        tibia = world_to_frame(pose, pts[f"{side}_tibia_profile"])
+        k = world_to_frame(pose, pts[f"{side}_K"])
+        e1 = world_to_frame(pose, pts[f"{side}_E1"])
+        down = pts[f"{side}_A"] - pts[f"{side}_E1"]
+        stub = world_to_frame(pose, pts[f"{side}_E1"] + 0.05 * down / np.linalg.norm(down))
+        ax.plot(*tibia.T, color=c, lw=1.0, gid=f"closeup_{side}_tibia_profile_{i}")
+        ax.plot(*np.array([e1, stub]).T, color=c, lw=2.5, alpha=0.6, solid_capstyle="butt")
+        ax.plot(*k, marker="o", ms=4, mfc=c, mec="k", mew=0.6, ls="none", zorder=4)
+        seen.append(np.array([k, e1]))
+    ax.plot([0.0, 0.0], [0.0, 0.05], color="k", lw=2.5, alpha=0.35, solid_capstyle="butt")
+    box = np.concatenate(seen)
+    lo, hi = box.min(axis=0), box.max(axis=0)
+    pad = 0.25 * float(np.max(hi - lo)) + 0.01
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.grid(True, alpha=0.25)
+    ax.tick_params(labelsize=7)
+    if role == "swing":  # the lower panel (the upper one's would meet its title)
+        ax.set_xlabel("x in E2 [m]", fontsize=8)
+    ax.set_ylabel("z in E2 [m]", fontsize=8)
+    ax.set_title(f"{role} knee ({side}) in its femur end frame E2:\nfemur profile (black), "
+                 "tibia profile, axis, K by instant", fontsize=8)
 
 
 _BUILDERS: dict[str, Callable] = {

@@ -125,11 +125,21 @@ class Points(ParametricCurve):
     order 16, scipy ``roots_legendre``) and inverted by an :class:`ArcTable` (measured
     |s(u(s)) − s| ≤ 2e-16 m on a 0.05 m condyle of 80 points).  k is continuous; dk/ds jumps
     at the spline knots (:attr:`breakpoints`).
+
+    The curve is its points: :attr:`points_m` holds them as given (read from the file, before
+    mirroring, reordering or translation), two curves with the same points are equal whatever
+    their source, and ``Points(curve.points_m, file=curve.file)`` rebuilds the identical curve
+    without the file (what :meth:`~rollingknee.knee.ProfiledKnee.to_dict` stores).  ``file``
+    names the CSV the points came from (set from a path ``source``; given with an array, it
+    only labels the curve and spells it, :attr:`spec`).
     """
 
-    source: Any
+    source: Any = field(compare=False)
+    file: str | None = field(default=None, compare=False)
     kind: ClassVar[str] = "points"
     cli_args: ClassVar[dict[str, tuple[str, str]]] = {"file": ("source", "text")}
+    #: the points as given, ((x, z), ...) [m]: the curve's identity
+    points_m: tuple[tuple[float, float], ...] = field(init=False, repr=False)
     spline: CubicSpline = field(init=False, repr=False, compare=False)
     table: ArcTable = field(init=False, repr=False, compare=False)
     shift_m: tuple[float, float] = field(init=False, repr=False, compare=False)
@@ -142,14 +152,22 @@ class Points(ParametricCurve):
     def __post_init__(self) -> None:
         if isinstance(self.source, (str, Path)):
             object.__setattr__(self, "source", str(self.source))
+            object.__setattr__(self, "file", self.source)
             xz = read_points_csv(self.source)
         else:
+            if self.file is not None and not isinstance(self.file, (str, Path)):
+                raise ParameterError("points.file", self.file, "the name of a CSV file or None")
+            object.__setattr__(self, "file", None if self.file is None else str(self.file))
             try:
                 xz = np.array(self.source, dtype=float)
             except (TypeError, ValueError):
-                raise ParameterError("points.source", self.source,
+                raise ParameterError("points.source", self.label,
                                      "an (n, 2) array of (x_m, z_m) or a CSV path") from None
+            if xz.ndim != 2 or xz.shape[-1:] != (2,):
+                raise ParameterError("points.source", self.label,
+                                     f"at least {MIN_POINTS} finite (x_m, z_m) points")
             object.__setattr__(self, "source", tuple(map(tuple, xz.tolist())))
+        object.__setattr__(self, "points_m", tuple(map(tuple, xz.tolist())))
         _check_polygon(xz, self.label)
         spline = _spline(_canonical(xz, self.label))
         u0 = _horizontal(spline, self.label)
@@ -165,9 +183,12 @@ class Points(ParametricCurve):
     @property
     def label(self) -> str:
         """How errors name the source: the file, or the number of points."""
-        if isinstance(self.source, str):
-            return self.source
-        return f"<{len(self.source)} points>"
+        if self.file is not None:
+            return self.file
+        try:
+            return f"<{len(self.source)} points>"
+        except TypeError:
+            return f"<{type(self.source).__name__}>"
 
     def build_table(self, u0: float) -> None:
         """The arc-length table: nodes subdividing every spline interval, plus u0 (s = 0)."""
@@ -237,8 +258,8 @@ class Points(ParametricCurve):
 
     @property
     def spec(self) -> str:
-        if isinstance(self.source, str):
-            return f"points:file={self.source}"
+        if self.file is not None:
+            return f"points:file={self.file}"
         raise ParameterError("points.source", self.label, "a CSV file (points given as an "
                              "array have no CLI spelling)")
 

@@ -21,7 +21,7 @@ def test_cases_cover_the_issue_and_are_unique():
     assert CircularRolling(0.06, 0.1) in kinds
     flats = [k for k in kinds if isinstance(k, ProfiledKnee) and k.tibia.kind == "line"
              and k.femur.kind == "circle"]
-    assert sorted(k.femur.radius_m for k in flats) == sorted(FLAT_R2)
+    assert sorted(k.femur.radius_m for k in flats) == sorted({*FLAT_R2, 0.05})  # + the reference
     slides = sorted(k.slide for k in kinds if isinstance(k, ProfiledKnee)
                     and k.tibia.kind == "circle")
     assert slides == sorted(SLIDES)

@@ -53,7 +53,7 @@ def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
     at = [Case(v0, "revolute", 0.0, 0.0), Case(v0, "rolling", r1, r2)]
     if best_radii is not None and tuple(best_radii) != (r1, r2):
         at.append(Case(v0, "rolling", *best_radii))
-    at += [Case(v0, f"flat:r2={r!r}", 0.0, r) for r in FLAT_R2]
+    at += [Case(v0, f"flat:r2={r!r}", 0.0, r) for r in sorted({*FLAT_R2, r2})]
     at += [Case(v0, k, 0.0, 0.0) for k in (CONDYLE, ELLIPSE_FEMUR, TWO_ELLIPSES)]
     at += [Case(v0, _circles(r1, r2, k), r1, r2) for k in SLIDES]
     across = [Case(v, k, a, b) for v in speeds if v != v0 for k, a, b in (
@@ -162,15 +162,39 @@ def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None
                    f"{slides[0][0]:g} ({cs[0]:.3f} J/m, transmission n = "
                    f"{_transmission(slides[0][1]):.3f}) to κ = {slides[-1][0]:g} ({cs[-1]:.3f} "
                    f"J/m, n = {_transmission(slides[-1][1]):.3f}).")
+    out += _transmission_fit(good)
     dry = np.mean([r.criterion_dry / r.criterion for r in good])  # type: ignore[operator]
     out.append(f"Dry friction is {100 * dry:.0f} % of the criterion on average here: a knee "
-               "whose motor turns less (smaller n) loses less to it and more to Joule heating "
-               "(Γ ∝ 1/n), which is why the transmission n, set by the profiles' curvatures at "
-               "the straight knee, matters as much as the shapes.")
+               "motor that turns less for the same flexion (smaller n) loses less to it (cs |θ̇| "
+               "∝ n) and more to Joule heating (Γ ∝ 1/n, kJ Γ² ∝ 1/n²).")
     n_bad = sum(1 for r in at if not r.optimal)
     out.append("Every case is a verified optimum." if n_bad == 0 else
                f"{n_bad} case(s) at 0.5 m/s are not verified optima (marked in the table).")
     return out
+
+
+def _transmission_fit(good: Sequence[StudyRow]) -> list[str]:
+    """How much of the criterion the knee's transmission n alone explains: a least-squares line
+    C = a + b n over the rolling knees at this speed (not the hinge, the reference), with its
+    largest residual, against the spread the line explains."""
+    rows = [r for r in good if _kind(r) != "revolute"]
+    if len({round(_transmission(r), 6) for r in rows}) < 3:
+        return []
+    n = np.array([_transmission(r) for r in rows])
+    c = np.array([float(r.criterion) for r in rows])  # type: ignore[arg-type]
+    b, a = np.polyfit(n, c, 1)
+    res = c - (a + b * n)
+    worst = rows[int(np.argmax(np.abs(res)))]
+    spread = abs(b) * (n.max() - n.min())
+    verdict = ("so the transmission, set by the profiles' curvatures at the straight knee, "
+               "explains most of the differences, and the shapes beyond it (the contact's path "
+               "along each profile) the rest" if np.abs(res).max() < 0.5 * spread else
+               "so the shapes matter beyond the transmission")
+    return [f"Over these {len(rows)} rolling knees the criterion follows the transmission: "
+            f"C ≈ {a:.2f} + {b:.2f} n J/m (least squares), every case within "
+            f"{np.abs(res).max():.2f} J/m of the line (the farthest: {_label(worst)}), against "
+            f"a spread of {spread:.2f} J/m along it over n ∈ [{n.min():.3f}, {n.max():.3f}]: "
+            f"{verdict}."]
 
 
 def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
@@ -223,21 +247,27 @@ def _sweep_figure(plt, save, at, out: Path) -> list[str]:
 
 
 def _speed_figure(plt, save, rows, out: Path) -> list[str]:
+    """Gain over the revolute knee against speed, one line per knee seen at several speeds."""
+    rev = {r.speed: r for r in rows if _kind(r) == "revolute"}
     series: dict[str, list[StudyRow]] = {}
-    speeds = {r.speed for r in rows}
     for r in rows:
-        series.setdefault(_label(r), []).append(r)
+        if _kind(r) != "revolute":
+            series.setdefault(_label(r), []).append(r)
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, rs in series.items():
-        if len({r.speed for r in rs}) < min(2, len(speeds)):
-            continue
-        rs = sorted((r for r in rs if _ok(r)), key=lambda r: r.speed)
-        ax.plot([r.speed for r in rs], [r.criterion for r in rs], "o-", label=label)
+        pts = sorted((r.speed, _gain(r, rev.get(r.speed))) for r in rs)
+        pts = [(v, g) for v, g in pts if g is not None]
+        if len(pts) >= 2:
+            ax.plot([v for v, _ in pts], [g for _, g in pts], "o-", label=label)
+    ax.axhline(0, color="k", lw=0.8)
     ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("criterion C [J/m]")
+    ax.set_ylabel("gain over the revolute knee [%]")
     ax.set_title("Knee profiles across speeds")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no knee at two speeds or more", transform=ax.transAxes, ha="center")
     files = save(fig, out, "profiles_speed")
     plt.close(fig)
     return files

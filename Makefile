@@ -31,13 +31,14 @@ lint: setup
 bench: setup
 	$(PY) benchmarks/run.py
 
-# Regenerate the README's pictures and tables (≈ 15 min on 2 cores).
+# Regenerate the README's pictures and tables (≈ 20 min on 2 cores).
 docs: setup
 	$(PY) tools/make_model_figure.py
 	$(VENV)/bin/rollingknee demo --quiet --out $(OUT)
 	$(PY) tools/make_strip.py --gait $(OUT)/gait.json --out docs
 	$(VENV)/bin/rollingknee study all --quiet --out out/studies
-	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png docs/studies/
+	$(VENV)/bin/rollingknee study profiles --quiet --out out/studies
+	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png docs/studies/
 	$(PY) tools/robots_table.py --out out/robots
 
 clean:

@@ -47,9 +47,8 @@ def _knee(args: argparse.Namespace, params):
         raise ParameterError("--revolute", True, "not together with --knee (use --knee revolute)")
     slide, ratio = getattr(args, "slide", None), getattr(args, "knee_ratio", None)
     if slide is not None or ratio is not None:
-        if revolute:
-            raise ParameterError("--slide/--knee-ratio", True, "a rolling knee (not --revolute)")
-        return parse_knee(spec or "circle", (params.r1_m, params.r2_m), slide, ratio)
+        default = "revolute" if revolute else "circle"
+        return parse_knee(spec or default, (params.r1_m, params.r2_m), slide, ratio)
     return resolve_knee(spec, False if revolute else None, (params.r1_m, params.r2_m))
 
 
@@ -80,7 +79,8 @@ def _add_robot_options(p: argparse.ArgumentParser, radii: bool = True) -> None:
                             "without slip; 0: pure sliding); takes the general path")
         p.add_argument("--knee-ratio", type=float, default=None, metavar="N",
                        help="transmission n = dθ/dφ of the knee motor on the flexion (default: "
-                            "r1/(r1+r2) for circles, k_f/(k_f + κ k_t) at the straight knee)")
+                            "r1/(r1+r2) for circles, k_f/(k_f + κ k_t) at the straight knee, 1 "
+                            "for a hinge; a hinge with n != 1 has a gear stage)")
 
 
 def _knee_help() -> str:

@@ -67,7 +67,7 @@ _LEGACY = {"rolling": CircularRolling.kind, "revolute": Revolute.kind}
 def kinds_text() -> str:
     """The knee kinds in CLI spelling, for help and error messages."""
     return ", ".join(
-        [k + (":" + ",".join(f"{a}=R" for a in args) if args else "")
+        [k + (":" + ",".join(f"{a}=R" for a in args) if args else "[:n=N]")
          for k, (_, args) in KNEE_KINDS.items()]
         + ["flat:r2=R", "profile:femur=CURVE;tibia=CURVE", "a femur CURVE on a flat tibia ("
            + ", ".join(k for k in CURVE_KINDS if k not in ("line", "circle")) + ")"])
@@ -99,12 +99,28 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
             except (RuntimeWarning, ArithmeticError) as exc:
                 raise ParameterError("--knee", spec, "profile sizes of a knee, in metres (the "
                                      f"curve does not compute: {exc})") from None
+    if kind == Revolute.kind:
+        return _hinge(rest, spec, slide, ratio)
     knee = _circle_or_hinge(kind, rest, spec, default_radii)
     if (slide is None and ratio is None) or not isinstance(knee, CircularRolling):
-        if slide is not None or ratio is not None:
-            raise ParameterError("--slide/--knee-ratio", spec, "a rolling knee (not a hinge)")
         return knee
     return ProfiledKnee.circles(knee.r1_m, knee.r2_m, 1.0 if slide is None else slide, ratio)
+
+
+def _hinge(rest: str, spec: str, slide: Any, ratio: float | None) -> Revolute:
+    """``revolute`` or ``revolute:n=N`` (a transmission stage), or ``--knee-ratio N``."""
+    if slide is not None:
+        raise ParameterError("--slide", slide, "a rolling knee (a hinge does not roll)")
+    n = ratio
+    if rest.strip():
+        key, _, value = rest.partition("=")
+        n = _float(value)
+        if key.strip() != "n" or not math.isfinite(n):
+            raise ParameterError("--knee", spec, "revolute or revolute:n=N (N the transmission "
+                                 "ratio of a stage in front of the hinge)")
+        if ratio is not None and ratio != n:
+            raise ParameterError("--knee-ratio", ratio, f"the --knee spelling's n = {n:g}")
+    return Revolute() if n is None else Revolute(ratio_n=n)
 
 
 #: Profiled knee kinds besides the curve kinds (a femur curve on a flat tibia).
@@ -199,6 +215,11 @@ def knee_from_dict(data: dict[str, Any]) -> KneeProfile:
     kind = data.get("kind") if isinstance(data, dict) else None
     if kind == ProfiledKnee.kind:
         return ProfiledKnee.from_dict(data)
+    if kind == Revolute.kind:
+        n = data.get("ratio_n", 1.0)
+        if isinstance(n, bool) or not isinstance(n, (int, float)):
+            raise ParameterError("knee_profile.ratio_n", n, "a transmission ratio n (number)")
+        return Revolute(ratio_n=n)
     if kind not in KNEE_KINDS:
         raise ParameterError("knee_profile.kind", kind, " or ".join(KNEE_KINDS))
     cls, names = KNEE_KINDS[kind]

@@ -305,6 +305,19 @@ class KneeProfile(ABC):
         frame (at C1).  The first one is the actuated ``{side}_knee``; an intermediate "rod"
         link appears if a joint names it."""
 
+    def joint_map(self, leg: LegGeometry) -> Any:
+        """For a knee whose motor angle θ is no joint of its URDF (:meth:`urdf_joints` has no
+        ``knee``): the map θ ↦ the values of those joints, in their order, with its θ-derivatives
+        (a :class:`~rollingknee.robot.coupling.KneeJointMap`); None when θ is a joint."""
+        return None
+
+    @property
+    def motor_joint_rate(self) -> float:
+        """d(angle of the joint at C2)/dθ [-]: 1 when that joint is the knee motor's, 1/n for a
+        hinge behind a transmission stage of ratio n.  The stance knee's load is this times
+        the ground wrench's moment about C2, plus :attr:`passive_ratio` times that about C1."""
+        return 1.0
+
     def point_frames(self, side: str) -> dict[str, str]:
         """The Pinocchio frames whose origins are C2 and C1 on ``side``."""
         joints = self.urdf_joints(0.0, 0.0)

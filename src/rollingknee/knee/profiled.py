@@ -33,7 +33,7 @@ from .curves import Circle, Line, Points, ProfileCurve, parse_curve
 from .offset_table import OffsetTable
 from .profile import MAX_KNEE_FLEXION_RAD, KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
-__all__ = ["RATIO_RANGE", "SLIDE_RANGE", "ProfiledKnee", "offsets", "slide_law"]
+__all__ = ["RATIO_RANGE", "SLIDE_RANGE", "PoseMap", "ProfiledKnee", "offsets", "slide_law"]
 
 #: The roll–slide ratios κ a profiled knee takes (1: rolling without slip, 0: sliding on one
 #: point of the tibia).
@@ -148,6 +148,9 @@ class ProfiledKnee(KneeProfile):
             KneeJoint("knee_z", "knee_x_link", "knee_z_link", 0.0, motion="prismatic_z"),
             KneeJoint("knee_pitch", "knee_z_link", "tibia", 0.0),
         )
+
+    def joint_map(self, leg: LegGeometry) -> PoseMap:
+        return PoseMap(leg.contact, self.ratio)
 
     def point_frames(self, side: str) -> dict[str, str]:
         return {"C2": f"{side}_knee_x_link", "C1": f"{side}_tibia"}
@@ -374,3 +377,25 @@ def slide_law(value: Any, field: str = "--slide") -> float | tuple[tuple[float, 
     if not ok or not all(lo <= k <= hi for _, k in pairs):
         raise ParameterError(field, raw, valid)
     return pairs
+
+
+class PoseMap:
+    """A profiled knee's joint map (:class:`~rollingknee.robot.coupling.KneeJointMap`): the
+    motor angle θ = n φ [rad] drives the tibia end E1 to p(φ) in the femur end frame (the
+    prismatic x and z joints [m]) and turns it by Pinocchio pitch +φ (the paper's tibia angle is
+    q_femur − φ)."""
+
+    def __init__(self, contact: ContactMap, ratio: float) -> None:
+        self.ratio = float(ratio)
+        self._offset = offsets(contact, "tibia")
+
+    def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        theta = np.asarray(theta, dtype=float)
+        n = self.ratio
+        phi = theta / n
+        p, dp, ddp = self._offset(phi)
+        f, df, ddf = (np.empty((*theta.shape, 3)) for _ in range(3))
+        f[..., :2], f[..., 2] = p, phi
+        df[..., :2], df[..., 2] = dp / n, 1.0 / n
+        ddf[..., :2], ddf[..., 2] = ddp / n**2, 0.0
+        return f, df, ddf

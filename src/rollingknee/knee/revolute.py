@@ -1,33 +1,65 @@
-"""The revolute (hinge) knee: C2 = C1 = K, no rod, the motor turns the flexion itself (ρ = 1)."""
+"""The revolute (hinge) knee: C2 = C1 = K, no rod; the motor turns the flexion itself (n = 1),
+or through a transmission stage of ratio n (θ = n φ, a gearbox in front of the hinge).
+
+n = 1 is the paper's hinge, one URDF joint ``{side}_knee`` whose angle is the motor's.  With
+n ≠ 1 the hinge's joint ``{side}_knee_pitch`` turns φ = θ / n: the motor angle is no joint of
+the URDF, which the biped then reduces through the coupling θ ↦ φ
+(:mod:`rollingknee.robot.coupling`).  Its torque is Γ = Γ_hinge / n for the same motion (power
+Γ θ̇ = Γ_hinge φ̇): the transmission alone, with the hinge's geometry.
+"""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
+import numpy as np
+
+from ..errors import ParameterError
 from .profile import KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
-__all__ = ["Revolute"]
+__all__ = ["GearMap", "Revolute"]
+
+#: The transmission ratios n = dθ/dφ a geared hinge accepts (as a profiled knee's).
+GEAR_RANGE = (0.05, 20.0)
 
 
 @dataclass(frozen=True)
 class Revolute(KneeProfile):
-    """A plain hinge at the knee point K: θ = φ, the leg is l2 then l1."""
+    """A hinge at the knee point K: θ = n φ (``ratio_n`` n, 1 for the plain hinge); the leg is
+    l2 then l1."""
 
+    ratio_n: float = 1.0
     kind: ClassVar[str] = "revolute"
     legacy_name: ClassVar[str] = "revolute"
 
+    def __post_init__(self) -> None:
+        n, (lo, hi) = self.ratio_n, GEAR_RANGE
+        ok = isinstance(n, (int, float)) and not isinstance(n, bool) and math.isfinite(n)
+        if not (ok and lo <= n <= hi):
+            raise ParameterError("knee.ratio_n", n, f"a transmission ratio n in [{lo:g}, {hi:g}]")
+        object.__setattr__(self, "ratio_n", float(n))
+
+    @property
+    def geared(self) -> bool:
+        return self.ratio_n != 1.0
+
     @property
     def ratio(self) -> float:
-        return 1.0
+        return self.ratio_n
 
     @property
     def passive_ratio(self) -> float:
         return 0.0
 
+    @property
+    def motor_joint_rate(self) -> float:
+        return 1.0 / self.ratio_n
+
     def leg(self, thigh_length_m: float, tibia_length_m: float) -> LegGeometry:
         # contact_share is immaterial (C1 = C2); 0.5 puts "K" on the one point
-        return LegGeometry(float(thigh_length_m), 0.0, float(tibia_length_m), 1.0, 0.5)
+        return LegGeometry(float(thigh_length_m), 0.0, float(tibia_length_m), self.ratio_n, 0.5)
 
     @property
     def radii(self) -> tuple[float, float]:
@@ -37,23 +69,47 @@ class Revolute(KneeProfile):
         return ()
 
     def urdf_joints(self, femur_m: float, rod_m: float) -> tuple[KneeJoint, ...]:
-        return (KneeJoint("knee", "femur", "tibia", -femur_m),)
+        name = "knee_pitch" if self.geared else "knee"
+        return (KneeJoint(name, "femur", "tibia", -femur_m),)
+
+    def joint_map(self, leg: LegGeometry) -> GearMap | None:
+        return GearMap(self.ratio_n) if self.geared else None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind}
+        return {"kind": self.kind, **({"ratio_n": self.ratio_n} if self.geared else {})}
+
+    @property
+    def spec(self) -> str:
+        return self.kind + (f":n={self.ratio_n!r}" if self.geared else "")
 
     @property
     def label(self) -> str:
-        return "revolute knee"
+        return "revolute knee" + (f" behind a stage n = {self.ratio_n:g}" if self.geared else "")
+
+    @property
+    def exact_label(self) -> str:
+        return "revolute knee" + (f" behind a stage n = {self.ratio_n!r}" if self.geared else "")
 
     @property
     def drawing_legend(self) -> str:
-        return "revolute knee: one hinge"
+        return "revolute knee: one hinge" + (f" (stage n = {self.ratio_n:g})" if self.geared
+                                             else "")
 
     @property
     def short_label(self) -> str:
-        return "revolute"
+        return "revolute" + (f" n={self.ratio_n:g}" if self.geared else "")
 
     @property
     def file_key(self) -> str:
-        return self.kind
+        return self.kind + (f"_n-{round(self.ratio_n * 1e4):06d}" if self.geared else "")
+
+
+class GearMap:
+    """A geared hinge's joint map: its one joint turns φ = θ / n [rad]."""
+
+    def __init__(self, ratio: float) -> None:
+        self.ratio = float(ratio)
+
+    def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        theta = np.asarray(theta, dtype=float)[..., None]
+        return theta / self.ratio, np.full_like(theta, 1.0 / self.ratio), np.zeros_like(theta)

@@ -20,7 +20,7 @@ import pinocchio as pin
 from ..errors import ParameterError, UrdfError
 from ..knee import KneeProfile, LegGeometry, resolve_knee
 from .coupled_model import CoupledModel
-from .coupling import KneeCoupling, KneeLink, KneePoseMap, LinearCoupling
+from .coupling import KneeCoupling, KneeLink, LinearCoupling
 from .layout import BASE_NAMES, LEG_JOINTS, SIDES, check_side, other_side
 from .mimic_model import MimicModel
 from .params import RobotParams
@@ -127,9 +127,13 @@ class Biped:
 
     @property
     def coupled(self) -> bool:
-        """True when the Pinocchio model has more coordinates than the biped's 9 (a profiled
-        knee's planar pose): its dynamics then go through a coupling map."""
-        return self.model.nv != 9
+        """True when the knee motor's angle is no joint of the Pinocchio model (a profiled
+        knee's planar pose, a geared hinge): its dynamics then go through a coupling map."""
+        return "knee" not in self._knee_suffixes
+
+    @cached_property
+    def _knee_suffixes(self) -> tuple[str, ...]:
+        return tuple(j.suffix for j in self.knee.urdf_joints(0.0, 0.0))
 
     def actuated_names(self, stance: str) -> tuple[str, ...]:
         """The six actuated joints in the paper's θ order: stance ankle, knee, hip, swing hip,
@@ -247,14 +251,14 @@ class Biped:
         return MimicModel(self.model, CoupledModel(full, LinearCoupling(G, offset)))
 
     def _knee_coupling(self) -> KneeCoupling:
-        """Each knee motor angle θ drives its leg's (knee_x, knee_z, knee_pitch) joints."""
+        """Each knee motor angle θ drives its leg's knee joints through the knee's map."""
         m = self.model
         iv = {m.names[j]: m.joints[j].idx_v for j in range(1, m.njoints) if m.joints[j].nv}
         identity = tuple((i, iv[n]) for n, i in self.v_index.items() if not n.endswith("_knee"))
-        joint_map = KneePoseMap(self.leg.contact, self.knee_ratio)
+        joint_map = self.knee.joint_map(self.leg)
         knees = tuple(
             KneeLink(self.v_index[f"{s}_knee"],
-                     (iv[f"{s}_knee_x"], iv[f"{s}_knee_z"], iv[f"{s}_knee_pitch"]), joint_map)
+                     tuple(iv[f"{s}_{suffix}"] for suffix in self._knee_suffixes), joint_map)
             for s in SIDES)
         return KneeCoupling(m.nv, identity, knees)
 

@@ -28,7 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["Coupling", "KneeCoupling", "KneeJointMap", "KneeLink", "KneePoseMap", "LinearCoupling"]
+__all__ = ["Coupling", "KneeCoupling", "KneeJointMap", "KneeLink", "LinearCoupling"]
 
 
 class KneeJointMap(Protocol):
@@ -112,10 +112,11 @@ class LinearCoupling(Coupling):
 @dataclass(frozen=True)
 class KneeLink:
     """One knee of a :class:`KneeCoupling`: its motor angle's index in q and the indices of the
-    model's (x, z, pitch) joints it drives."""
+    model's joints it drives (as many as its map gives values: x, z, pitch for a profiled knee,
+    the hinge angle for a geared hinge)."""
 
     index: int
-    joints: tuple[int, int, int]
+    joints: tuple[int, ...]
     joint_map: KneeJointMap
 
 
@@ -219,25 +220,3 @@ class KneeCoupling(Coupling):
         return out
 
 
-
-class KneePoseMap:
-    """A profiled knee's :class:`KneeJointMap`: the motor angle θ = n φ [rad] drives the tibia
-    end E1 to p(φ) in the femur end frame (the prismatic x and z joints [m]) and turns it by
-    Pinocchio pitch +φ (the paper's tibia angle is q_femur − φ)."""
-
-    def __init__(self, contact, ratio: float) -> None:
-        from ..knee.profiled import offsets
-
-        self.ratio = float(ratio)
-        self._offset = offsets(contact, "tibia")
-
-    def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        theta = np.asarray(theta, dtype=float)
-        n = self.ratio
-        phi = theta / n
-        p, dp, ddp = self._offset(phi)
-        f, df, ddf = (np.empty((*theta.shape, 3)) for _ in range(3))
-        f[..., :2], f[..., 2] = p, phi
-        df[..., :2], df[..., 2] = dp / n, 1.0 / n
-        ddf[..., :2], ddf[..., 2] = ddp / n**2, 0.0
-        return f, df, ddf

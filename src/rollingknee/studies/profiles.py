@@ -1,16 +1,20 @@
 """The ``profiles`` study: knee contact profiles beyond two circles (the paper's future work).
 
-Cases, at 0.5 m/s: the revolute knee; the circles r1 = r2 = 0.05 m (the robot file's) and the
-radii study's best; a femur circle on a flat tibia for r2 over :data:`FLAT_R2`; a two-radius
-femoral condyle on a flat tibia (:data:`CONDYLE`, after Iwaki et al. 2000); a femur ellipse on a
-flat tibia and two ellipses (:data:`ELLIPSE_FEMUR`, :data:`TWO_ELLIPSES`, after Lee & Guo 2010);
-the reference circles with a roll–slide ratio κ over :data:`SLIDES` (κ = 1 is the circles
-themselves, κ = 0 a hinge at the femur circle's centre).  Across speeds (:data:`PROFILE_SPEEDS`):
-the revolute knee, the reference circles, the flat tibia at the reference r2, the condyle and
-the two ellipses.  Every knee of these profiles drives its flexion through the default
-transmission n (:class:`~rollingknee.knee.ProfiledKnee`).
+Cases, at 0.5 m/s:
 
-The report (:func:`report_profiles`) is computed from the table rows.
+* the revolute knee; the circles r1 = r2 = 0.05 m (the robot file's) and the radii study's
+  best; the hinge behind a stage of each one's ratio ρ (``revolute:n=ρ``, the transmission
+  alone);
+* a femur circle on a flat tibia for r2 over :data:`FLAT_R2`; a two-radius femoral condyle on a
+  flat tibia (:data:`CONDYLE`, after Iwaki et al. 2000); a femur ellipse on a flat tibia and two
+  ellipses (:data:`ELLIPSE_FEMUR`, :data:`TWO_ELLIPSES`, after Lee & Guo 2010);
+* the reference circles with a roll–slide ratio κ over :data:`SLIDES` (κ = 1 is the circles
+  themselves, κ = 0 a hinge at the femur circle's centre).
+
+Across speeds (:data:`PROFILE_SPEEDS`): the revolute knee, the reference circles, the flat tibia
+at the reference r2, the condyle and the two ellipses.  The profiled knees drive their flexion
+through the default transmission n (:class:`~rollingknee.knee.ProfiledKnee`).  The report
+(:func:`report_profiles`) is computed from the table rows.
 """
 
 from __future__ import annotations
@@ -51,8 +55,12 @@ def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
     r1, r2 = reference
     v0 = RADII_SPEED
     at = [Case(v0, "revolute", 0.0, 0.0), Case(v0, "rolling", r1, r2)]
+    circles = [(r1, r2)]
     if best_radii is not None and tuple(best_radii) != (r1, r2):
         at.append(Case(v0, "rolling", *best_radii))
+        circles.append((best_radii[0], best_radii[1]))
+    # the hinge behind a stage of the circles' ratio ρ = r1/(r1 + r2): their transmission alone
+    at += [Case(v0, f"revolute:n={a / (a + b)!r}", 0.0, 0.0) for a, b in circles]
     at += [Case(v0, f"flat:r2={r!r}", 0.0, r) for r in sorted({*FLAT_R2, r2})]
     at += [Case(v0, k, 0.0, 0.0) for k in (CONDYLE, ELLIPSE_FEMUR, TWO_ELLIPSES)]
     at += [Case(v0, _circles(r1, r2, k), r1, r2) for k in SLIDES]
@@ -85,7 +93,7 @@ def _kind(r: StudyRow) -> str:
     "sliding" (circles through the general path) or "other"."""
     k = r.profile
     if isinstance(k, Revolute):
-        return "revolute"
+        return "geared" if k.geared else "revolute"
     if isinstance(k, CircularRolling):
         return "circles"
     if isinstance(k, ProfiledKnee) and isinstance(k.femur, Circle):
@@ -162,6 +170,7 @@ def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None
                    f"{slides[0][0]:g} ({cs[0]:.3f} J/m, transmission n = "
                    f"{_transmission(slides[0][1]):.3f}) to κ = {slides[-1][0]:g} ({cs[-1]:.3f} "
                    f"J/m, n = {_transmission(slides[-1][1]):.3f}).")
+    out += _gearbox(good, rev)
     out += _transmission_fit(good)
     dry = np.mean([r.criterion_dry / r.criterion for r in good])  # type: ignore[operator]
     out.append(f"Dry friction is {100 * dry:.0f} % of the criterion on average here: a knee "
@@ -173,11 +182,29 @@ def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None
     return out
 
 
+def _gearbox(good: Sequence[StudyRow], rev: StudyRow | None) -> list[str]:
+    """How much of each circles' saving over the hinge a hinge behind a stage of their ρ gets."""
+    out = []
+    for g in (r for r in good if _kind(r) == "geared"):
+        n = _transmission(g)
+        match = [r for r in good if _kind(r) == "circles" and abs(_transmission(r) - n) < 1e-12]
+        if not match or rev is None or not _ok(rev):
+            continue
+        cg, cc, cr = (float(r.criterion) for r in (g, match[0], rev))  # type: ignore[arg-type]
+        c = match[0]
+        share = (cr - cg) / (cr - cc)
+        out.append(f"A hinge behind a stage of the {_label(c)} circles' ratio n = {n:.3f} costs "
+                   f"{cg:.3f} J/m against their {cc:.3f}: a gearbox alone gets "
+                   f"{100 * share:.0f} % of their saving over the hinge, the rolling geometry "
+                   f"the remaining {cc - cg:+.3f} J/m.")
+    return out
+
+
 def _transmission_fit(good: Sequence[StudyRow]) -> list[str]:
     """How much of the criterion the knee's transmission n alone explains: a least-squares line
     C = a + b n over the rolling knees at this speed (not the hinge, the reference), with its
     largest residual, against the spread the line explains."""
-    rows = [r for r in good if _kind(r) != "revolute"]
+    rows = [r for r in good if _kind(r) not in ("revolute", "geared")]
     if len({round(_transmission(r), 6) for r in rows}) < 3:
         return []
     n = np.array([_transmission(r) for r in rows])
@@ -201,8 +228,8 @@ def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
     fig, ax = plt.subplots(figsize=(7, 0.35 * len(at) + 1.5))
     labels = [_label(r) for r in at]
     values = [r.criterion if _ok(r) else np.nan for r in at]
-    colors = [{"revolute": "tab:gray", "circles": "tab:blue"}.get(_kind(r), "tab:orange")
-              for r in at]
+    colors = [{"revolute": "tab:gray", "geared": "tab:olive", "circles": "tab:blue"}.get(
+        _kind(r), "tab:orange") for r in at]
     ax.barh(range(len(at)), values, color=colors)
     for i, r in enumerate(at):
         if not _ok(r):
@@ -216,7 +243,8 @@ def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
     if finite:
         ax.set_xlim(0.95 * min(finite), 1.02 * max(finite))
     ax.set_xlabel("criterion C [J/m]")
-    ax.set_title("Knee profiles at 0.5 m/s (gray: hinge, blue: circles, orange: general path)")
+    ax.set_title("Knee profiles at 0.5 m/s (gray: hinge, olive: geared hinge, blue: circles, "
+                 "orange: profiles)", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
     files = save(fig, out, "profiles_bar")
     plt.close(fig)

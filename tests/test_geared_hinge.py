@@ -1,9 +1,10 @@
 """The hinge behind a transmission stage (``revolute:n=N``): the transmission alone.
 
-Two formulations agree: the geared hinge (its motor angle θ = n φ, through the coupled model)
-and the plain hinge (the mimic model) moving the same way give the same ground reaction, impact
-and constraints, the knee torque divided by n and every other torque equal; its criterion is
-eq. 15 of those torques and speeds.
+Two formulations agree: the geared hinge (its motor angle θ = n φ: a zero-length rod and a
+mimic stage joint turning (1/n − 1) θ) and the plain hinge moving the same way give the same
+ground reaction, impact and constraints, the knee torque divided by n and every other torque
+equal; its criterion is eq. 15 of those torques and speeds; its exact derivatives match central
+differences.
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ def geared(params):
 
 def test_spelling_and_files():
     knee = parse_knee("revolute:n=0.5")
-    assert knee == Revolute(0.5) and knee.ratio == 0.5 and knee.motor_joint_rate == 2.0
+    assert knee == Revolute(0.5) and knee.ratio == 0.5 and knee.passive_ratio == 1.0
     assert parse_knee(knee.spec) == knee == knee_from_dict(knee.to_dict())
     assert parse_knee("revolute", ratio=0.5) == knee
     assert Revolute().spec == "revolute" and Revolute().to_dict() == {"kind": "revolute"}
@@ -38,7 +39,7 @@ def test_spelling_and_files():
 
 
 def test_geared_hinge_is_the_hinge_with_a_transmission(revolute, geared, rng):
-    assert geared.coupled and not revolute.coupled
+    assert not geared.coupled and geared.model.nv == 9  # the mimic model: exact derivatives
     plain, stage = GaitProblem(revolute, 0.5), GaitProblem(geared, 0.5)
     p0 = plain.initial_parameters()
     kj, cs, fv = plain.loss_coefficients
@@ -69,3 +70,14 @@ def test_geared_hinge_is_the_hinge_with_a_transmission(revolute, geared, rng):
         assert b.criterion == pytest.approx(c, rel=1e-12)
         np.testing.assert_allclose(b.total_variation, tv, rtol=1e-3, atol=1e-6)
     assert checked >= 2
+
+
+def test_geared_hinge_exact_derivatives_match_differences(geared, rng):
+    pr = GaitProblem(geared, 0.5)
+    p = pr.initial_parameters() + 0.05 * pr.parameter_scales() * rng.uniform(-1, 1, 17)
+    ev = pr.evaluate(p, derivatives=True)
+    assert ev.ok and pr.derivative_method == "exact"
+    h = 1e-6 * pr.parameter_scales()
+    fd = np.array([(pr.evaluate(p + h[i] * e).criterion - pr.evaluate(p - h[i] * e).criterion)
+                   / (2 * h[i]) for i, e in enumerate(np.eye(17))])
+    np.testing.assert_allclose(ev.criterion_grad, fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())

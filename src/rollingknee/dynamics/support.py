@@ -87,10 +87,7 @@ def _knee_load(biped: Biped, grf: np.ndarray, pts: dict[str, Any]) -> np.ndarray
     it by dφ about +y, so the load is (F · Rot(q2) p' + moment about E1) / n."""
     sole = pts["sole"]
     if pts["knee_rate"] is None:
-        knee = biped.knee
-        if knee.motor_joint_rate != 1.0:  # a geared hinge (keeps the others' rounding)
-            return knee.motor_joint_rate * _moment_about(grf, sole, pts["C2"])
-        return _moment_about(grf, sole, pts["C2"]) + knee.passive_ratio * (
+        return _moment_about(grf, sole, pts["C2"]) + biped.knee.passive_ratio * (
             _moment_about(grf, sole, pts["C1"]))
     rate = pts["knee_rate"]
     work = grf[:, 0] * rate[:, 0] + grf[:, 1] * rate[:, 1]

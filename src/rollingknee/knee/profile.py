@@ -311,13 +311,6 @@ class KneeProfile(ABC):
         (a :class:`~rollingknee.robot.coupling.KneeJointMap`); None when θ is a joint."""
         return None
 
-    @property
-    def motor_joint_rate(self) -> float:
-        """d(angle of the joint at C2)/dθ [-]: 1 when that joint is the knee motor's, 1/n for a
-        hinge behind a transmission stage of ratio n.  The stance knee's load is this times
-        the ground wrench's moment about C2, plus :attr:`passive_ratio` times that about C1."""
-        return 1.0
-
     def point_frames(self, side: str) -> dict[str, str]:
         """The Pinocchio frames whose origins are C2 and C1 on ``side``."""
         joints = self.urdf_joints(0.0, 0.0)

@@ -2,10 +2,12 @@
 or through a transmission stage of ratio n (θ = n φ, a gearbox in front of the hinge).
 
 n = 1 is the paper's hinge, one URDF joint ``{side}_knee`` whose angle is the motor's.  With
-n ≠ 1 the hinge's joint ``{side}_knee_pitch`` turns φ = θ / n: the motor angle is no joint of
-the URDF, which the biped then reduces through the coupling θ ↦ φ
-(:mod:`rollingknee.robot.coupling`).  Its torque is Γ = Γ_hinge / n for the same motion (power
-Γ θ̇ = Γ_hinge φ̇): the transmission alone, with the hinge's geometry.
+n ≠ 1 the stage is the circular knee's chain with a rod of length 0: the motor's joint
+``{side}_knee`` at K turns θ, a massless link, and the passive joint ``{side}_knee_stage`` at the
+same point turns (1/n − 1) θ as a URDF ``<mimic>`` joint, so that the tibia turns φ = θ / n; the
+biped keeps its 9 coordinates, the mimic model and the exact derivatives.  Its torque is
+Γ = Γ_hinge / n for the same motion (power Γ θ̇ = Γ_hinge φ̇): the transmission alone, with the
+hinge's geometry.
 """
 
 from __future__ import annotations
@@ -14,12 +16,10 @@ import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-import numpy as np
-
 from ..errors import ParameterError
 from .profile import KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
-__all__ = ["GearMap", "Revolute"]
+__all__ = ["GEAR_RANGE", "Revolute"]
 
 #: The transmission ratios n = dθ/dφ a geared hinge accepts (as a profiled knee's).
 GEAR_RANGE = (0.05, 20.0)
@@ -51,11 +51,7 @@ class Revolute(KneeProfile):
 
     @property
     def passive_ratio(self) -> float:
-        return 0.0
-
-    @property
-    def motor_joint_rate(self) -> float:
-        return 1.0 / self.ratio_n
+        return 1.0 / self.ratio_n - 1.0
 
     def leg(self, thigh_length_m: float, tibia_length_m: float) -> LegGeometry:
         # contact_share is immaterial (C1 = C2); 0.5 puts "K" on the one point
@@ -69,11 +65,10 @@ class Revolute(KneeProfile):
         return ()
 
     def urdf_joints(self, femur_m: float, rod_m: float) -> tuple[KneeJoint, ...]:
-        name = "knee_pitch" if self.geared else "knee"
-        return (KneeJoint(name, "femur", "tibia", -femur_m),)
-
-    def joint_map(self, leg: LegGeometry) -> GearMap | None:
-        return GearMap(self.ratio_n) if self.geared else None
+        if not self.geared:
+            return (KneeJoint("knee", "femur", "tibia", -femur_m),)
+        return (KneeJoint("knee", "femur", "stage", -femur_m),
+                KneeJoint("knee_stage", "stage", "tibia", 0.0, mimic=self.passive_ratio))
 
     def to_dict(self) -> dict[str, Any]:
         return {"kind": self.kind, **({"ratio_n": self.ratio_n} if self.geared else {})}
@@ -103,13 +98,3 @@ class Revolute(KneeProfile):
     def file_key(self) -> str:
         return self.kind + (f"_n-{round(self.ratio_n * 1e4):06d}" if self.geared else "")
 
-
-class GearMap:
-    """A geared hinge's joint map: its one joint turns φ = θ / n [rad]."""
-
-    def __init__(self, ratio: float) -> None:
-        self.ratio = float(ratio)
-
-    def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        theta = np.asarray(theta, dtype=float)[..., None]
-        return theta / self.ratio, np.full_like(theta, 1.0 / self.ratio), np.zeros_like(theta)

@@ -195,8 +195,8 @@ def _gearbox(good: Sequence[StudyRow], rev: StudyRow | None) -> list[str]:
         share = (cr - cg) / (cr - cc)
         out.append(f"A hinge behind a stage of the {_label(c)} circles' ratio n = {n:.3f} costs "
                    f"{cg:.3f} J/m against their {cc:.3f}: a gearbox alone gets "
-                   f"{100 * share:.0f} % of their saving over the hinge, the rolling geometry "
-                   f"the remaining {cc - cg:+.3f} J/m.")
+                   f"{100 * share:.0f} % of their saving over the hinge; the rolling geometry "
+                   f"saves the remaining {cg - cc:.3f} J/m.")
     return out
 
 

@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 #: The studies of tables of gait optima; "all" is the paper's three (speed, radii, knee).
-STUDIES = ("speed", "radii", "knee", "profiles", "all")
+STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "all")
 DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
 #: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
@@ -98,6 +98,10 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
         from .profiles import profile_cases
 
         return profile_cases(speeds, best_radii, reference)
+    if study == "transmission":
+        from .transmission import transmission_cases
+
+        return transmission_cases(speeds, radii, reference)
     raise ParameterError("study", study, " or ".join(STUDIES))
 
 

@@ -391,15 +391,17 @@ def write_report(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     from .profiles import report_profiles
+    from .transmission import report_transmission
 
     maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee,
-             "profiles": report_profiles}[study]
+             "profiles": report_profiles, "transmission": report_transmission}[study]
     files, text = maker(list(rows), out)
     title = {
         "speed": "Criterion vs walking speed, with and without dry friction",
         "radii": "Criterion over the knee radii",
         "knee": "Rolling knee against revolute knee",
         "profiles": "Knee contact profiles beyond two circles, and sliding",
+        "transmission": "Geometry against transmission: the rolling knee and a geared hinge",
     }[study]
     n_bad = sum(1 for r in rows if not r["feasible"])
     lines = [f"# Study `{study}`: {title}", ""]

@@ -213,8 +213,8 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     order = ["speed", "radii", "knee"] if study == "all" else [study]
-    if study in ("knee", "profiles"):
-        order = ["radii", study]  # they compare with the best radii found
+    if study in ("knee", "profiles", "transmission"):
+        order = ["radii", study]  # they compare with the radii study's cases
     if study == "profiles" and speeds == [float(v) for v in DEFAULT_SPEEDS]:
         from .profiles import PROFILE_SPEEDS
 

@@ -38,7 +38,7 @@ def test_report_computes_the_stage_share(tmp_path):
             _row(CircularRolling(0.05, 0.05), 34.0, speed=0.3, r1=0.05, r2=0.05)]
     write_report("transmission", rows, tmp_path)
     text = (tmp_path / "report.md").read_text()
-    assert "gets 75 % to 75 % of that difference" in text  # (40 - 38.5) / (40 - 38)
+    assert "gets 75 % to 75 % of their saving" in text  # (40 - 38.5) / (40 - 38)
     assert "The best stage for the hinge at 0.5 m/s is n = 0.5 (38.500 J/m)" in text
     assert "the stage's share is 50 % to 75 %" in text  # 0.3 m/s: (36 - 35) / (36 - 34)
     for name in ("transmission_share_map", "transmission_speed", "transmission_scan"):

@@ -131,11 +131,11 @@ def _fmt(r: StudyRow | None) -> str:
 def _findings(cells, shares, hinge, stage, circles) -> list[str]:
     out = []
     if shares:
-        out.append(f"Over the {len(shares)} radii cells at 0.5 m/s where the circles save "
-                   "energy or cost it against the hinge, a gear stage of their ratio ρ gets "
-                   f"{100 * min(shares):.0f} % to {100 * max(shares):.0f} % of that difference "
-                   f"(median {100 * float(np.median(shares)):.0f} %); the rest is the rolling "
-                   "geometry's.")
+        out.append(f"Over the {len(shares)} radii cells at 0.5 m/s a gear stage of the "
+                   f"circles' ratio ρ gets {100 * min(shares):.0f} % to {100 * max(shares):.0f} "
+                   "% of their saving over the hinge (median "
+                   f"{100 * float(np.median(shares)):.0f} %); the rest, either sign, is the "
+                   "rolling geometry's.")
         geo = [_c(s) - _c(c) for c, s in cells if _ok(s) and _ok(c)]
         out.append(f"The geometry alone (C_stage − C_circles) is {min(geo):+.3f} to "
                    f"{max(geo):+.3f} J/m over the grid.")

@@ -65,9 +65,8 @@ def impact_matrices(biped: Biped, q: np.ndarray, landing_side: str) -> ImpactMat
     old = other_side(landing_side)
     frames = (f"{landing_side}_sole", f"{old}_heel", f"{old}_toe")
     dyn = biped.dynamics
-    J = dyn.frame_jacobians(q, frames)
-    sole_x = float(dyn.frame_poses(q, frames[:1])[0, 0])
-    return ImpactMatrices(dyn.mass_matrix(q), J, sole_x)
+    J, poses = dyn.frame_jacobians(q, frames, poses=True)
+    return ImpactMatrices(dyn.mass_matrix(q), J, float(poses[0, 0]))
 
 
 def plastic_impact(

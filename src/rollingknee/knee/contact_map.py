@@ -61,16 +61,25 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.interpolate import BPoly, PchipInterpolator, PPoly
-from scipy.optimize import brentq
 
 from ..errors import ParameterError, UnreachableError
+from ..lazy import lazy_attr
 from .curves import ProfileCurve
 from .profile import MAX_KNEE_FLEXION_RAD
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.integrate import solve_ivp
+    from scipy.interpolate import BPoly, PchipInterpolator, PPoly
+    from scipy.optimize import brentq
+else:
+    solve_ivp = lazy_attr("scipy.integrate", "solve_ivp")
+    BPoly = lazy_attr("scipy.interpolate", "BPoly")
+    PchipInterpolator = lazy_attr("scipy.interpolate", "PchipInterpolator")
+    PPoly = lazy_attr("scipy.interpolate", "PPoly")
+    brentq = lazy_attr("scipy.optimize", "brentq")
 
 __all__ = ["PHI_RANGE_RAD", "TABLE_STEP_RAD", "ContactMap", "RollSlide", "arc_rates",
            "contact_rate"]

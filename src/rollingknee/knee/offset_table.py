@@ -13,10 +13,17 @@ consistent), and its error is O(step⁶): the tests measure ≤ 1e-11 m against 
 from __future__ import annotations
 
 import itertools
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.interpolate import BPoly, PPoly
+
+from ..lazy import lazy_attr
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.interpolate import BPoly, PPoly
+else:
+    BPoly = lazy_attr("scipy.interpolate", "BPoly")
+    PPoly = lazy_attr("scipy.interpolate", "PPoly")
 
 __all__ = ["TABLE_STEP_RAD", "OffsetTable"]
 

@@ -18,9 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ParameterError
 from .coupling import Coupling
-from .reduced_model import ContactTerms, ReducedModel, pose_of
+from .reduced_model import ContactTerms, ReducedModel
 
 __all__ = ["CoupledModel"]
 
@@ -32,16 +31,15 @@ class CoupledModel(ReducedModel):
         if model.nq != coupling.nq_full or model.nv != coupling.nq_full:
             raise ValueError(f"coupling to {coupling.nq_full} coordinates for a model of "
                              f"nq = {model.nq}, nv = {model.nv}")
-        self.model, self.coupling = model, coupling
-        self.data = model.createData()
+        super().__init__(model)
+        self.coupling = coupling
+        self._upper = np.triu(np.ones((model.nv, model.nv), dtype=bool))  # what crba fills
 
-    @property
-    def total_mass_kg(self) -> float:
-        return float(sum(inertia.mass for inertia in self.model.inertias))
+    def model_q(self, q: np.ndarray) -> np.ndarray:
+        return self.coupling.position(np.asarray(q, dtype=float))
 
-    @property
-    def gravity_mps2(self) -> float:
-        return -float(self.model.gravity.linear[2])
+    def model_jacobian(self, q: np.ndarray) -> np.ndarray:
+        return self.coupling.jacobian(q)
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
@@ -55,45 +53,18 @@ class CoupledModel(ReducedModel):
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         M = pin.crba(self.model, self.data, self.coupling.position(q))
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper half
+        M = np.where(self._upper, M, M.T)  # crba fills the upper half
         G = self.coupling.jacobian(q)
         return G.T @ M @ G
 
-    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        ids = [self._frame_id(f) for f in frames]
-        pin.framesForwardKinematics(self.model, self.data, self.coupling.position(q))
-        return np.array([pose_of(self.data.oMf[i]) for i in ids]).reshape(len(ids), 3)
-
-    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        ids = [self._frame_id(f) for f in frames]
-        pin.computeJointJacobians(self.model, self.data, self.coupling.position(q))
-        pin.updateFramePlacements(self.model, self.data)
-        G = self.coupling.jacobian(q)
-        out = np.empty((len(ids), 3, 9))
-        for k, fid in enumerate(ids):
-            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
-            out[k] = J[[0, 2, 4], :] @ G
-        return out
-
     def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
         q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        c, model, data, fid = self.coupling, self.model, self.data, self._frame_id(frame)
+        c, model, data, fid = self.coupling, self.model, self.data, self.frame_id(frame)
         qF, vF, drift = c.position(q), c.velocity(q, v), c.drift(q, v)
         # h = Gᵀ (h_F + M_F Ġ v): rnea at a = 0 of the biped is rnea_F at a_F = Ġ v
         h = c.project(q, pin.rnea(model, data, qF, vF, drift))
         pin.forwardKinematics(model, data, qF, vF, drift)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         jdv = np.array([acc.linear[0], acc.linear[2], acc.angular[1]])
-        J = self.frame_jacobians(q, (frame,))[0]
-        return ContactTerms(M=self.mass_matrix(q), h=h, J=J, Jdot_v=jdv,
-                            frame_pose=pose_of(self.data.oMf[fid]))
-
-    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
-        com = pin.centerOfMass(self.model, self.data, self.coupling.position(q))
-        return np.array([com[0], com[2]])
-
-    def _frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            raise ParameterError("frame", frame, "a frame of the biped model")
-        return int(self.model.getFrameId(frame))
+        J, pose = self.frame_jacobians(q, (frame,), poses=True)
+        return ContactTerms(M=self.mass_matrix(q), h=h, J=J[0], Jdot_v=jdv, frame_pose=pose[0])

@@ -4,8 +4,8 @@ The hinge and the circular knee (whose passive joint at C1 turns r2/r1 times the
 URDF ``<mimic>`` joint) load as a 9-coordinate Pinocchio model; its ``rnea``, kinematics and
 Jacobians are used as they are.  Pinocchio 4.1's ``crba`` on a mimic model is wrong from the
 second call on the same ``Data`` (tests/test_model.py::test_crba_mimic_repeat_bug) and its
-energies refuse mimic models: the mass matrix and the energies come from the same URDF loaded
-without mimic, through the constant coupling G (:class:`~rollingknee.robot.coupled_model.
+energies refuse mimic models: the mass matrix (and so the energies) come from the same URDF
+loaded without mimic, through the constant coupling G (:class:`~rollingknee.robot.coupled_model.
 CoupledModel`), here and nowhere else.
 """
 
@@ -14,7 +14,6 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from ..errors import ParameterError
 from .coupled_model import CoupledModel
 from .reduced_model import ContactTerms, ReducedModel, pose_of
 
@@ -25,21 +24,15 @@ class MimicModel(ReducedModel):
     """``model`` (9 coordinates, mimic joints) and ``without_mimic``, the same tree without."""
 
     def __init__(self, model: pin.Model, without_mimic: CoupledModel) -> None:
-        self.model, self.without_mimic = model, without_mimic
-        self.data = model.createData()
+        super().__init__(model)
+        self.without_mimic = without_mimic
         self._zero = np.zeros(model.nv)
 
-    @property
-    def total_mass_kg(self) -> float:
-        return float(sum(inertia.mass for inertia in self.model.inertias))
-
-    @property
-    def gravity_mps2(self) -> float:
-        return -float(self.model.gravity.linear[2])
+    def model_q(self, q: np.ndarray) -> np.ndarray:
+        return np.asarray(q, dtype=float)
 
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
-        if q.ndim == 1:
+        if np.ndim(q) == 1:
             return pin.rnea(self.model, self.data, q, v, a).copy()
         model, data = self.model, self.data
         tau = np.empty_like(q)
@@ -50,23 +43,8 @@ class MimicModel(ReducedModel):
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         return self.without_mimic.mass_matrix(q)
 
-    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        ids = [self._frame_id(f) for f in frames]
-        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return np.array([pose_of(self.data.oMf[i]) for i in ids]).reshape(len(ids), 3)
-
-    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        ids = [self._frame_id(f) for f in frames]
-        pin.computeJointJacobians(self.model, self.data, np.asarray(q, dtype=float))
-        pin.updateFramePlacements(self.model, self.data)
-        out = np.empty((len(ids), 3, self.model.nv))
-        for k, fid in enumerate(ids):
-            J = pin.getFrameJacobian(self.model, self.data, fid, pin.LOCAL_WORLD_ALIGNED)
-            out[k] = J[[0, 2, 4], :]
-        return out
-
     def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
-        model, data, fid = self.model, self.data, self._frame_id(frame)
+        model, data, fid = self.model, self.data, self.frame_id(frame)
         h = pin.rnea(model, data, q, v, self._zero).copy()
         pin.forwardKinematics(model, data, q, v, self._zero)
         acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
@@ -76,12 +54,3 @@ class MimicModel(ReducedModel):
         J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
         return ContactTerms(M=self.mass_matrix(q), h=h, J=J, Jdot_v=jdv,
                             frame_pose=pose_of(data.oMf[fid]))
-
-    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
-        com = pin.centerOfMass(self.model, self.data, np.asarray(q, dtype=float))
-        return np.array([com[0], com[2]])
-
-    def _frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            raise ParameterError("frame", frame, "a frame of the biped model")
-        return int(self.model.getFrameId(frame))

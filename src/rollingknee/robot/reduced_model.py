@@ -9,6 +9,10 @@ paper angle is minus it).  Two implementations:
   already has these coordinates (the hinge, the circular knee); fastest.
 * :class:`~rollingknee.robot.coupled_model.CoupledModel`: a model without mimic joints and a
   coupling map (any knee; for the circular knee a test checks it equals the mimic model).
+
+The frames' kinematics are the same code for both: Pinocchio's on the model's configuration
+(:meth:`ReducedModel.model_q`), Jacobians brought to the 9 coordinates by
+:meth:`ReducedModel.model_jacobian` (G, or nothing).
 """
 
 from __future__ import annotations
@@ -17,6 +21,9 @@ from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
+
+from ..errors import ParameterError
 
 __all__ = ["ContactTerms", "ReducedModel", "pose_of"]
 
@@ -33,13 +40,18 @@ class ContactTerms:
 
 
 class ReducedModel(ABC):
-    """Inverse dynamics, mass matrix, frames and energies in the biped's 9 coordinates."""
+    """Inverse dynamics, mass matrix, frames and energies in the biped's 9 coordinates, through
+    the Pinocchio ``model`` (a ``Data`` of its own, reused: every algorithm used overwrites what
+    it reads)."""
 
-    @property
-    @abstractmethod
-    def total_mass_kg(self) -> float:
-        """Sum of the bodies' masses [kg]."""
+    def __init__(self, model: pin.Model) -> None:
+        self.model = model
+        self.data = model.createData()
+        self._frame_ids: dict[str, int] = {}
+        for i, f in enumerate(model.frames):
+            self._frame_ids.setdefault(f.name, i)  # the first match, like Model.getFrameId
 
+    # -- what differs ---------------------------------------------------------------------------
     @abstractmethod
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,)."""
@@ -49,25 +61,63 @@ class ReducedModel(ABC):
         """M(q) (9, 9), symmetric [kg, kg·m, kg·m²]."""
 
     @abstractmethod
-    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        """(x [m], z [m], pitch [rad]) of each frame (len(frames), 3) at q (9,)."""
-
-    @abstractmethod
-    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
-        """(vx, vz, ωy) rows of each frame's Jacobian (len(frames), 3, 9)."""
-
-    @abstractmethod
     def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
         """M, h = rnea(q, v, 0), and ``frame``'s J, J̇ v and pose, with one pass each."""
 
     @abstractmethod
-    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
-        """(x, z) of the centre of mass [m] at q (9,)."""
+    def model_q(self, q: np.ndarray) -> np.ndarray:
+        """The model's configuration at the biped's q (9,)."""
+
+    def model_jacobian(self, q: np.ndarray) -> np.ndarray | None:
+        """G (n_model, 9) with v_model = G v at q, or None when the model's velocity is v."""
+        return None
+
+    # -- shared ---------------------------------------------------------------------------------
+    @property
+    def total_mass_kg(self) -> float:
+        """Sum of the bodies' masses [kg]."""
+        return float(sum(inertia.mass for inertia in self.model.inertias))
 
     @property
-    @abstractmethod
     def gravity_mps2(self) -> float:
         """The model's gravity [m/s²] (along −z)."""
+        return -float(self.model.gravity.linear[2])
+
+    def frame_id(self, frame: str) -> int:
+        """Pinocchio's id of ``frame`` (ParameterError if the model has none of that name)."""
+        fid = self._frame_ids.get(frame)
+        if fid is None:
+            raise ParameterError("frame", frame, "a frame of the biped model")
+        return fid
+
+    def frame_poses(self, q: np.ndarray, frames: tuple[str, ...]) -> np.ndarray:
+        """(x [m], z [m], pitch [rad]) of each frame (len(frames), 3) at q (9,)."""
+        ids = [self.frame_id(f) for f in frames]
+        pin.framesForwardKinematics(self.model, self.data, self.model_q(q))
+        return np.array([pose_of(self.data.oMf[i]) for i in ids]).reshape(len(ids), 3)
+
+    def frame_jacobians(self, q: np.ndarray, frames: tuple[str, ...],
+                        poses: bool = False):
+        """(vx, vz, ωy) rows of each frame's Jacobian (len(frames), 3, 9); with ``poses``,
+        also the frames' (x, z, pitch) (len(frames), 3) from the same pass."""
+        q = np.asarray(q, dtype=float)
+        ids = [self.frame_id(f) for f in frames]
+        model, data = self.model, self.data
+        pin.computeJointJacobians(model, data, self.model_q(q))
+        pin.updateFramePlacements(model, data)
+        G = self.model_jacobian(q)
+        out = np.empty((len(ids), 3, 9))
+        for k, fid in enumerate(ids):
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
+            out[k] = J if G is None else J @ G
+        if not poses:
+            return out
+        return out, np.array([pose_of(data.oMf[i]) for i in ids]).reshape(len(ids), 3)
+
+    def center_of_mass(self, q: np.ndarray) -> np.ndarray:
+        """(x, z) of the centre of mass [m] at q (9,)."""
+        com = pin.centerOfMass(self.model, self.data, self.model_q(q))
+        return np.array([com[0], com[2]])
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> tuple[float, float]:
         """(kinetic ½ vᵀ M v, potential m g z_com) [J], zero potential at z_com = 0."""

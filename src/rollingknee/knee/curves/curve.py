@@ -24,12 +24,17 @@ import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import fields
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import BPoly
 
 from ...errors import ParameterError
+from ...lazy import lazy_attr
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.interpolate import BPoly
+else:
+    BPoly = lazy_attr("scipy.interpolate", "BPoly")
 
 __all__ = [
     "BODIES",

@@ -4,13 +4,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-from scipy.special import ellipeinc
 
 from ...errors import ParameterError
+from ...lazy import lazy_attr
 from .curve import ArcTable, ParametricCurve, check_positive
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.special import ellipeinc
+else:
+    ellipeinc = lazy_attr("scipy.special", "ellipeinc")
 
 __all__ = ["Ellipse"]
 

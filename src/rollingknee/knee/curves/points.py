@@ -7,14 +7,21 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
-from scipy.interpolate import CubicSpline, PPoly
-from scipy.special import roots_legendre
 
 from ...errors import ParameterError
+from ...lazy import lazy_attr
 from .curve import ArcTable, ParametricCurve, polyline_self_intersects
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.interpolate import CubicSpline, PPoly
+    from scipy.special import roots_legendre
+else:
+    CubicSpline = lazy_attr("scipy.interpolate", "CubicSpline")
+    PPoly = lazy_attr("scipy.interpolate", "PPoly")
+    roots_legendre = lazy_attr("scipy.special", "roots_legendre")
 
 __all__ = ["MAX_TURN_RAD", "MIN_POINTS", "Points", "read_points_csv"]
 

@@ -5,7 +5,8 @@
 0. import: ``import rollingknee`` (and the first API names) against ``import pinocchio``.
 1. criterion: one evaluation of the default problem's optimal step at the default sample count,
    against the bare ``pinocchio.rnea`` calls on the same samples (one Data, a plain loop); the
-   same with the exact gradient and constraint Jacobian.
+   same with the exact gradient and constraint Jacobian.  These ratios compare least times of
+   interleaved batches (:func:`_best_time`).
 2. optimize: the default method (exact SLSQP, joint-coordinate splines, exact dry friction),
    the default before issue 10 (finite-difference SLSQP, the paper's coordinates and sampled
    |θ̇|), exact SLSQP in the paper's coordinates and IPOPT, at 0.5 m/s; the default and the old
@@ -39,14 +40,17 @@ from rollingknee.gait import DEFAULT_TRAJECTORY, trajectory_family
 from rollingknee.optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS
 
 
-def _median_time(fn, repeat: int, number: int) -> float:
+def _best_time(fn, repeat: int, number: int) -> float:
+    """The least mean time [s] of ``repeat`` batches of ``number`` calls: on a shared, noisy
+    machine bursts of other work only add time, so the least batch is the best estimate of
+    the code's own (the ratios below compare such least times, interleaved in one run)."""
     times = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         for _ in range(number):
             fn()
         times.append((time.perf_counter() - t0) / number)
-    return statistics.median(times)
+    return min(times)
 
 
 def bench_criterion(problem: GaitProblem, params: np.ndarray, repeat: int) -> dict:
@@ -65,9 +69,9 @@ def bench_criterion(problem: GaitProblem, params: np.ndarray, repeat: int) -> di
     # interleave to share the machine's noise
     t_rnea, t_crit = [], []
     for _ in range(repeat):
-        t_rnea.append(_median_time(bare, 3, 20))
-        t_crit.append(_median_time(criterion, 3, 20))
-    r, c = statistics.median(t_rnea), statistics.median(t_crit)
+        t_rnea.append(_best_time(bare, 3, 20))
+        t_crit.append(_best_time(criterion, 3, 20))
+    r, c = min(t_rnea), min(t_crit)
     return {"samples": q.shape[0], "rnea_ms": r * 1e3, "criterion_ms": c * 1e3, "ratio": c / r}
 
 
@@ -88,8 +92,8 @@ def bench_profiles(params, repeat: int) -> dict:
         for spec, pr in problems.items():
             p = pr.initial_parameters()
             assert pr.evaluate(p).ok
-            times[spec].append(_median_time(lambda pr=pr, p=p: pr.evaluate(p), 3, 20))
-    ms = {spec: statistics.median(t) * 1e3 for spec, t in times.items()}
+            times[spec].append(_best_time(lambda pr=pr, p=p: pr.evaluate(p), 3, 20))
+    ms = {spec: min(t) * 1e3 for spec, t in times.items()}
     base = ms["circle:r1=0.05,r2=0.05"]
     out = {"circle_ms": base, "knees": {}}
     for spec in PROFILED_KNEES:
@@ -146,10 +150,10 @@ def bench_derivatives(problem: GaitProblem, params: np.ndarray, repeat: int) -> 
 
     t_rnea, t_val, t_der = [], [], []
     for _ in range(repeat):
-        t_rnea.append(_median_time(bare, 3, 10))
-        t_val.append(_median_time(lambda: problem.evaluate(params), 3, 10))
-        t_der.append(_median_time(lambda: problem.evaluate(params, derivatives=True), 3, 10))
-    r, c, d = (statistics.median(x) for x in (t_rnea, t_val, t_der))
+        t_rnea.append(_best_time(bare, 3, 10))
+        t_val.append(_best_time(lambda: problem.evaluate(params), 3, 10))
+        t_der.append(_best_time(lambda: problem.evaluate(params, derivatives=True), 3, 10))
+    r, c, d = (min(x) for x in (t_rnea, t_val, t_der))
     return {"rnea_ms": r * 1e3, "value_ms": c * 1e3, "derivatives_ms": d * 1e3,
             "value_ratio": c / r, "derivatives_ratio": d / r}
 
@@ -317,7 +321,7 @@ def bench_simulation(result, quick: bool) -> dict:
         path = save_gait(result, Path(tmp) / "gait.json")
         runs = [simulate(path, steps=10) for _ in range(1 if quick else 3)]
         ev = result.evaluation
-        crit = _median_time(lambda: ev.problem.evaluate(ev.params), 3, 10)
+        crit = _best_time(lambda: ev.problem.evaluate(ev.params), 3, 10)
     sims = [r.stop_time_s for r in runs]
     walls = [r.wall_time_s for r in runs]
     ratios = [s / w for s, w in zip(sims, walls)]

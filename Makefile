@@ -38,7 +38,8 @@ docs: setup
 	$(PY) tools/make_strip.py --gait $(OUT)/gait.json --out docs
 	$(VENV)/bin/rollingknee study all --quiet --out out/studies
 	$(VENV)/bin/rollingknee study profiles --quiet --out out/studies
-	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png docs/studies/
+	$(VENV)/bin/rollingknee study transmission --quiet --out out/studies
+	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png out/studies/transmission/*.png docs/studies/
 	$(PY) tools/robots_table.py --out out/robots
 
 clean:

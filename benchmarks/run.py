@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import sys
@@ -45,11 +46,17 @@ def _best_time(fn, repeat: int, number: int) -> float:
     machine bursts of other work only add time, so the least batch is the best estimate of
     the code's own (the ratios below compare such least times, interleaved in one run)."""
     times = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        for _ in range(number):
-            fn()
-        times.append((time.perf_counter() - t0) / number)
+    was_enabled = gc.isenabled()
+    gc.disable()  # as timeit does: a collection of what earlier benchmarks left is not the code's
+    try:
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(number):
+                fn()
+            times.append((time.perf_counter() - t0) / number)
+    finally:
+        if was_enabled:
+            gc.enable()
     return min(times)
 
 

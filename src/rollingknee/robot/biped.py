@@ -128,7 +128,7 @@ class Biped:
     @property
     def coupled(self) -> bool:
         """True when the knee motor's angle is no joint of the Pinocchio model (a profiled
-        knee's planar pose, a geared hinge): its dynamics then go through a coupling map."""
+        knee's planar pose): its dynamics then go through a coupling map."""
         return "knee" not in self._knee_suffixes
 
     @cached_property

@@ -112,8 +112,8 @@ class LinearCoupling(Coupling):
 @dataclass(frozen=True)
 class KneeLink:
     """One knee of a :class:`KneeCoupling`: its motor angle's index in q and the indices of the
-    model's joints it drives (as many as its map gives values: x, z, pitch for a profiled knee,
-    the hinge angle for a geared hinge)."""
+    model's joints it drives (as many as its map gives values: x, z, pitch for a profiled
+    knee)."""
 
     index: int
     joints: tuple[int, ...]

@@ -360,13 +360,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_show)
 
     p = sub.add_parser(
-        "study", help="the paper's studies (speed, radii, knee, or all) and robustness",
+        "study", help="the paper's studies (speed, radii, knee, or all), knee profiles, "
+                      "transmission and robustness",
         description="speed: criterion vs speed with and without dry friction; radii: the "
                     "(r1, r2) map at 0.5 m/s; knee: rolling (default and best radii) vs revolute "
                     "knee across speeds (runs the radii study first, for its best radii); all: "
-                    "the three; robustness: the largest initial velocity and mass errors the "
-                    "tracking controller survives for 20 steps, rolling against revolute knee "
-                    "(not part of all).  Resumable: rerun the same command after an interruption.")
+                    "the three; profiles: knee contact profiles beyond two circles and sliding "
+                    "(flat tibia, condyle, ellipses, roll-slide ratios); transmission: the "
+                    "circles of the radii grid against a hinge behind a gear stage of their "
+                    "ratio, and the hinge's best stage (both run the radii study first); "
+                    "robustness: the largest initial velocity and mass errors the tracking "
+                    "controller survives for 20 steps, rolling against revolute knee (these three "
+                    "are not part of all).  Resumable: rerun the same command after an "
+                    "interruption.")
     p.add_argument("study", choices=STUDY_COMMANDS)
     p.add_argument("--robot", metavar="FILE", default=None, help="robot parameter file (TOML)")
     p.add_argument("--speeds", type=_floats, default=None, metavar="V1,V2,...",

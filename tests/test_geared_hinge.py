@@ -3,8 +3,8 @@
 Two formulations agree: the geared hinge (its motor angle θ = n φ: a zero-length rod and a
 mimic stage joint turning (1/n − 1) θ) and the plain hinge moving the same way give the same
 ground reaction, impact and constraints, the knee torque divided by n and every other torque
-equal; its criterion is eq. 15 of those torques and speeds; its exact derivatives match central
-differences.
+equal; its criterion is eq. 15 of the plain hinge's torques and speeds so transformed; its exact
+derivatives match central differences.
 """
 
 from __future__ import annotations
@@ -63,12 +63,13 @@ def test_geared_hinge_is_the_hinge_with_a_transmission(revolute, geared, rng):
         rates = a.theta_dot.copy()
         rates[:, [1, 4]] *= N
         np.testing.assert_allclose(b.theta_dot, rates, atol=1e-9)
-        power = (b.torque**2) @ kj + (rates**2) @ fv
-        tv = np.sum(np.abs(np.diff(b.theta, axis=0)), axis=0)  # ≈ total variation (fine grid)
-        c = 2 / b.step_length_m * (float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(b.t)))
-                                   + float(cs @ b.total_variation))
-        assert b.criterion == pytest.approx(c, rel=1e-12)
-        np.testing.assert_allclose(b.total_variation, tv, rtol=1e-3, atol=1e-6)
+        # eq. 15 of the plain hinge's motion through the stage: Γ/n, n φ̇, n × its variation
+        power = (expected**2) @ kj + (rates**2) @ fv
+        tv = a.total_variation.copy()
+        tv[[1, 4]] *= N
+        c = 2 / a.step_length_m * (float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(a.t)))
+                                   + float(cs @ tv))
+        assert b.criterion == pytest.approx(c, rel=1e-9)
     assert checked >= 2
 
 

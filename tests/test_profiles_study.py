@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from study_rows import study_row
 
 from rollingknee.knee import CircularRolling, ProfiledKnee, Revolute, parse_knee
 from rollingknee.studies import StudyRow, cases_for
@@ -32,11 +33,7 @@ def test_cases_cover_the_issue_and_are_unique():
 
 def _row(knee: str, c: float, r2: float = 0.0, optimal: bool = True) -> StudyRow:
     spec = parse_knee(knee, default_radii=(0.05, 0.05)).spec
-    return StudyRow(study="profiles", speed=0.5, knee="rolling", r1=0.0, r2=r2, friction="dry",
-                    criterion=c, energy_per_meter=c / 2, criterion_joule=0.1 * c,
-                    criterion_dry=0.8 * c, criterion_viscous=0.1 * c, feasible=True,
-                    optimal=optimal, step_length=0.3, evaluations=10, wall_time=1.0,
-                    gait_file="gaits/x.json", knee_profile=spec)
+    return study_row(c, r2=r2, optimal=optimal, knee_profile=spec)
 
 
 def test_report_sentences_follow_the_rows(tmp_path):

@@ -103,16 +103,3 @@ def test_knee_coupling_rejects_incomplete_maps():
     with pytest.raises(ValueError, match="each of the 9 coordinates"):
         KneeCoupling(13, ((0, 0),), ())
 
-
-def test_knee_coupling_lift_equals_its_parts(rng):
-    c = _wavy_coupling()
-    q, v, a = (rng.normal(size=(3, 9)) for _ in range(3))
-    qF, vF, aF, project = c.lift(q, v, a)
-    np.testing.assert_allclose(qF, c.position(q), atol=1e-15)
-    np.testing.assert_allclose(vF, c.velocity(q, v), atol=1e-15)
-    np.testing.assert_allclose(aF, c.acceleration(q, v, a), atol=1e-14)
-    f = rng.normal(size=(3, 13))
-    np.testing.assert_allclose(project(f), c.project(q, f), atol=1e-14)
-    lin = LinearCoupling(rng.normal(size=(11, 9)), rng.normal(size=11))
-    qF, vF, aF, project = lin.lift(q, v, a)
-    np.testing.assert_allclose(project(f[:, :11]), f[:, :11] @ lin.G, atol=1e-14)

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from study_rows import study_row
 
 from rollingknee.errors import GaitFileError, ParameterError
 from rollingknee.studies import (
@@ -184,11 +185,8 @@ def test_bad_grid_is_refused(tmp_path):
 
 
 def _table_row(speed, r1, r2, c, feasible=True, friction="dry", knee="rolling"):
-    return StudyRow(study="radii", speed=speed, knee=knee, r1=r1, r2=r2, friction=friction,
-                    criterion=c, energy_per_meter=c / 2, criterion_joule=0.2 * c,
-                    criterion_dry=0.7 * c, criterion_viscous=0.1 * c, feasible=feasible,
-                    optimal=feasible, step_length=0.3, evaluations=10, wall_time=1.0,
-                    gait_file="gaits/x.json")
+    return study_row(c, speed=speed, knee=knee, r1=r1, r2=r2, feasible=feasible,
+                     friction=friction, shares=(0.2, 0.7, 0.1))
 
 
 def test_radii_report_marks_infeasible_and_finds_optimum(tmp_path):

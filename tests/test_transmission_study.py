@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+from study_rows import study_row
 
 from rollingknee.knee import CircularRolling, Revolute
 from rollingknee.studies import StudyRow, cases_for
@@ -24,11 +25,7 @@ def test_cases_pair_each_radii_cell_with_its_stage():
 
 
 def _row(knee, c: float, speed: float = 0.5, r1: float = 0.0, r2: float = 0.0) -> StudyRow:
-    return StudyRow(study="transmission", speed=speed, knee="rolling", r1=r1, r2=r2,
-                    friction="dry", criterion=c, energy_per_meter=c / 2,
-                    criterion_joule=0.1 * c, criterion_dry=0.8 * c, criterion_viscous=0.1 * c,
-                    feasible=True, optimal=True, step_length=0.3, evaluations=10, wall_time=1.0,
-                    gait_file="gaits/x.json", knee_profile=knee.spec)
+    return study_row(c, speed=speed, r1=r1, r2=r2, knee_profile=knee.spec)
 
 
 def test_report_computes_the_stage_share(tmp_path):

@@ -27,6 +27,7 @@ from functools import lru_cache
 import numpy as np
 
 from ..knee import MAX_KNEE_FLEXION_RAD
+from ..planar import quarter_turn, rotate_cs
 from ..robot.biped import Biped
 
 __all__ = [
@@ -145,7 +146,7 @@ class KneeTerm:
 
     def position(self, theta: np.ndarray) -> np.ndarray:
         c, s, p, _, _ = self.frames(theta)
-        return self.sign * _rot(c, s, p)
+        return self.sign * rotate_cs(p, c, s)
 
     def motion(self, theta, dtheta, ddtheta):
         """(position, velocity, acceleration), each (..., 2)."""
@@ -153,39 +154,26 @@ class KneeTerm:
         da, dda = dtheta @ self.femur_row, ddtheta @ self.femur_row
         dphi, ddphi = dtheta @ self.flexion_row, ddtheta @ self.flexion_row
         col = np.expand_dims
-        vel = _perp(p) * col(da, -1) + dp * col(dphi, -1)
-        acc = (_perp(p) * col(dda, -1) - p * col(da**2, -1)
-               + 2.0 * _perp(dp) * col(da * dphi, -1) + ddp * col(dphi**2, -1)
+        vel = quarter_turn(p) * col(da, -1) + dp * col(dphi, -1)
+        acc = (quarter_turn(p) * col(dda, -1) - p * col(da**2, -1)
+               + 2.0 * quarter_turn(dp) * col(da * dphi, -1) + ddp * col(dphi**2, -1)
                + dp * col(ddphi, -1))
-        return tuple(self.sign * _rot(c, s, x) for x in (p, vel, acc))
+        return tuple(self.sign * rotate_cs(x, c, s) for x in (p, vel, acc))
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
         """d(position)/dθ (..., 2, 6)."""
         c, s, p, dp, _ = self.frames(theta)
-        return self.sign * (_rot(c, s, _perp(p))[..., :, None] * self.femur_row
-                            + _rot(c, s, dp)[..., :, None] * self.flexion_row)
+        return self.sign * (rotate_cs(quarter_turn(p), c, s)[..., :, None] * self.femur_row
+                            + rotate_cs(dp, c, s)[..., :, None] * self.flexion_row)
 
     def hessian(self, theta: np.ndarray) -> np.ndarray:
         """d²(position)/dθ² (2, 6, 6) at one θ."""
         c, s, p, dp, ddp = self.frames(np.asarray(theta, dtype=float).reshape(6))
         a, b = self.femur_row, self.flexion_row
         cross = np.outer(a, b) + np.outer(b, a)
-        return self.sign * (_rot(c, s, -p)[:, None, None] * np.outer(a, a)
-                            + _rot(c, s, _perp(dp))[:, None, None] * cross
-                            + _rot(c, s, ddp)[:, None, None] * np.outer(b, b))
-
-
-def _rot(c, s, v: np.ndarray) -> np.ndarray:
-    """Rot(α) v for (cos α, sin α), v (..., 2) (x, z): counter-clockwise in the (x, z) plane."""
-    x, z = v[..., 0], v[..., 1]
-    return np.stack([c * x - s * z, s * x + c * z], axis=-1)
-
-
-def _perp(v: np.ndarray) -> np.ndarray:
-    """v turned by +90° in the (x, z) plane."""
-    out = np.empty_like(v)
-    out[..., 0], out[..., 1] = -v[..., 1], v[..., 0]
-    return out
+        return self.sign * (rotate_cs(-p, c, s)[:, None, None] * np.outer(a, a)
+                            + rotate_cs(quarter_turn(dp), c, s)[:, None, None] * cross
+                            + rotate_cs(ddp, c, s)[:, None, None] * np.outer(b, b))
 
 
 @dataclass(frozen=True)

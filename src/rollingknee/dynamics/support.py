@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..knee.profiled import offsets
+from ..planar import rotate
 from ..robot.biped import Biped
 from . import kinematics as kin
 
@@ -65,18 +66,12 @@ def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, Any]:
         knee_rate = None
     else:  # a profiled knee: C2, C1 are the femur and tibia ends E2, E1; E1 = E2 + Rot(q2) p(φ)
         p, dp, _ = offsets(biped.leg.contact, "tibia")(q2 - q1)
-        c1 = c2 + _rotate(q2, p)
-        knee_rate = _rotate(q2, dp)  # dE1/dφ in the world, femur fixed [m/rad]
+        c1 = c2 + rotate(p, q2)
+        knee_rate = rotate(dp, q2)  # dE1/dφ in the world, femur fixed [m/rad]
     ankle = c1 + biped.tibia_m * u(q1)
     sole = ankle + biped.params.foot.ankle_height_m * u(q0)
     return {"hip": hip, "C2": c2, "C1": c1, "ankle": ankle, "sole": sole,
             "knee_rate": knee_rate}
-
-
-def _rotate(angle: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Rot(angle) v, counter-clockwise in the (x, z) plane (a body at paper angle ``angle``)."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1]], axis=-1)
 
 
 def _knee_load(biped: Biped, grf: np.ndarray, pts: dict[str, Any]) -> np.ndarray:

@@ -20,6 +20,7 @@ when the IGM fails.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -333,43 +334,43 @@ def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> G
     :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order, where a neighbour
     is no step, e.g. the junction on its bound): for the problems without exact derivatives
     (:attr:`GaitProblem.derivatives_unavailable`).  2 × 17 more evaluations per call."""
-    import dataclasses
-
     base = evaluate(problem, p, n)
     if not base.ok:
         return base
+    # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
+    limited = not all(np.isinf(x).all() for x in problem.biped.params.limits())
     h = DIFFERENCE_STEP * problem.parameter_scales()
-    columns = [_difference(problem, p, n, i, h[i], base) for i in range(p.size)]
+    columns = [_difference(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
     if any(c is None for c in columns):
         return GaitEvaluation(problem, p, ok=False, penalized=IGM_ERROR,
                               error="no step on either side of a parameter (no derivative)")
-    grad, path, impact, torque, speed = (np.stack(x, axis=-1) for x in zip(*columns))
-    limited = not all(np.isinf(x).all() for x in problem.biped.params.limits())
-    return dataclasses.replace(
-        base, criterion_grad=grad, path_jac=path, impact_jac=impact,
-        motor_torque_jac=torque if limited else None, theta_dot_jac=speed if limited else None)
+    jacs = [np.stack(x, axis=-1) for x in zip(*columns)]
+    torque, speed = (jacs[3], jacs[4]) if limited else (None, None)
+    return dataclasses.replace(base, criterion_grad=jacs[0], path_jac=jacs[1],
+                               impact_jac=jacs[2], motor_torque_jac=torque, theta_dot_jac=speed)
+
+
+def _values(ev: GaitEvaluation, limited: bool) -> tuple[Any, ...]:
+    """What the differences differentiate: C, Ψ on the path, Ψ at impact (and Γm, θ̇)."""
+    out: tuple[Any, ...] = (ev.criterion, ev.path_constraints, ev.impact_constraints)
+    return (*out, ev.motor_torque, ev.theta_dot) if limited else out
 
 
 def _difference(problem: GaitProblem, p: np.ndarray, n: int, i: int, h: float,
-                base: GaitEvaluation):
-    """d(C, Ψ path, Ψ impact, Γm, θ̇)/dp_i: central, else one-sided from the side that is a step
+                base: GaitEvaluation, limited: bool) -> tuple[Any, ...] | None:
+    """d(:func:`_values`)/dp_i: central, else one-sided from the side that is a step
     ((−3 f0 + 4 f1 − f2) / 2h), else None."""
     def at(k: int) -> tuple[Any, ...] | None:
         q = p.copy()
         q[i] += k * h
         ev = evaluate(problem, q, n)
-        if not ev.ok:
-            return None
-        return (ev.criterion, ev.path_constraints, ev.impact_constraints, ev.motor_torque,
-                ev.theta_dot)
+        return _values(ev, limited) if ev.ok else None
 
-    f0: tuple[Any, ...] = (base.criterion, base.path_constraints, base.impact_constraints,
-                           base.motor_torque, base.theta_dot)
     plus, minus = at(1), at(-1)
     if plus is not None and minus is not None:
         return tuple((a - b) / (2 * h) for a, b in zip(plus, minus))
-    for side in (1, -1):
-        f1 = plus if side == 1 else minus
+    f0 = _values(base, limited)
+    for side, f1 in ((1, plus), (-1, minus)):
         f2 = at(2 * side) if f1 is not None else None
         if f1 is not None and f2 is not None:
             return tuple(side * (-3 * a + 4 * b - c) / (2 * h) for a, b, c in zip(f0, f1, f2))

@@ -67,6 +67,7 @@ import numpy as np
 
 from ..errors import ParameterError, UnreachableError
 from ..lazy import lazy_attr
+from ..planar import quarter_turn, rotate
 from .curves import ProfileCurve
 from .profile import MAX_KNEE_FLEXION_RAD
 
@@ -254,6 +255,9 @@ class ContactMap:
     phi_range_rad: tuple[float, float] = PHI_RANGE_RAD
     method: str = "auto"
     tables: tuple[Any, ...] = field(init=False, repr=False, compare=False)
+    #: the :class:`~rollingknee.knee.offset_table.OffsetTable` s of :meth:`offset_table`
+    offset_tables: dict[str, Any] = field(default_factory=dict, init=False, repr=False,
+                                          compare=False)
 
     def __post_init__(self) -> None:
         for name in ("femur", "tibia"):
@@ -432,6 +436,32 @@ class ContactMap:
         """The contact point K in the femur end frame [m] (x, z last)."""
         return self.femur.point(self.arc_lengths(phi)[..., 0])
 
+    def contact_point_derivatives(self, phi: Any) -> tuple[np.ndarray, ...]:
+        """(c, c', c'') of :meth:`contact_point` [m, m/rad, m/rad²]: c_f(s_f(φ)), t s_f' and
+        k J t s_f'² + t s_f''."""
+        s = self.arc_lengths(phi)[..., 0]
+        rates, curvatures = self.arc_length_rates(phi)
+        t = self.femur.tangent(s)
+        k = self.femur.curvature(s)[..., None]
+        d1 = rates[..., 0:1]
+        return self.femur.point(s), t * d1, k * d1**2 * quarter_turn(t) + t * curvatures[..., 0:1]
+
+    def tibia_offset_derivatives(self, phi: Any) -> tuple[np.ndarray, ...]:
+        """(p, p', p'') [m, m/rad, m/rad²]: the (x, z) of :meth:`pose` and its derivatives."""
+        d1, d2 = self.pose_derivatives(phi)
+        return self.pose(phi)[..., :2], d1[..., :2], d2[..., :2]
+
+    def offset_table(self, what: str) -> Any:
+        """The :class:`~rollingknee.knee.offset_table.OffsetTable` (built on first use) of the
+        tibia end's offset (``"tibia"``) or of the contact point (``"contact"``)."""
+        if what not in self.offset_tables:
+            from .offset_table import OffsetTable
+
+            sample = {"tibia": self.tibia_offset_derivatives,
+                      "contact": self.contact_point_derivatives}[what]
+            self.offset_tables[what] = OffsetTable(sample, *self.phi_range_rad, self.phi_breaks)
+        return self.offset_tables[what]
+
     def tibia_contact_point(self, phi: Any) -> np.ndarray:
         """The contact point K in the tibia end frame [m]."""
         return self.tibia.point(self.arc_lengths(phi)[..., 1], "tibia")
@@ -441,7 +471,7 @@ class ContactMap:
         frame E2, angle = q_tibia − q_femur = −φ."""
         arr = self.flexion(phi)
         s = self.arc_lengths(arr)
-        p = self.femur.point(s[..., 0]) - _rotate(self.tibia.point(s[..., 1], "tibia"), -arr)
+        p = self.femur.point(s[..., 0]) - rotate(self.tibia.point(s[..., 1], "tibia"), -arr)
         return np.concatenate([p, -arr[..., None]], axis=-1)
 
     def pose_derivatives(self, phi: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -455,9 +485,9 @@ class ContactMap:
         k_f = self.femur.curvature(s[..., 0])[..., None]
         p = self.pose(arr)[..., :2]
         slip = (1.0 - kappa)[..., None]
-        dp = slip * d_f * t_f + _perp(c_f - p)
-        ddp = ((slip * dd_f - dkappa[..., None] * d_f) * t_f + slip * k_f * d_f**2 * _perp(t_f)
-               + _perp(d_f * t_f - dp))
+        dp = slip * d_f * t_f + quarter_turn(c_f - p)
+        ddp = ((slip * dd_f - dkappa[..., None] * d_f) * t_f
+               + slip * k_f * d_f**2 * quarter_turn(t_f) + quarter_turn(d_f * t_f - dp))
         one = np.ones((*arr.shape, 1))
         return np.concatenate([dp, -one], axis=-1), np.concatenate([ddp, 0.0 * one], axis=-1)
 
@@ -546,14 +576,3 @@ def _check_length(field: str, value: Any, none_ok: bool) -> None:
     if not (ok and math.isfinite(value) and value > 0):
         raise ParameterError(field, value, "a finite length > 0 [m]" + (" or None" if none_ok
                                                                         else ""))
-
-
-def _rotate(v: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """R(angle) v, angle counter-clockwise in the (x, z) plane."""
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], axis=-1)
-
-
-def _perp(v: np.ndarray) -> np.ndarray:
-    """J v: v turned by +90°."""
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)

@@ -30,7 +30,6 @@ import numpy as np
 from ..errors import InvalidStepError, ParameterError
 from .contact_map import PHI_RANGE_RAD, ContactMap, RollSlide
 from .curves import Circle, Line, Points, ProfileCurve, parse_curve
-from .offset_table import OffsetTable
 from .profile import MAX_KNEE_FLEXION_RAD, KneeJoint, KneeProfile, KneeSurface, LegGeometry
 
 __all__ = ["RATIO_RANGE", "SLIDE_RANGE", "PoseMap", "ProfiledKnee", "offsets", "slide_law"]
@@ -55,8 +54,10 @@ class ProfiledKnee(KneeProfile):
     ratio_n: float | None = None
     kind: ClassVar[str] = "profile"
     legacy_name: ClassVar[str] = "rolling"
-    #: the contact maps per segment lengths and the default ratio, computed once
-    _cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: the contact maps by segment lengths (l2, l1), built once
+    _maps: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    #: k_f(0) / (k_f(0) + κ(0) k_t(0)), asked per evaluation
+    _default_ratio: float = field(default=0.0, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         for name in ("femur", "tibia"):
@@ -75,7 +76,7 @@ class ProfiledKnee(KneeProfile):
             raise ParameterError("knee", self.spec, "a femur profile curved at the straight knee "
                                  "(k_f(0) > 0)")
         kappa0 = float(self.roll_slide.value(0.0))
-        self._cache["default_ratio"] = kf / (kf + kappa0 * kt)  # asked per evaluation
+        object.__setattr__(self, "_default_ratio", kf / (kf + kappa0 * kt))
 
     @property
     def roll_slide(self) -> RollSlide:
@@ -97,7 +98,7 @@ class ProfiledKnee(KneeProfile):
     @property
     def default_ratio(self) -> float:
         """k_f(0) / (k_f(0) + κ k_t(0)) (module docstring)."""
-        return float(self._cache["default_ratio"])
+        return self._default_ratio
 
     @property
     def ratio(self) -> float:
@@ -110,10 +111,10 @@ class ProfiledKnee(KneeProfile):
     def contact_map(self, thigh_length_m: float, tibia_length_m: float) -> ContactMap:
         """The contact map of these profiles on segments l2, l1 [m] (built once per lengths)."""
         key = (float(thigh_length_m), float(tibia_length_m))
-        if key not in self._cache:
-            self._cache[key] = ContactMap(self.femur, self.tibia, self.roll_slide,
+        if key not in self._maps:
+            self._maps[key] = ContactMap(self.femur, self.tibia, self.roll_slide,
                                          femur_length_m=key[0], tibia_length_m=key[1])
-        return self._cache[key]
+        return self._maps[key]
 
     def leg(self, thigh_length_m: float, tibia_length_m: float) -> LegGeometry:
         return LegGeometry(float(thigh_length_m), 0.0, float(tibia_length_m), self.ratio, 0.0,
@@ -133,7 +134,7 @@ class ProfiledKnee(KneeProfile):
         flexion range (:data:`~rollingknee.knee.contact_map.PHI_RANGE_RAD`), with a margin
         (:meth:`KneeSurface.profile`).  The arc lengths do not depend on the segment lengths:
         a map already built for a leg serves."""
-        contact = next((m for m in self._cache.values() if isinstance(m, ContactMap)), None)
+        contact = next(iter(self._maps.values()), None)
         if contact is None:
             contact = ContactMap(self.femur, self.tibia, self.roll_slide)
         swept = contact.arc_lengths(np.array(contact.phi_range_rad))  # rows φ lo, hi
@@ -304,15 +305,11 @@ def _curve_from_dict(data: dict[str, Any], name: str) -> ProfileCurve:
 
 def offsets(contact: ContactMap, what: str):
     """``offset(φ) -> (p, p', p'')`` (each (..., 2) [m, m/rad, m/rad²]) of the tibia end E1
-    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame, from an
-    :class:`~rollingknee.knee.offset_table.OffsetTable` of the map (built once per map); a
-    flexion outside the map's range is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
+    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame, from the
+    map's :meth:`~rollingknee.knee.contact_map.ContactMap.offset_table`; a flexion outside the
+    map's range is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
     lo, hi = contact.phi_range_rad
-    tables = contact.__dict__.setdefault("_offset_tables", {})  # the map's own cache
-    if what not in tables:
-        tables[what] = OffsetTable({"tibia": _tibia, "contact": _contact}[what](contact), lo, hi,
-                                   contact.phi_breaks)
-    table = tables[what]
+    table = contact.offset_table(what)
 
     def offset(phi):
         phi = np.asarray(phi, dtype=float)
@@ -322,31 +319,6 @@ def offsets(contact: ContactMap, what: str):
         return table(phi)
 
     return offset
-
-
-def _tibia(contact: ContactMap):
-    """The map's own E1 offset and its derivatives."""
-    def sample(phi):
-        d1, d2 = contact.pose_derivatives(phi)
-        return contact.pose(phi)[..., :2], d1[..., :2], d2[..., :2]
-
-    return sample
-
-
-def _contact(contact: ContactMap):
-    """The contact point on the femur, c_f(s_f(φ)), and its derivatives: t s_f' and
-    k J t s_f'² + t s_f''."""
-    def sample(phi):
-        s = contact.arc_lengths(phi)[..., 0]
-        rates, curv = contact.arc_length_rates(phi)
-        femur = contact.femur
-        t = femur.tangent(s)
-        k = femur.curvature(s)[..., None]
-        n = np.stack([-t[..., 1], t[..., 0]], axis=-1)
-        d1 = rates[..., 0:1]
-        return femur.point(s), t * d1, k * d1**2 * n + t * curv[..., 0:1]
-
-    return sample
 
 
 def slide_law(value: Any, field: str = "--slide") -> float | tuple[tuple[float, float], ...]:

@@ -157,25 +157,8 @@ class Biped:
         return {s: np.array([self.v_index[n] for n in self.actuated_names(s)]) for s in SIDES}
 
     def frame_id(self, name: str) -> int:
-        """Pinocchio frame id by name."""
-        fid = self._frame_ids.get(name)
-        if fid is None:
-            raise ParameterError("frame", name, "a frame of the biped model")
-        return fid
-
-    @cached_property
-    def _frame_ids(self) -> dict[str, int]:
-        ids: dict[str, int] = {}
-        for i, f in enumerate(self.model.frames):
-            ids.setdefault(f.name, i)  # first match, like Model.getFrameId
-        return ids
-
-    @cached_property
-    def work_data(self) -> pin.Data:
-        """A scratch ``Data`` for algorithms that overwrite all they read on each call (``rnea``,
-        kinematics, ``computeJointJacobians``; tests check they repeat exactly).  Never ``crba``.
-        Saves a ``createData`` (~20 µs) per use in the optimizer's inner loop."""
-        return self.model.createData()
+        """Pinocchio frame id by name (:meth:`ReducedModel.frame_id`)."""
+        return self.dynamics.frame_id(name)
 
     @cached_property
     def full_model(self) -> tuple[pin.Model, pin.Data, np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 
 from .coupling import Coupling
-from .reduced_model import ContactTerms, ReducedModel
+from .reduced_model import ReducedModel
 
 __all__ = ["CoupledModel"]
 
@@ -41,14 +41,8 @@ class CoupledModel(ReducedModel):
     def model_jacobian(self, q: np.ndarray) -> np.ndarray:
         return self.coupling.jacobian(q)
 
-    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
-        single = q.ndim == 1
-        q, v, a = (np.atleast_2d(x) for x in (q, v, a))
-        qF, vF, aF, project = self.coupling.lift(q, v, a)
-        rnea, model, data = pin.rnea, self.model, self.data
-        tau = project(np.array([rnea(model, data, x, y, z) for x, y, z in zip(qF, vF, aF)]))
-        return tau[0] if single else tau
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        return self.coupling.lift(q, v, a)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -56,15 +50,3 @@ class CoupledModel(ReducedModel):
         M = np.where(self._upper, M, M.T)  # crba fills the upper half
         G = self.coupling.jacobian(q)
         return G.T @ M @ G
-
-    def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
-        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        c, model, data, fid = self.coupling, self.model, self.data, self.frame_id(frame)
-        qF, vF, drift = c.position(q), c.velocity(q, v), c.drift(q, v)
-        # h = Gᵀ (h_F + M_F Ġ v): rnea at a = 0 of the biped is rnea_F at a_F = Ġ v
-        h = c.project(q, pin.rnea(model, data, qF, vF, drift))
-        pin.forwardKinematics(model, data, qF, vF, drift)
-        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
-        jdv = np.array([acc.linear[0], acc.linear[2], acc.angular[1]])
-        J, pose = self.frame_jacobians(q, (frame,), poses=True)
-        return ContactTerms(M=self.mass_matrix(q), h=h, J=J[0], Jdot_v=jdv, frame_pose=pose[0])

@@ -23,7 +23,7 @@ by one ``rnea`` of the larger model at (Φ(q), G v, G a + Ġ v).
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
@@ -48,34 +48,35 @@ class Coupling(ABC):
     nq_full: int
 
     @abstractmethod
-    def position(self, q: np.ndarray) -> np.ndarray:
-        """Φ(q) (..., nq_full)."""
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        """(q_F = Φ(q), v_F = G v, a_F = G a + Ġ v, project) in one pass over the maps, with
+        ``project(f)`` = Gᵀ f (..., 9) at this q: what one inverse dynamics needs."""
 
     @abstractmethod
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """G(q) (..., nq_full, 9)."""
 
-    @abstractmethod
-    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Ġ(q, v) v (..., nq_full): a_F at a = 0."""
+    def position(self, q: np.ndarray) -> np.ndarray:
+        """Φ(q) (..., nq_full)."""
+        zero = np.zeros(np.shape(q))
+        return self.lift(q, zero, zero)[0]
 
     def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v_F = G(q) v (..., nq_full)."""
-        return np.einsum("...ij,...j->...i", self.jacobian(q), v)
+        return self.lift(q, v, np.zeros(np.shape(v)))[1]
 
     def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """a_F = G(q) a + Ġ(q, v) v (..., nq_full)."""
-        return np.einsum("...ij,...j->...i", self.jacobian(q), a) + self.drift(q, v)
+        return self.lift(q, v, a)[2]
+
+    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """Ġ(q, v) v (..., nq_full): a_F at a = 0."""
+        return self.lift(q, v, np.zeros(np.shape(v)))[2]
 
     def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
         """Gᵀ f (..., 9): generalized forces of the model in the biped's coordinates."""
-        return np.einsum("...ij,...i->...j", self.jacobian(q), force_full)
-
-    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
-        """(q_F, v_F, a_F, project) in one pass, ``project(f)`` = Gᵀ f at this q: what one
-        inverse dynamics needs (the maps are evaluated once)."""
-        return (self.position(q), self.velocity(q, v), self.acceleration(q, v, a),
-                lambda f: self.project(q, f))
+        zero = np.zeros(np.shape(q))
+        return self.lift(q, zero, zero)[3](np.asarray(force_full, dtype=float))
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,24 +90,17 @@ class LinearCoupling(Coupling):
     def nq_full(self) -> int:  # type: ignore[override]
         return int(self.G.shape[0])
 
-    def position(self, q: np.ndarray) -> np.ndarray:
+    def position(self, q: np.ndarray) -> np.ndarray:  # the mass matrix's, once per step
         return np.asarray(q, dtype=float) @ self.G.T + self.offset
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         return np.broadcast_to(self.G, (*q.shape[:-1], *self.G.shape))
 
-    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.zeros((*np.shape(q)[:-1], self.nq_full))
-
-    def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return np.asarray(v, dtype=float) @ self.G.T
-
-    def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return np.asarray(a, dtype=float) @ self.G.T
-
-    def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
-        return np.asarray(force_full, dtype=float) @ self.G
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        G = self.G
+        return (self.position(q), np.asarray(v, dtype=float) @ G.T,
+                np.asarray(a, dtype=float) @ G.T, lambda f: np.asarray(f, dtype=float) @ G)
 
 
 @dataclass(frozen=True)
@@ -128,6 +122,8 @@ class KneeCoupling(Coupling):
     nq_full: int
     identity: tuple[tuple[int, int], ...]
     knees: tuple[KneeLink, ...]
+    _src: np.ndarray = field(init=False, repr=False)  #: the identity's q indices
+    _dst: np.ndarray = field(init=False, repr=False)  #: and their q_F indices
 
     def __post_init__(self) -> None:
         covered = sorted([i for i, _ in self.identity] + [k.index for k in self.knees])
@@ -137,59 +133,23 @@ class KneeCoupling(Coupling):
         if full != list(range(self.nq_full)):
             raise ValueError(f"a coupling must reach each of the model's {self.nq_full} "
                              f"coordinates once, got {full}")
-
-    @property
-    def _columns(self) -> tuple[np.ndarray, np.ndarray]:
         src, dst = zip(*self.identity)
-        return np.array(src), np.array(dst)
-
-    def position(self, q: np.ndarray) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        out = np.empty((*q.shape[:-1], self.nq_full))
-        src, dst = self._columns
-        out[..., dst] = q[..., src]
-        for k in self.knees:
-            out[..., list(k.joints)] = k.joint_map.joint_derivatives(q[..., k.index])[0]
-        return out
+        object.__setattr__(self, "_src", np.array(src))
+        object.__setattr__(self, "_dst", np.array(dst))
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         G = np.zeros((*q.shape[:-1], self.nq_full, 9))
-        src, dst = self._columns
-        G[..., dst, src] = 1.0
+        G[..., self._dst, self._src] = 1.0
         for k in self.knees:
             G[..., list(k.joints), k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
         return G
-
-    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
-        out = np.zeros((*q.shape[:-1], self.nq_full))
-        for k in self.knees:
-            curvature = k.joint_map.joint_derivatives(q[..., k.index])[2]
-            out[..., list(k.joints)] = curvature * (v[..., k.index] ** 2)[..., None]
-        return out
-
-    def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        return self._linear(q, v)
-
-    def acceleration(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        return self._linear(q, a) + self.drift(q, v)
-
-    def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
-        q, f = np.asarray(q, dtype=float), np.asarray(force_full, dtype=float)
-        out = np.empty((*q.shape[:-1], 9))
-        src, dst = self._columns
-        out[..., src] = f[..., dst]
-        for k in self.knees:
-            rate = k.joint_map.joint_derivatives(q[..., k.index])[1]
-            out[..., k.index] = np.einsum("...i,...i->...", rate, f[..., list(k.joints)])
-        return out
 
     def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
         shape = (*q.shape[:-1], self.nq_full)
         qF, vF, aF = np.empty(shape), np.empty(shape), np.empty(shape)
-        src, dst = self._columns
+        src, dst = self._src, self._dst
         qF[..., dst], vF[..., dst], aF[..., dst] = q[..., src], v[..., src], a[..., src]
         rates = []
         for k in self.knees:
@@ -207,16 +167,3 @@ class KneeCoupling(Coupling):
             return out
 
         return qF, vF, aF, project
-
-    def _linear(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """G(q) x without forming G."""
-        q, x = np.asarray(q, dtype=float), np.asarray(x, dtype=float)
-        out = np.empty((*q.shape[:-1], self.nq_full))
-        src, dst = self._columns
-        out[..., dst] = x[..., src]
-        for k in self.knees:
-            rate = k.joint_map.joint_derivatives(q[..., k.index])[1]
-            out[..., list(k.joints)] = rate * x[..., k.index, None]
-        return out
-
-

@@ -53,16 +53,13 @@ class ReducedModel(ABC):
 
     # -- what differs ---------------------------------------------------------------------------
     @abstractmethod
-    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,)."""
+    def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
+        """(q_model, v_model, a_model, project) of the biped's states (..., 9), ``project(f)``
+        the model's generalized forces f in the biped's coordinates (Gᵀ f)."""
 
     @abstractmethod
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """M(q) (9, 9), symmetric [kg, kg·m, kg·m²]."""
-
-    @abstractmethod
-    def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
-        """M, h = rnea(q, v, 0), and ``frame``'s J, J̇ v and pose, with one pass each."""
 
     @abstractmethod
     def model_q(self, q: np.ndarray) -> np.ndarray:
@@ -73,6 +70,28 @@ class ReducedModel(ABC):
         return None
 
     # -- shared ---------------------------------------------------------------------------------
+    def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,)."""
+        q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
+        single = q.ndim == 1
+        qm, vm, am, project = self.lift(*(np.atleast_2d(x) for x in (q, v, a)))
+        rnea, model, data = pin.rnea, self.model, self.data
+        tau = project(np.array([rnea(model, data, x, y, z) for x, y, z in zip(qm, vm, am)]))
+        return tau[0] if single else tau
+
+    def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:
+        """M, h = rnea(q, v, 0), and ``frame``'s J, J̇ v (its classical acceleration at a = 0,
+        Pinocchio's at the model's a = Ġ v) and pose, at one (q, v) (9,)."""
+        q, v = np.asarray(q, dtype=float), np.asarray(v, dtype=float)
+        qm, vm, am, project = self.lift(q, v, np.zeros_like(v))
+        model, data, fid = self.model, self.data, self.frame_id(frame)
+        h = project(pin.rnea(model, data, qm, vm, am))
+        pin.forwardKinematics(model, data, qm, vm, am)
+        acc = pin.getFrameClassicalAcceleration(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        jdv = np.array([acc.linear[0], acc.linear[2], acc.angular[1]])
+        J, pose = self.frame_jacobians(q, (frame,), poses=True)
+        return ContactTerms(M=self.mass_matrix(q), h=h, J=J[0], Jdot_v=jdv, frame_pose=pose[0])
+
     @property
     def total_mass_kg(self) -> float:
         """Sum of the bodies' masses [kg]."""

@@ -28,6 +28,7 @@ import numpy as np
 from ..knee import CircularRolling, ProfiledKnee, Revolute
 from ..knee.curves import Circle, Line
 from .cases import RADII_SPEED, Case
+from .report import feasible_row, finish_figure, label_axes, pyplot
 from .table import StudyRow
 
 __all__ = ["CONDYLE", "ELLIPSE_FEMUR", "FLAT_R2", "PROFILE_SPEEDS", "SLIDES", "TWO_ELLIPSES",
@@ -70,12 +71,8 @@ def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
     return list(dict.fromkeys(at + across))
 
 
-def _ok(r: StudyRow | None) -> bool:
-    return r is not None and r.feasible and r.criterion is not None
-
-
 def _gain(r: StudyRow, base: StudyRow | None) -> float | None:
-    if not (_ok(r) and _ok(base)):
+    if not (feasible_row(r) and feasible_row(base)):
         return None
     return 100.0 * (base.criterion - r.criterion) / base.criterion  # type: ignore[union-attr,operator]
 
@@ -116,20 +113,15 @@ def _transmission(r: StudyRow) -> float:
 
 def report_profiles(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], list[str]]:
     """Figures and report lines of the profiles study (from the rows alone)."""
-    from .report import pyplot, save_figure
-
-    plt = pyplot()
     at = [r for r in rows if r.speed == RADII_SPEED]
     rev = next((r for r in at if _kind(r) == "revolute"), None)
     ref = next((r for r in at if _kind(r) == "circles"), None)
-    files = _bar_figure(plt, save_figure, at, rev, out)
-    files += _sweep_figure(plt, save_figure, at, out)
-    files += _speed_figure(plt, save_figure, rows, out)
+    files = _bar_figure(at, rev, out) + _sweep_figure(at, out) + _speed_figure(rows, out)
     text = ["| knee (0.5 m/s) | n = dθ/dφ | C [J/m] | vs revolute [%] | vs circles [%] | "
             "Joule / dry / viscous [%] | optimal |", "| --- | --- | --- | --- | --- | --- | --- |"]
     for r in at:
         parts = (r.criterion_joule, r.criterion_dry, r.criterion_viscous)
-        shares = ("n/a" if not _ok(r) or None in parts else " / ".join(
+        shares = ("n/a" if not feasible_row(r) or None in parts else " / ".join(
             f"{100 * float(x) / float(r.criterion):.0f}" for x in parts))  # type: ignore[arg-type]
         text.append(f"| {_label(r)} | {_transmission(r):.3f} | "
                     f"{'n/a' if r.criterion is None else f'{r.criterion:.3f}'} | "
@@ -141,7 +133,7 @@ def report_profiles(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], lis
 
 def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None) -> list[str]:
     """The report's sentences, each computed from the rows at 0.5 m/s."""
-    good = [r for r in at if _ok(r)]
+    good = [r for r in at if feasible_row(r)]
     if not good or rev is None:
         return ["No feasible case at 0.5 m/s: nothing to compare."]
     best = min(good, key=lambda r: r.criterion)  # type: ignore[arg-type,return-value]
@@ -159,7 +151,7 @@ def _findings(at: Sequence[StudyRow], rev: StudyRow | None, ref: StudyRow | None
                    f"{_pct(_gain(lo, rev))} % at its best.")
     slides = sorted(((_slide(r), r) for r in good if _kind(r) == "sliding"),
                     key=lambda x: x[0])
-    if ref is not None and _ok(ref):
+    if ref is not None and feasible_row(ref):
         slides.append((1.0, ref))
     if len(slides) >= 2:
         cs = [float(r.criterion) for _, r in slides]  # type: ignore[arg-type]
@@ -188,7 +180,7 @@ def _gearbox(good: Sequence[StudyRow], rev: StudyRow | None) -> list[str]:
     for g in (r for r in good if _kind(r) == "geared"):
         n = _transmission(g)
         match = [r for r in good if _kind(r) == "circles" and abs(_transmission(r) - n) < 1e-12]
-        if not match or rev is None or not _ok(rev):
+        if not match or rev is None or not feasible_row(rev):
             continue
         cg, cc, cr = (float(r.criterion) for r in (g, match[0], rev))  # type: ignore[arg-type]
         c = match[0]
@@ -224,19 +216,19 @@ def _transmission_fit(good: Sequence[StudyRow]) -> list[str]:
             f"{verdict}."]
 
 
-def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
-    fig, ax = plt.subplots(figsize=(7, 0.35 * len(at) + 1.5))
+def _bar_figure(at, rev, out: Path) -> list[str]:
+    fig, ax = pyplot().subplots(figsize=(7, 0.35 * len(at) + 1.5))
     labels = [_label(r) for r in at]
-    values = [r.criterion if _ok(r) else np.nan for r in at]
+    values = [r.criterion if feasible_row(r) else np.nan for r in at]
     colors = [{"revolute": "tab:gray", "geared": "tab:olive", "circles": "tab:blue"}.get(
         _kind(r), "tab:orange") for r in at]
     ax.barh(range(len(at)), values, color=colors)
     for i, r in enumerate(at):
-        if not _ok(r):
+        if not feasible_row(r):
             ax.text(0, i, " infeasible", va="center", color="red")
     ax.set_yticks(range(len(at)), labels, fontsize=7)
     ax.invert_yaxis()
-    if rev is not None and _ok(rev):
+    if rev is not None and feasible_row(rev):
         ax.axvline(rev.criterion, color="k", lw=0.8, ls="--", label="revolute knee")
         ax.legend(fontsize=8)
     finite = [v for v in values if np.isfinite(v)]
@@ -246,56 +238,42 @@ def _bar_figure(plt, save, at, rev, out: Path) -> list[str]:
     ax.set_title("Knee profiles at 0.5 m/s (gray: hinge, olive: geared hinge, blue: circles, "
                  "orange: profiles)", fontsize=9)
     ax.grid(alpha=0.3, axis="x")
-    files = save(fig, out, "profiles_bar")
-    plt.close(fig)
-    return files
+    return finish_figure(fig, out, "profiles_bar")
 
 
-def _sweep_figure(plt, save, at, out: Path) -> list[str]:
-    fig, (a, b) = plt.subplots(1, 2, figsize=(9, 3.6))
-    flat = sorted((r for r in at if _kind(r) == "flat" and _ok(r)), key=_femur_radius)
+def _sweep_figure(at, out: Path) -> list[str]:
+    fig, (a, b) = pyplot().subplots(1, 2, figsize=(9, 3.6))
+    flat = sorted((r for r in at if _kind(r) == "flat" and feasible_row(r)), key=_femur_radius)
     a.plot([_femur_radius(r) for r in flat], [r.criterion for r in flat], "o-",
            color="tab:orange")
-    a.set_xlabel("femur radius r2 [m] on a flat tibia")
-    a.set_ylabel("criterion C [J/m]")
-    a.set_title("Flat tibia")
-    a.grid(alpha=0.3)
-    slides = sorted(((_slide(r), r.criterion) for r in at if _ok(r) and _kind(r) == "sliding"),
-                    key=lambda x: x[0])
-    ref = next((r for r in at if _kind(r) == "circles" and _ok(r)), None)
+    label_axes(a, "femur radius r2 [m] on a flat tibia", "criterion C [J/m]", "Flat tibia")
+    slides = sorted(((_slide(r), r.criterion) for r in at
+                     if feasible_row(r) and _kind(r) == "sliding"), key=lambda x: x[0])
+    ref = next((r for r in at if _kind(r) == "circles" and feasible_row(r)), None)
     if ref is not None:
         slides.append((1.0, ref.criterion))
     b.plot([k for k, _ in slides], [c for _, c in slides], "o-", color="tab:green")
-    b.set_xlabel("roll-slide ratio κ (1: rolling, 0: sliding)")
-    b.set_title("Reference circles with sliding")
-    b.grid(alpha=0.3)
-    files = save(fig, out, "profiles_sweeps")
-    plt.close(fig)
-    return files
+    label_axes(b, "roll-slide ratio κ (1: rolling, 0: sliding)", "",
+               "Reference circles with sliding")
+    return finish_figure(fig, out, "profiles_sweeps")
 
 
-def _speed_figure(plt, save, rows, out: Path) -> list[str]:
+def _speed_figure(rows, out: Path) -> list[str]:
     """Gain over the revolute knee against speed, one line per knee seen at several speeds."""
     rev = {r.speed: r for r in rows if _kind(r) == "revolute"}
     series: dict[str, list[StudyRow]] = {}
     for r in rows:
         if _kind(r) != "revolute":
             series.setdefault(_label(r), []).append(r)
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = pyplot().subplots(figsize=(6, 4))
     for label, rs in series.items():
         pts = sorted((r.speed, _gain(r, rev.get(r.speed))) for r in rs)
         pts = [(v, g) for v, g in pts if g is not None]
         if len(pts) >= 2:
             ax.plot([v for v, _ in pts], [g for _, g in pts], "o-", label=label)
     ax.axhline(0, color="k", lw=0.8)
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("gain over the revolute knee [%]")
-    ax.set_title("Knee profiles across speeds")
-    ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
-    else:
+    label_axes(ax, "walking speed v [m/s]", "gain over the revolute knee [%]",
+               "Knee profiles across speeds", fontsize=7)
+    if not ax.get_legend_handles_labels()[0]:
         ax.text(0.5, 0.5, "no knee at two speeds or more", transform=ax.transAxes, ha="center")
-    files = save(fig, out, "profiles_speed")
-    plt.close(fig)
-    return files
+    return finish_figure(fig, out, "profiles_speed")

@@ -18,7 +18,8 @@ from ..knee import Revolute
 from .cases import PAPER_GAIN
 from .table import StudyRow
 
-__all__ = ["pyplot", "save_figure", "speed_gains", "write_report"]
+__all__ = ["feasible_row", "finish_figure", "label_axes", "pyplot", "save_figure", "speed_gains",
+           "write_report"]
 
 
 
@@ -43,15 +44,26 @@ def save_figure(fig, out: Path, name: str) -> list[str]:
     return names
 
 
-def _label(ax, xlabel: str, ylabel: str, title: str, **legend: Any) -> None:
+def finish_figure(fig, out: Path, name: str) -> list[str]:
+    """:func:`save_figure`, then the figure closed; the file names."""
+    files = save_figure(fig, out, name)
+    pyplot().close(fig)
+    return files
+
+
+def label_axes(ax, xlabel: str, ylabel: str, title: str, **legend: Any) -> None:
+    """Axis labels, title and grid; a legend (``legend``: its options) when something is
+    labelled."""
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(alpha=0.3)
-    ax.legend(**legend)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**legend)
 
 
-def _ok(r: StudyRow | None) -> bool:
+def feasible_row(r: StudyRow | None) -> bool:
+    """A row with a feasible step and its criterion (an infeasible one is never an optimum)."""
     return r is not None and r.feasible and r.criterion is not None
 
 
@@ -75,7 +87,7 @@ def speed_gains(rows: Sequence[StudyRow]) -> list[tuple[float, float | None]]:
     for v in sorted({r["speed"] for r in rows}):
         dry, nodry = by.get((v, "dry")), by.get((v, "no-dry"))
         gain = None
-        if dry and nodry and _ok(dry) and _ok(nodry):
+        if dry and nodry and feasible_row(dry) and feasible_row(nodry):
             gain = (dry["criterion"] - nodry["criterion"]) / dry["criterion"]
         out.append((v, gain))
     return out
@@ -84,10 +96,10 @@ def speed_gains(rows: Sequence[StudyRow]) -> list[tuple[float, float | None]]:
 def _plot_lines(plt, ax, series: dict[str, list[StudyRow]], x: str) -> None:
     for label, rs in series.items():
         rs = sorted(rs, key=lambda r: r[x])
-        xs = [r[x] for r in rs if _ok(r)]
-        ys = [r["criterion"] for r in rs if _ok(r)]
+        xs = [r[x] for r in rs if feasible_row(r)]
+        ys = [r["criterion"] for r in rs if feasible_row(r)]
         ax.plot(xs, ys, "o-", label=label)
-        bad = [r for r in rs if not _ok(r) and r["criterion"] is not None]
+        bad = [r for r in rs if not feasible_row(r) and r["criterion"] is not None]
         if bad:
             ax.plot(
                 [r[x] for r in bad],
@@ -112,7 +124,7 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
         },
         "speed",
     )
-    _label(
+    label_axes(
         ax,
         "walking speed v [m/s]",
         "criterion C [J/m]",
@@ -133,7 +145,7 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
         markersize=8,
         label="paper (text of fig. 3)",
     )
-    _label(
+    label_axes(
         ax,
         "walking speed v [m/s]",
         "gain (C_dry - C_nodry) / C_dry [%]",
@@ -194,7 +206,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
     for i, b in enumerate(grid_r2):
         for j, a in enumerate(grid_r1):
             r = by.get((a, b))
-            if r is not None and _ok(r):
+            if r is not None and feasible_row(r):
                 Z[i, j] = r["criterion"]
             elif r is not None:
                 infeasible.append((a, b))
@@ -238,7 +250,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         line = sorted([r for r in rows if r["r2"] == line_r2], key=lambda r: r["r1"])
         fig, ax = plt.subplots(figsize=(6, 4))
         _plot_lines(plt, ax, {f"r2 = {line_r2:g} m": line}, "r1")
-        _label(
+        label_axes(
             ax,
             "tibia radius r1 [m] (larger: flatter tibia)",
             "criterion C [J/m]",
@@ -247,7 +259,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
         files += save_figure(fig, out, "criterion_flat_tibia")
         plt.close(fig)
 
-    ok = [r for r in rows if _ok(r) and r["r1"] in grid_r1 and r["r2"] in grid_r2]
+    ok = [r for r in rows if feasible_row(r) and r["r1"] in grid_r1 and r["r2"] in grid_r2]
     groups = {
         "r1 > r2": [r for r in ok if r["r1"] > r["r2"]],
         "r1 = r2": [r for r in ok if r["r1"] == r["r2"]],
@@ -263,7 +275,7 @@ def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:
             else f"| {k} | 0 | n/a | n/a |"
         )
     n_bad = sum(1 for r in rows if not r["feasible"])
-    allok = [r for r in rows if _ok(r)]
+    allok = [r for r in rows if feasible_row(r)]
     if allok:
         best = min(allok, key=lambda r: r["criterion"])
         worst = max(allok, key=lambda r: r["criterion"])
@@ -338,7 +350,8 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         series.setdefault(_knee_label(r), []).append(r)
     fig, ax = plt.subplots(figsize=(6, 4))
     _plot_lines(plt, ax, series, "speed")
-    _label(ax, "walking speed v [m/s]", "criterion C [J/m]", "Rolling vs revolute knee", fontsize=8)
+    label_axes(ax, "walking speed v [m/s]", "criterion C [J/m]", "Rolling vs revolute knee",
+               fontsize=8)
     files += save_figure(fig, out, "criterion_knee")
     plt.close(fig)
 
@@ -354,7 +367,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         for r in sorted(rs, key=lambda r: r["speed"]):
             base = rev.get(r["speed"])
             gain = None
-            if base and _ok(base) and _ok(r):
+            if base and feasible_row(base) and feasible_row(r):
                 gain = 100 * (base["criterion"] - r["criterion"]) / base["criterion"]
                 xs.append(r["speed"])
                 ys.append(gain)
@@ -366,7 +379,7 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         if ys:
             summary.append(f"{label}: {min(ys):.1f} % to {max(ys):.1f} %")
     ax.axhline(0, color="k", lw=0.8)
-    _label(
+    label_axes(
         ax,
         "walking speed v [m/s]",
         "gain (C_revolute - C_rolling) / C_revolute [%]",

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..knee import CircularRolling, Revolute
 from .cases import DEFAULT_SPEEDS, RADII_SPEED, Case
+from .report import feasible_row, finish_figure, label_axes, pyplot
 from .table import StudyRow
 
 __all__ = ["STAGE_RATIOS", "TRANSMISSION_SPEEDS", "report_transmission",
@@ -58,12 +59,10 @@ def transmission_cases(speeds: Sequence[float], radii: Sequence[float],
     return list(dict.fromkeys(out))
 
 
-def _ok(r: StudyRow | None) -> bool:
-    return r is not None and r.feasible and r.criterion is not None
-
-
-def _c(r: StudyRow) -> float:
-    return float(r.criterion)  # type: ignore[arg-type]
+def _c(r: StudyRow | None) -> float:
+    """The criterion of a row known to be feasible [J/m]."""
+    assert r is not None and r.criterion is not None
+    return float(r.criterion)
 
 
 def _stage_n(r: StudyRow) -> float | None:
@@ -74,12 +73,12 @@ def _stage_n(r: StudyRow) -> float | None:
 def _share(hinge: StudyRow | None, stage: StudyRow | None, circles: StudyRow) -> float | None:
     """(C_hinge − C_stage) / (C_hinge − C_circles), None where a case is missing or the circles
     save nothing."""
-    if not (_ok(hinge) and _ok(stage) and _ok(circles)):
+    if not (feasible_row(hinge) and feasible_row(stage) and feasible_row(circles)):
         return None
-    saving = _c(hinge) - _c(circles)  # type: ignore[arg-type]
+    saving = _c(hinge) - _c(circles)
     if abs(saving) < 1e-9:
         return None
-    return (_c(hinge) - _c(stage)) / saving  # type: ignore[arg-type]
+    return (_c(hinge) - _c(stage)) / saving
 
 
 def _index(rows: Sequence[StudyRow]):
@@ -98,9 +97,6 @@ def _index(rows: Sequence[StudyRow]):
 
 def report_transmission(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], list[str]]:
     """Figures and report lines (from the rows alone)."""
-    from .report import pyplot, save_figure
-
-    plt = pyplot()
     hinge, stage, circles = _index(rows)
     v0 = RADII_SPEED
     grid = [c for c in circles if c.speed == v0]
@@ -116,16 +112,22 @@ def report_transmission(rows: Sequence[StudyRow], out: Path) -> tuple[list[str],
         text.append(f"| {c.r1:g} | {c.r2:g} | {_rho(c.r1, c.r2):.3f} | {_fmt(c)} | {_fmt(s)} | "
                     f"{_fmt(hinge.get(v0))} | "
                     f"{'n/a' if share is None else f'{100 * share:.0f}'} | "
-                    f"{'n/a' if not (_ok(s) and _ok(c)) else f'{_c(s) - _c(c):+.3f}'} |")
-    files = _map_figure(plt, save_figure, cells, hinge.get(v0), out)
-    files += _speed_figure(plt, save_figure, hinge, stage, circles, out)
-    files += _scan_figure(plt, save_figure, hinge, stage, grid, out)
+                    f"{_geometry(s, c)} |")
+    files = (_map_figure(cells, hinge.get(v0), out)
+             + _speed_figure(hinge, stage, circles, out) + _scan_figure(hinge, stage, grid, out))
     text += ["", *_findings(cells, shares, hinge, stage, circles)]
     return files, text
 
 
+def _geometry(stage: StudyRow | None, circles: StudyRow) -> str:
+    """C_stage − C_circles [J/m] as a table cell."""
+    if not (feasible_row(stage) and feasible_row(circles)):
+        return "n/a"
+    return f"{_c(stage) - _c(circles):+.3f}"
+
+
 def _fmt(r: StudyRow | None) -> str:
-    return "n/a" if not _ok(r) else f"{_c(r):.3f}"  # type: ignore[arg-type]
+    return "n/a" if not feasible_row(r) else f"{_c(r):.3f}"
 
 
 def _findings(cells, shares, hinge, stage, circles) -> list[str]:
@@ -136,16 +138,16 @@ def _findings(cells, shares, hinge, stage, circles) -> list[str]:
                    "% of their saving over the hinge (median "
                    f"{100 * float(np.median(shares)):.0f} %); the rest, either sign, is the "
                    "rolling geometry's.")
-        geo = [_c(s) - _c(c) for c, s in cells if _ok(s) and _ok(c)]
+        geo = [_c(s) - _c(c) for c, s in cells if feasible_row(s) and feasible_row(c)]
         out.append(f"The geometry alone (C_stage − C_circles) is {min(geo):+.3f} to "
                    f"{max(geo):+.3f} J/m over the grid.")
-    scan = sorted((n, r) for (v, n), r in stage.items() if v == RADII_SPEED and _ok(r))
-    if RADII_SPEED in hinge and _ok(hinge[RADII_SPEED]):
+    scan = sorted((n, r) for (v, n), r in stage.items() if v == RADII_SPEED and feasible_row(r))
+    if RADII_SPEED in hinge and feasible_row(hinge[RADII_SPEED]):
         scan = sorted([*scan, (1.0, hinge[RADII_SPEED])], key=lambda x: x[0])
     if len(scan) >= 3:
         n_best, best = min(scan, key=lambda x: _c(x[1]))
         edge = n_best in (scan[0][0], scan[-1][0])
-        good = [c for c in circles if c.speed == RADII_SPEED and _ok(c)]
+        good = [c for c in circles if c.speed == RADII_SPEED and feasible_row(c)]
         top = min(good, key=_c) if good else None
         out.append(f"The best stage for the hinge at 0.5 m/s is n = {n_best:g} "
                    f"({_c(best):.3f} J/m{', at the edge of the ratios tried' if edge else ''})"
@@ -177,7 +179,7 @@ def _stage_for(stage, c: StudyRow) -> StudyRow | None:
     return stage.get((c.speed, round(_rho(c.r1, c.r2), 12)))
 
 
-def _map_figure(plt, save, cells, hinge, out: Path) -> list[str]:
+def _map_figure(cells, hinge, out: Path) -> list[str]:
     r1s = sorted({c.r1 for c, _ in cells})
     r2s = sorted({c.r2 for c, _ in cells})
     grid = np.full((len(r2s), len(r1s)), np.nan)
@@ -185,7 +187,7 @@ def _map_figure(plt, save, cells, hinge, out: Path) -> list[str]:
         share = _share(hinge, s, c)
         if share is not None:
             grid[r2s.index(c.r2), r1s.index(c.r1)] = 100 * share
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    fig, ax = pyplot().subplots(figsize=(5.5, 4.5))
     im = ax.imshow(grid, origin="lower", cmap="viridis", aspect="auto",
                    extent=(-0.5, len(r1s) - 0.5, -0.5, len(r2s) - 0.5))
     for i in range(len(r2s)):
@@ -199,50 +201,39 @@ def _map_figure(plt, save, cells, hinge, out: Path) -> list[str]:
     ax.set_ylabel("femur radius r2 [m]")
     ax.set_title("Share of the rolling knee's saving a stage n = ρ gets [%]", fontsize=9)
     fig.colorbar(im, ax=ax, label="%")
-    files = save(fig, out, "transmission_share_map")
-    plt.close(fig)
-    return files
+    return finish_figure(fig, out, "transmission_share_map")
 
 
-def _speed_figure(plt, save, hinge, stage, circles, out: Path) -> list[str]:
-    fig, ax = plt.subplots(figsize=(6, 4))
+def _speed_figure(hinge, stage, circles, out: Path) -> list[str]:
+    fig, ax = pyplot().subplots(figsize=(6, 4))
     ref = _reference(circles)
     if not ref:
-        plt.close(fig)
+        pyplot().close(fig)
         return []
     r1, r2 = ref[0].r1, ref[0].r2
     for label, pick in ((f"circles r1 = {r1:g} m, r2 = {r2:g} m", lambda c: c),
                         (f"hinge behind a stage n = ρ = {_rho(r1, r2):.3f}",
                          lambda c: _stage_for(stage, c))):
-        pts = [(c.speed, 100 * (_c(hinge[c.speed]) - _c(pick(c))) / _c(hinge[c.speed]))  # type: ignore[arg-type]
-               for c in ref if c.speed in hinge and _ok(hinge[c.speed]) and _ok(pick(c))]
+        pairs = [(c.speed, hinge.get(c.speed), pick(c)) for c in ref]
+        pts = [(v, 100 * (_c(h) - _c(r)) / _c(h)) for v, h, r in pairs
+               if feasible_row(h) and feasible_row(r)]
         ax.plot([v for v, _ in pts], [g for _, g in pts], "o-", label=label)
     ax.axhline(0, color="k", lw=0.8)
-    ax.set_xlabel("walking speed v [m/s]")
-    ax.set_ylabel("gain over the hinge [%]")
-    ax.set_title("Rolling geometry + transmission against the transmission alone")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    files = save(fig, out, "transmission_speed")
-    plt.close(fig)
-    return files
+    label_axes(ax, "walking speed v [m/s]", "gain over the hinge [%]",
+               "Rolling geometry + transmission against the transmission alone", fontsize=8)
+    return finish_figure(fig, out, "transmission_speed")
 
 
-def _scan_figure(plt, save, hinge, stage, grid, out: Path) -> list[str]:
-    scan = sorted((n, _c(r)) for (v, n), r in stage.items() if v == RADII_SPEED and _ok(r))
-    if RADII_SPEED in hinge and _ok(hinge[RADII_SPEED]):
+def _scan_figure(hinge, stage, grid, out: Path) -> list[str]:
+    scan = sorted((n, _c(r)) for (v, n), r in stage.items() if v == RADII_SPEED and feasible_row(r))
+    if RADII_SPEED in hinge and feasible_row(hinge[RADII_SPEED]):
         scan = sorted([*scan, (1.0, _c(hinge[RADII_SPEED]))])
-    fig, ax = plt.subplots(figsize=(6, 4))
+    fig, ax = pyplot().subplots(figsize=(6, 4))
     ax.plot([n for n, _ in scan], [c for _, c in scan], "o-", color="tab:olive",
             label="hinge behind a stage n")
-    pts = sorted((_rho(c.r1, c.r2), _c(c)) for c in grid if _ok(c))
+    pts = sorted((_rho(c.r1, c.r2), _c(c)) for c in grid if feasible_row(c))
     ax.plot([n for n, _ in pts], [c for _, c in pts], "s", color="tab:blue", ms=4,
             label="circles of the radii grid, at n = ρ")
-    ax.set_xlabel("transmission n = dθ/dφ")
-    ax.set_ylabel("criterion C [J/m] at 0.5 m/s")
-    ax.set_title("The hinge's best stage, and the circles")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    files = save(fig, out, "transmission_scan")
-    plt.close(fig)
-    return files
+    label_axes(ax, "transmission n = dθ/dφ", "criterion C [J/m] at 0.5 m/s",
+               "The hinge's best stage, and the circles", fontsize=8)
+    return finish_figure(fig, out, "transmission_scan")

@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from ..planar import rotate
+
 __all__ = ["KneeDrawing", "frame_to_world", "knee_drawing", "knee_flexion", "profile_surfaces",
            "surface_frame", "world_to_frame"]
 
@@ -38,20 +40,15 @@ def surface_frame(biped: Any, side: str, body: str) -> tuple[str, float]:
 def frame_to_world(pose: Any, xz: Any, dz: float = 0.0) -> np.ndarray:
     """World (x, z) [m] of the points ``xz`` (..., 2) of a frame at ``dz`` [m] along the z axis
     of the frame whose pose is ``pose`` = (x, z, pitch about +y)."""
-    x0, z0, a = (float(v) for v in pose)
-    xz = np.asarray(xz, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    px, pz = xz[..., 0], xz[..., 1] + dz
-    return np.stack([x0 + c * px + s * pz, z0 - s * px + c * pz], axis=-1)
+    x0, z0, pitch = (float(v) for v in pose)
+    local = np.asarray(xz, dtype=float) + np.array([0.0, dz])
+    return np.array([x0, z0]) + rotate(local, -pitch)  # a pitch about +y turns clockwise
 
 
 def world_to_frame(pose: Any, xz: Any, dz: float = 0.0) -> np.ndarray:
     """The inverse of :func:`frame_to_world`: world points in the frame."""
-    x0, z0, a = (float(v) for v in pose)
-    xz = np.asarray(xz, dtype=float)
-    c, s = np.cos(a), np.sin(a)
-    wx, wz = xz[..., 0] - x0, xz[..., 1] - z0
-    return np.stack([c * wx - s * wz, s * wx + c * wz - dz], axis=-1)
+    x0, z0, pitch = (float(v) for v in pose)
+    return rotate(np.asarray(xz, dtype=float) - np.array([x0, z0]), pitch) - np.array([0.0, dz])
 
 
 def knee_flexion(biped: Any, q: Any, side: str) -> np.ndarray:

@@ -41,6 +41,10 @@ def test_urdf_any_radii(tmp_path, capsys):
     (["optimize", "--speed", "9", "--out", "x.json"], "speed"),
     (["optimize", "--speed", "0.5", "--optimizer", "bfgs", "--out", "x.json"], "optimizer"),
     (["info", "--robot", "does-not-exist.toml"], "robot file"),
+    (["optimize", "--speed", "0.5", "--trajectory", "bezier:M=2", "--out", "x.json"], "M = 2"),
+    (["optimize", "--speed", "0.5", "--trajectory", "joint-spline:k=1", "--out", "x.json"],
+     "k = 1"),
+    (["study", "radii", "--trajectory", "joint-spline:k=x", "--out", "s"], "--trajectory"),
 ])
 def test_bad_input_one_line_exit_2(argv, field, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

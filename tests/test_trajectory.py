@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -38,8 +40,9 @@ def test_paper_family_declares_its_parameters_by_name(rolling):
 
 def test_family_registry():
     assert trajectory_family("spline").name == "spline" and "spline" in TRAJECTORY_FAMILIES
-    with pytest.raises(ParameterError, match="spline"):
-        trajectory_family("bezier:M=6")
+    listed = re.escape("spline or joint-spline:k=... or bezier:M=...")
+    with pytest.raises(ParameterError, match=listed):
+        trajectory_family("hermite:n=3")
 
 
 def test_constraint_blocks_of_a_step(rolling):

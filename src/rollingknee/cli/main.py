@@ -238,10 +238,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
         from ..robot.params import load_robot
 
         load_robot(args.robot)  # fail now, with one line, not in a worker
+    from ..gait import trajectory_family
+
     settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
                              starts=args.starts, samples=args.samples,
                              dry_friction_rule=args.dry_friction_rule,
-                             trajectory=args.trajectory, min_clearance_m=args.min_clearance)
+                             trajectory=trajectory_family(args.trajectory).spec,
+                             min_clearance_m=args.min_clearance)
     out = Path(args.out)
     if args.study == "robustness":
         from ..studies import ROBUSTNESS_SPEEDS, run_robustness
@@ -287,10 +290,14 @@ def _add_method_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--dry-friction-rule", default=DRY_FRICTION_RULES[0], choices=DRY_FRICTION_RULES,
                    help="∫cs|θ̇|dt: 'total-variation' (exact, default) or 'sampled' (the "
                         "paper's trapezoid of |θ̇|, kinked: for the finite-difference optimizer)")
-    p.add_argument("--trajectory", default=DEFAULT_TRAJECTORY, choices=tuple(TRAJECTORY_FAMILIES),
-                   help="trajectory family: 'joint-spline' (default: the paper's two cubic pieces "
-                        "with knots in joint coordinates, smooth at a straight knee) or 'spline' "
-                        "(the same steps with the paper's task-coordinate knots)")
+    spellings = " | ".join(f"{n}{''.join(f'[:{k}=...]' for k in f.OPTIONS)}"
+                           for n, f in TRAJECTORY_FAMILIES.items())
+    p.add_argument("--trajectory", default=DEFAULT_TRAJECTORY, metavar="FAMILY",
+                   help=f"trajectory family, {spellings}: 'joint-spline' (default: the paper's "
+                        "two cubic pieces with knots in joint coordinates, smooth at a straight "
+                        "knee; joint-spline:k=K for K pieces), 'spline' (the same steps with the "
+                        "paper's task-coordinate knots) or 'bezier:M=N' (one Bézier polynomial "
+                        "of degree N per joint)")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..robot.biped import Biped
+from .bezier import BezierStep
 from .constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS, CONSTRAINT_TOL, Constraint
 from .cubic_spline import (
     JUNCTION_BOUNDS,
@@ -22,6 +23,7 @@ from .cubic_spline import (
 )
 from .evaluation import IGM_ERROR, PENALTY_K, GaitEvaluation, trapezoid
 from .joint_spline import JOINT_PARAMS, JointSplineStep, joint_parameters
+from .multi_spline import KPieceSpline
 from .problem import DEFAULT_SAMPLES, GaitProblem, max_speed_mps
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily
 
@@ -37,11 +39,13 @@ __all__ = [
     "PARAM_NAMES",
     "PENALTY_K",
     "TRAJECTORY_FAMILIES",
+    "BezierStep",
     "Constraint",
     "CubicSplineStep",
     "GaitEvaluation",
     "GaitProblem",
     "JointSplineStep",
+    "KPieceSpline",
     "ParamSpec",
     "StepBoundary",
     "StepMotion",
@@ -58,9 +62,10 @@ __all__ = [
 #: The paper's 17 parameter names, in vector order.
 PARAM_NAMES = tuple(s.name for s in PAPER_PARAMS)
 
-#: Registry of trajectory families: name -> class.
+#: Registry of trajectory families: name -> class (``joint-spline:k=2``, the default, is
+#: :class:`JointSplineStep`; more pieces are :class:`KPieceSpline`).
 TRAJECTORY_FAMILIES: dict[str, type[TrajectoryFamily]] = {
-    f.name: f for f in (CubicSplineStep, JointSplineStep)
+    f.name: f for f in (CubicSplineStep, KPieceSpline, BezierStep)
 }
 
 
@@ -68,11 +73,24 @@ TRAJECTORY_FAMILIES: dict[str, type[TrajectoryFamily]] = {
 DEFAULT_TRAJECTORY = JointSplineStep.name
 
 
-def trajectory_family(name: str) -> TrajectoryFamily:
-    """A family by registry name; an unknown one gets the list of the available ones."""
+def trajectory_family(spec: str) -> TrajectoryFamily:
+    """A family by its spelling ``name[:key=value,...]`` (e.g. ``joint-spline:k=4``,
+    ``bezier:M=6``); an unknown name gets the list of the available ones, a bad option its
+    valid range."""
+    name, _, rest = str(spec).partition(":")
     if name not in TRAJECTORY_FAMILIES:
-        raise ParameterError("--trajectory", name, " or ".join(TRAJECTORY_FAMILIES))
-    return TRAJECTORY_FAMILIES[name]()
+        raise ParameterError("--trajectory", spec, " or ".join(
+            f"{n}{''.join(f':{k}=...' for k in f.OPTIONS)}"
+            for n, f in TRAJECTORY_FAMILIES.items()))
+    cls = TRAJECTORY_FAMILIES[name]
+    options: dict[str, str] = {}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq or not key.strip() or key.strip() in options:
+            raise ParameterError("--trajectory", spec, f"{name}:key=value,... with keys "
+                                 f"{', '.join(cls.OPTIONS) or '(none)'}")
+        options[key.strip()] = value.strip()
+    return cls.from_options(options, str(spec))
 
 
 def initial_parameters(biped: Biped, speed_mps: float) -> np.ndarray:

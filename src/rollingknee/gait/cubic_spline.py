@@ -197,6 +197,10 @@ class TwoPieceSpline(TrajectoryFamily):
     def step_length_m(self, params: np.ndarray) -> float:
         return float(params[self.STEP_LENGTH_INDEX])
 
+    def exact_derivatives_unavailable(self) -> str:
+        """"": :mod:`rollingknee.gait.derivatives` differentiates the two-piece splines."""
+        return ""
+
     def domain_error(self, params: np.ndarray) -> str:
         d, frac = self.step_length_m(params), float(params[self.JUNCTION_INDEX])
         if d <= 0.0 or not JUNCTION_BOUNDS[0] <= frac <= JUNCTION_BOUNDS[1]:

@@ -65,8 +65,10 @@ from ..dynamics.impact import (
 )
 from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
+from .bezier import BezierStep
 from .cubic_spline import TwoPieceSpline
 from .evaluation import N_PATH
+from .polynomial import UnitPieces, piece_index, variation_ends
 from .problem import DRY_FRICTION_RULES
 
 if TYPE_CHECKING:
@@ -144,8 +146,9 @@ def evaluate_derivatives(
     """Criterion C [J/m], path constraints (7, N), impact values (3,) and their exact Jacobians
     w.r.t. the 17 gait parameters, on the samples of ``problem.evaluate(params, n_samples)``."""
     p = np.asarray(params, dtype=float)
-    if p.shape != (NP,) or not np.all(np.isfinite(p)):
-        raise ParameterError("params", p.tolist(), "17 finite numbers")
+    size = problem.family.size
+    if p.shape != (size,) or not np.all(np.isfinite(p)):
+        raise ParameterError("params", p.tolist(), f"{size} finite numbers")
     if dry_friction_rule not in DRY_FRICTION_RULES:
         raise ParameterError(
             "dry_friction_rule", dry_friction_rule, " or ".join(DRY_FRICTION_RULES)
@@ -162,7 +165,9 @@ def evaluate_derivatives(
         return GaitDerivatives(
             problem, p, ok=False, error=str(exc), dry_friction_rule=dry_friction_rule
         )
-    smp = _samples(problem, p, knots, n_samples or problem.n_samples)
+    n = n_samples or problem.n_samples
+    smp = (_unit_samples(problem, p, knots, n) if isinstance(problem.family, UnitPieces)
+           else _samples(problem, p, knots, n))
     dyn = _dynamics(problem.biped, problem.stance, smp)
     path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
     criterion, grad, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
@@ -193,8 +198,7 @@ def evaluate_derivatives(
         grf=grf,
         sole_xz=hip + dyn.lever[:, :, 0],
         impact_result=knots.impact_result,
-        total_variation_of=(lambda: tv) if tv is not None else
-        (lambda: _total_variation(*smp.spline)[0]),
+        total_variation_of=(lambda: tv) if tv is not None else (lambda: smp.variation()[0]),
         motor_torque_jac=torque_jac,
         theta_dot_jac=speed_jac,
     )
@@ -214,7 +218,7 @@ def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
     """The spline's knot data as ``TwoPieceSpline.knots`` computes them, with their Jacobians:
     the family's boundary, then the impact and the leg swap."""
     biped, family = problem.biped, problem.family
-    assert isinstance(family, TwoPieceSpline)  # evaluate_derivatives checked it
+    assert isinstance(family, (TwoPieceSpline, BezierStep))  # evaluate_derivatives checked
     b = family.boundary(problem, p, derivatives=True)
     dq, dv = b.q_final_jac, b.v_final_jac
     d_mid, d_final, d_omega = b.theta_mid_jac, b.theta_final_jac, b.omega_final_jac
@@ -292,7 +296,8 @@ def _impact_derivatives(
     dMx = _mass_product_dq(biped, q, impact.v_minus - v_plus)
     dJt_impulse = impulse[0] * H[0, 0] + impulse[1] * H[0, 1]
     dJv = H @ v_plus  # (3 points, 2, 9): ∂(J v⁺)/∂q at fixed v⁺ (H is symmetric)
-    rhs = np.vstack([(dMx + dJt_impulse) @ dq + M @ dv_minus, -dJv[0] @ dq, np.zeros((1, NP))])
+    rhs = np.vstack([(dMx + dJt_impulse) @ dq + M @ dv_minus, -dJv[0] @ dq,
+                     np.zeros((1, dq.shape[1]))])
     dsol = np.linalg.solve(kkt, rhs)
     dv_plus = dsol[:9]
     d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
@@ -405,12 +410,17 @@ class _Samples:
     state: np.ndarray  #: Pinocchio (q, v, a) of the non-mimic model (N, 3 nv)
     hip: np.ndarray  #: hip (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²]
     hip_jac: np.ndarray  #: its Jacobian w.r.t. x (N, 6, 18)
-    spline: tuple  #: (C, dC, frac, Y, dY) for the total variation
-    basis: np.ndarray  #: spline basis B (N, 30) with X[:, 6m:6m+6] = B[:, 10m:10m+10] @ A[m]
-    A: np.ndarray  #: (3, 10, 6, 17)
+    #: the total variation of each θᵢ (6,) [rad] and its Jacobian (6, n), on request
+    variation: Callable[[], tuple[np.ndarray, np.ndarray]]
+    #: two-piece splines: basis B (N, 30) with X[:, 6m:6m+6] = B[:, 10m:10m+10] @ A[m]
+    basis: np.ndarray | None = None
+    A: np.ndarray | None = None  #: (3, 10, 6, 17)
 
     def pull_back(self, x_bar: np.ndarray) -> np.ndarray:
-        """Σ_n x̄_n · X_n (17,) for x̄ (N, 18), summed through the basis (X is not re-read)."""
+        """Σ_n x̄_n · X_n (n,) for x̄ (N, 18), for the two-piece splines summed through the
+        basis (X is not re-read)."""
+        if self.basis is None or self.A is None:
+            return np.einsum("nk,nkp->p", x_bar, self.X)
         out = np.zeros(NP)
         for m in range(3):
             weights = self.basis[:, 10 * m : 10 * m + 10].T @ x_bar[:, 6 * m : 6 * m + 6]
@@ -455,12 +465,89 @@ def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Sam
             n, 6, NP
         )
         x[:, 6 * m : 6 * m + 6] = B[:, 10 * m : 10 * m + 5] @ (scale[m] * Y)
+    hip, hip_jac, state = _pinocchio_samples(biped, problem.stance, x)
+    return _Samples(t, x, X, state, hip, hip_jac,
+                    lambda: _total_variation(C, dC, frac, Y, dY), B, A)
+
+
+def _pinocchio_samples(biped: Biped, stance: str,
+                       x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The stance hip's motion (N, 6), its Jacobian w.r.t. x (N, 6, 18) and the non-mimic
+    model's (q, v, a) (N, 3 nv) of the samples x = (θ, θ̇, θ̈)."""
     hip, hip_jac = kin.swing_chain(biped, "hip").motion_jacobian(x[:, 0:6], x[:, 6:12], x[:, 12:])
-    state = x @ _state_map(biped, problem.stance).T  # as kinematics.pinocchio_state, then G
+    state = x @ _state_map(biped, stance).T  # as kinematics.pinocchio_state, then G
     offset = biped.full_model[3]
     state[:, _hip_columns(offset.size)] += hip
     state[:, 0 : offset.size] += offset
-    return _Samples(t, x, X, state, hip, hip_jac, (C, dC, frac, Y, dY), B, A)
+    return hip, hip_jac, state
+
+
+# -- 3b. the other families: piecewise polynomials in unit time (UnitPieces) ---------------------
+def _unit_basis(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC: np.ndarray,
+                u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """B (3, N, nY) with dᵐθ/duᵐ = B[m] Y at the samples u, and ∂B/∂shape at fixed u: the
+    coefficients move, and so does τ = u − b_j (by −∂b_j)."""
+    piece = piece_index(breaks, u)
+    P = C.shape[1]
+    V = (u - breaks[piece])[:, None] ** np.arange(P)  # (N, P)
+    D = np.diag(np.arange(1.0, P), 1)  # d/dτ on power coefficients
+    coef, d_coef, shift = C[piece], dC[piece], d_breaks[piece][:, None]
+    B, dB = np.empty((3, u.size, C.shape[2])), np.empty((3, u.size, C.shape[2]))
+    for m in range(3):
+        rate = D @ coef
+        B[m] = np.einsum("np,npy->ny", V, coef)
+        dB[m] = np.einsum("np,npy->ny", V, d_coef) - shift * np.einsum("np,npy->ny", V, rate)
+        coef, d_coef = rate, D @ d_coef
+    return B, dB
+
+
+def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Samples:
+    """As :func:`_samples` for a :class:`~rollingknee.gait.polynomial.UnitPieces` family:
+    θ⁽ᵐ⁾(t) = B_m(u) Y / Tᵐ, so X = (B_m dY + ∂B_m/∂shape Y e_shape) / Tᵐ − m x / d e_d."""
+    family = problem.family
+    assert isinstance(family, UnitPieces)
+    d = family.step_length_m(p)
+    T = d / problem.speed_mps
+    u = _unit_grid(n)
+    Y, dY = family.unit_knot_data(p, knots.values, knots.jac, T)
+    breaks, C, d_breaks, dC = family.unit_pieces(p)
+    B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
+    x, X = np.empty((n, 18)), np.empty((n, 18, p.size))
+    for m in range(3):
+        rows = slice(6 * m, 6 * m + 6)
+        x[:, rows] = B[m] @ Y / T**m
+        X[:, rows] = np.einsum("ny,yjq->njq", B[m], dY) / T**m
+        X[:, rows, 0] -= m / d * x[:, rows]
+        if family.SHAPE_INDEX is not None:
+            X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m
+    hip, hip_jac, state = _pinocchio_samples(problem.biped, problem.stance, x)
+    return _Samples(T * u, x, X, state, hip, hip_jac,
+                    lambda: _unit_variation(breaks, C, d_breaks, dC, Y, dY, family.SHAPE_INDEX))
+
+
+def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC: np.ndarray,
+                    Y: np.ndarray, dY: np.ndarray,
+                    shape: int | None) -> tuple[np.ndarray, np.ndarray]:
+    """Total variation (6,) [rad] and its Jacobian (6, n) of a UnitPieces step: Σ |θ(τ_{r+1}) −
+    θ(τ_r)| over the monotone intervals; the roots' motion does not count (θ̇ = 0 there), the
+    piece ends' does (θ̇(h) ∂h/∂shape)."""
+    P = C.shape[1]
+    coef = np.einsum("kpy,yj->kpj", C, Y)
+    tau = variation_ends(breaks, coef)  # (K, 6, R)
+    V = tau[..., None] ** np.arange(P)  # (K, 6, R, P)
+    basis = np.einsum("kjrp,kpy->kjry", V, C)
+    steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)
+    sign = np.sign(steps)
+    jac = np.einsum("kjr,kjry,yjq->jq", sign, np.diff(basis, axis=2), dY)
+    if shape is not None:
+        D = np.diag(np.arange(1.0, P), 1)
+        d_theta = np.einsum("kjrp,kpy,yj->kjr", V, dC, Y)
+        h = np.diff(breaks)
+        end_rate = np.einsum("kjp,kpj->kj", V[:, :, -1], D @ coef)  # θ' at τ = h
+        at_end = tau == h[:, None, None]
+        d_theta += at_end * (end_rate * np.diff(d_breaks)[:, None])[..., None]
+        jac[:, shape] += np.einsum("kjr,kjr->j", sign, np.diff(d_theta, axis=2))
+    return np.abs(steps).sum(axis=(0, 2)), jac
 
 
 # -- 5. inverse dynamics, ground reaction, torques -------------------------------------------------
@@ -740,7 +827,7 @@ def _criterion(
         power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
         dry = 2.0 / d * _trapezoid(np.abs(dth) @ cs, t)
         return 2.0 / d * _trapezoid(power, t), grad, dry, None
-    tv, d_tv = _total_variation(*smp.spline)
+    tv, d_tv = smp.variation()
     dry = 2.0 / d * float(cs @ tv)
     grad += 2.0 / d * (cs @ d_tv)
     grad[0] -= dry / d

@@ -118,7 +118,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
         "friction": {"fv": fv.tolist(), "cs": cs.tolist(), "kJ": kj.tolist()},
         "joint_names": list(biped.actuated_names(pr.stance)),
         "configuration_names": [*BASE_NAMES, *(f"{s}_{j}" for s in SIDES for j in LEG_JOINTS)],
-        "trajectory": pr.family.name,
+        "trajectory": pr.family.spec,
         "param_names": list(pr.param_names),
         "params": ev.params.tolist(),
         "criterion": _finite_or_none(ev.criterion),

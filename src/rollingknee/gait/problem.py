@@ -79,10 +79,9 @@ class GaitProblem:
     @property
     def derivatives_unavailable(self) -> str:
         """Why the exact derivatives cannot serve this problem ("" if they can)."""
-        from .cubic_spline import TwoPieceSpline
-
-        if not isinstance(self.family, TwoPieceSpline):
-            return f"the {self.family.name} family has no exact derivatives"
+        why = self.family.exact_derivatives_unavailable()
+        if why:
+            return why
         if self.biped.coupled:
             return f"a {self.biped.knee.label} has no exact derivatives yet"
         return ""

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..robot.biped import GRAVITY, Biped
 
 if TYPE_CHECKING:
@@ -81,9 +82,45 @@ class StepMotion:
 
 
 class TrajectoryFamily(ABC):
-    """A family of cyclic steps parametrized by :attr:`params` (named, with units)."""
+    """A family of cyclic steps parametrized by :attr:`params` (named, with units).
+
+    Spelled ``name`` or ``name:key=value,...`` (:attr:`spec`, what the gait file records);
+    :meth:`from_options` builds a family from its spelling's options."""
 
     name: ClassVar[str]
+    #: the options of its spelling: key -> what it sets, with its valid range
+    OPTIONS: ClassVar[dict[str, str]] = {}
+
+    @classmethod
+    def from_options(cls, options: dict[str, str], spec: str) -> TrajectoryFamily:
+        """The family of ``spec`` (its options parsed into ``options``); a family without
+        options takes none."""
+        if options:
+            raise ParameterError("--trajectory", spec, f"{cls.name} (it takes no options)")
+        return cls()
+
+    @property
+    def spec(self) -> str:
+        """Its spelling, ``name[:key=value,...]`` (``trajectory_family(spec)`` rebuilds it)."""
+        return self.name
+
+    def exact_derivatives_unavailable(self) -> str:
+        """Why :mod:`rollingknee.gait.derivatives` cannot differentiate this family ("" if it
+        can: the two-piece splines)."""
+        return f"the {self.spec} family has no exact derivatives"
+
+    def contains(self, other: TrajectoryFamily) -> bool:
+        """Whether every step of ``other`` is a step of this family (:meth:`embed` gives its
+        parameters); a family contains itself."""
+        return other.spec == self.spec
+
+    def embed(self, problem: GaitProblem, params: np.ndarray,
+              other: TrajectoryFamily) -> np.ndarray:
+        """This family's parameters of the step that ``params`` describe in ``other`` (the same
+        motion), for a family :meth:`contains`; else a :class:`ParameterError`."""
+        if not self.contains(other):
+            raise ParameterError("family", other.spec, f"a family nested in {self.spec}")
+        return np.array(params, dtype=float)
 
     @property
     @abstractmethod

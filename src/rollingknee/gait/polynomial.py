@@ -1,0 +1,131 @@
+"""Piecewise polynomials in power form: their values on samples and their exact total variation.
+
+A piecewise polynomial of the joint angles is given by its breaks b₀ < b₁ < … < b_K (times [s])
+and, per piece j, the coefficients c_{j,k} (k = 0 … P−1, one column per joint) of
+θ(t) = Σ_k c_{j,k} τᵏ with τ = t − b_j.  The k-piece splines
+(:mod:`rollingknee.gait.multi_spline`, P = 4) and the Bézier steps (:mod:`rollingknee.gait.bezier`,
+one piece of degree M) are written so.  A sample at an interior break belongs to the piece on
+its left, as in :func:`~rollingknee.gait.cubic_spline.clamped_spline`.
+
+The dry-friction measure ∫|θ̇ᵢ| dt is the total variation of θᵢ: Σ |θ(r_{m+1}) − θ(r_m)| over
+the intervals between the roots r of θ̇ inside each piece (exact).  The roots of a cubic piece's
+quadratic θ̇ are in closed form; those of a higher degree's by the eigenvalues of its companion
+matrix (``numpy.polynomial.polynomial.polyroots``), in the piece's unit time τ/h so that
+negligible leading coefficients (a degree-elevated polynomial's, zero in exact arithmetic) can be
+recognised and dropped.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import ClassVar
+
+import numpy as np
+from numpy.polynomial import polynomial as npoly
+
+__all__ = ["UnitPieces", "evaluate_pieces", "piece_index", "pieces_total_variation",
+           "variation_ends"]
+
+#: A unit-time coefficient below this fraction of the largest one is rounding (dropped before
+#: the companion matrix, whose eigenvalues it would otherwise throw to ~1/ε).
+_NEGLIGIBLE = 1e-13
+
+
+def piece_index(breaks: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """The piece of each sample time ``t`` (N,): samples at an interior break go left."""
+    return np.searchsorted(breaks[1:-1], t, side="left")
+
+
+def evaluate_pieces(breaks: np.ndarray, coef: np.ndarray,
+                    t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """θ, θ̇, θ̈ (N, joints) at times ``t`` [s] of the pieces ``coef`` (K, P, joints)."""
+    piece = piece_index(breaks, t)
+    c = coef[piece]  # (N, P, joints)
+    tau = (t - breaks[piece])[:, None]
+    P = coef.shape[1]
+    pos = c[:, P - 1].copy()
+    vel = (P - 1) * c[:, P - 1]
+    acc = (P - 1) * (P - 2) * c[:, P - 1]
+    for k in range(P - 2, -1, -1):  # Horner, the derivatives alongside
+        pos = pos * tau + c[:, k]
+        if k >= 1:
+            vel = vel * tau + k * c[:, k]
+        if k >= 2:
+            acc = acc * tau + k * (k - 1) * c[:, k]
+    return pos, vel, acc
+
+
+def _cubic_rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """(K, joints, 2) the roots of θ̇ = c1 + 2 c2 τ + 3 c3 τ² strictly inside (0, h) where θ̇
+    changes sign, the others put at τ = h (an interval of no length)."""
+    a, b, c1 = 3.0 * coef[:, 3], 2.0 * coef[:, 2], coef[:, 1]
+    disc = b * b - 4.0 * a * c1
+    sq = np.sqrt(np.where(disc > 0.0, disc, 0.0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        quad = a != 0.0
+        r1 = np.where(quad, (-b - sq) / (2.0 * a), -c1 / b)  # a = 0: θ̇ is linear
+        r2 = np.where(quad, (-b + sq) / (2.0 * a), np.nan)
+    hh = h[:, None]
+    inside = disc > 0.0
+    r1, r2 = (np.where((r > 0.0) & (r < hh) & inside, r, hh) for r in (r1, r2))
+    return np.stack([np.minimum(r1, r2), np.maximum(r1, r2)], axis=-1)
+
+
+def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """(K, joints, P−2) the roots of θ̇ strictly inside each piece (sorted), padded with h."""
+    K, P, J = coef.shape
+    out = np.repeat(h[:, None, None], J, axis=1).repeat(P - 2, axis=2)
+    powers = np.arange(1, P)
+    for j in range(K):
+        unit = coef[j, 1:] * (powers * h[j] ** (powers - 1))[:, None]  # dθ/dτ in x = τ/h, ×1/h
+        for i in range(J):
+            d = unit[:, i]
+            big = np.max(np.abs(d))
+            if big == 0.0:
+                continue
+            last = int(np.flatnonzero(np.abs(d) > _NEGLIGIBLE * big)[-1])
+            if last == 0:
+                continue  # a constant rate: no root
+            r = npoly.polyroots(d[: last + 1])
+            x = np.sort(r.real[(np.abs(r.imag) <= 1e-12) & (r.real > 0.0) & (r.real < 1.0)])
+            out[j, i, : x.size] = x * h[j]
+    return out
+
+
+def variation_ends(breaks: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """τ (K, joints, P) of the monotone intervals of each piece: 0, the roots of θ̇ inside it
+    (sorted, padded with h: intervals of no length), then its length h."""
+    h = np.diff(breaks)
+    roots = _cubic_rate_roots(coef, h) if coef.shape[1] == 4 else _rate_roots(coef, h)
+    K, _, J = coef.shape
+    return np.concatenate([np.zeros((K, J, 1)), roots, np.repeat(h[:, None, None], J, 1)], 2)
+
+
+def pieces_total_variation(breaks: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """∫|θ̇ᵢ| dt (joints,) [rad] over [b₀, b_K] of the pieces ``coef`` (K, P, joints), exact."""
+    tau = variation_ends(breaks, coef)
+    theta = np.zeros_like(tau)
+    for k in range(coef.shape[1] - 1, -1, -1):
+        theta = theta * tau + coef[:, k][:, :, None]
+    return np.abs(np.diff(theta, axis=2)).sum(axis=(0, 2))
+
+
+class UnitPieces(ABC):
+    """A family whose steps are piecewise polynomials linear in knot data Y, in unit time
+    u = t/T: θ(u) = Σ_k (C_j Y)_k τᵏ on piece j, τ = u − b_j.  What
+    :mod:`rollingknee.gait.derivatives` needs to differentiate such a family exactly."""
+
+    #: the vector position of the one parameter the pieces' shape depends on (u_m), or None
+    SHAPE_INDEX: ClassVar[int | None] = None
+
+    @abstractmethod
+    def unit_pieces(self, params: np.ndarray):
+        """(b (K+1,), C (K, P, nY), ∂b/∂shape (K+1,), ∂C/∂shape (K, P, nY)): the breaks in u
+        and the pieces' power coefficients as linear maps of the knot data."""
+
+    @abstractmethod
+    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray,
+                       duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+        """Y (nY, 6) and dY/dp (nY, 6, n) from the parameters and the boundary's
+        ``ends`` = (θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T)) (5, 6) with their Jacobian (5, 6, n);
+        slopes in Y are per unit of u (T θ̇), so dY includes ∂T/∂d = T/d."""

@@ -172,6 +172,22 @@ class RobotParams:
         """The same robot with other knee radii (validated)."""
         return dataclasses.replace(self, r1_m=float(r1_m), r2_m=float(r2_m))
 
+    def with_loss_scales(self, dry: float = 1.0, joule: float = 1.0) -> RobotParams:
+        """The same robot with every actuator's dry friction cs multiplied by ``dry`` and its
+        Joule coefficient kJ by ``joule`` (factors finite and > 0; viscous fv unchanged)."""
+        for name, x in (("dry_scale", dry), ("joule_scale", joule)):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not (
+                    math.isfinite(x) and x > 0):
+                raise ParameterError(name, x, "a finite factor > 0")
+        if dry == 1.0 and joule == 1.0:
+            return self
+
+        def scaled(a: Actuator) -> Actuator:
+            return dataclasses.replace(a, cs_Nm=a.cs_Nm * dry, kj_W_per_Nm2=a.kj_W_per_Nm2 * joule)
+
+        return dataclasses.replace(self, ankle=scaled(self.ankle), knee=scaled(self.knee),
+                                   hip=scaled(self.hip))
+
     def without_dry_friction(self) -> RobotParams:
         """The same robot with cs = 0 at every joint."""
         return dataclasses.replace(

@@ -43,6 +43,17 @@ def criterion_parts(g: GaitFile) -> tuple[float | None, float | None, float | No
     )
 
 
+def _same_losses(doc: dict, case: Case, settings: StudySettings) -> bool:
+    """The file's loss coefficients are the case's (its robot with its factors)."""
+    from ..robot.params import load_robot
+
+    params = load_robot(settings.robot).with_loss_scales(case.dry_scale, case.joule_scale)
+    kj, cs, fv = params.loss_coefficients(dry=case.dry_friction)
+    fr = doc["friction"]
+    return all(np.allclose(np.asarray(fr[k]), v, rtol=1e-12, atol=0.0)
+               for k, v in (("kJ", kj), ("cs", cs), ("fv", fv)))
+
+
 def _matches(g: GaitFile, case: Case, settings: StudySettings,
              warm_starts: list[str] | None) -> bool:
     from .. import __version__
@@ -54,7 +65,8 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or opt["name"] != settings.optimizer or opt["seed"] != settings.seed
         or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
         or d.get("dry_friction_rule", "sampled") != settings.dry_friction_rule
-        or d.get("trajectory", "spline") != settings.trajectory
+        or d.get("trajectory", "spline") != case.family_spec(settings)
+        or not _same_losses(d, case, settings)
         or d.get("min_clearance_m", 0.0) != settings.min_clearance_m
         or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
         or not math.isclose(d["speed"], case.speed)
@@ -85,4 +97,14 @@ def row_from_file(path: Path, case: Case, settings: StudySettings,
         feasible=d["feasible"], optimal=d["optimal"], step_length=d["step_length"],
         evaluations=opt["evaluations"], wall_time=opt["wall_time_s"],
         gait_file=f"{prefix}/{path.name}", knee_profile=g.knee.spec,
+        trajectory=d["trajectory"], parameters=len(d["params"]), dry_scale=case.dry_scale,
+        joule_scale=case.joule_scale, kkt_residual=opt.get("kkt_residual"),
+        starts_agreeing=opt.get("starts_agreeing_0.1%"), start_spread=_spread(opt),
+        cold_criterion=opt.get("cold_criterion"), warm_criterion=opt.get("warm_criterion"),
     )
+
+
+def _spread(opt: dict) -> float | None:
+    """max − min of the feasible starts' criteria [J/m] (None with fewer than two)."""
+    found = [c for c in opt.get("start_criteria", []) if c is not None]
+    return float(max(found) - min(found)) if len(found) > 1 else None

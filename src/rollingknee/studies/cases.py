@@ -26,7 +26,7 @@ __all__ = [
 ]
 
 #: The studies of tables of gait optima; "all" is the paper's three (speed, radii, knee).
-STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "all")
+STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "families", "all")
 DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
 #: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
@@ -41,24 +41,38 @@ PAPER_GAIN = {0.2: 0.85, 1.0: 0.50}
 class Case:
     """One gait optimization of a study: speed [m/s], knee ("rolling" circles of radii r1, r2
     [m], "revolute", or any ``--knee`` spelling of :func:`rollingknee.knee.parse_knee`, then
-    r1, r2 are the radii it reports), dry friction on or off."""
+    r1, r2 are the radii it reports), dry friction on or off; its trajectory family ("": the
+    settings'), and factors on every actuator's dry friction cs and Joule coefficient kJ."""
 
     speed: float
     knee: str = "rolling"  # the gait file's legacy knee name; see :attr:`profile`
     r1: float = 0.05
     r2: float = 0.05
     dry_friction: bool = True
+    trajectory: str = ""
+    dry_scale: float = 1.0
+    joule_scale: float = 1.0
 
     @property
     def profile(self) -> KneeProfile:
         """The case's knee profile (from its legacy name and radii)."""
         return parse_knee(self.knee, default_radii=(self.r1, self.r2))
 
+    def family_spec(self, settings: StudySettings) -> str:
+        """The spelling of its trajectory family."""
+        return self.trajectory or settings.trajectory
+
     @property
     def key(self) -> str:
-        """File-name key, unique per case (speed in mm/s, the knee's file key)."""
-        return (f"v{round(self.speed * 1000):04d}_{self.profile.file_key}_"
-                f"{'dry' if self.dry_friction else 'nodry'}")
+        """File-name key, unique per case (speed in mm/s, the knee's file key, then the family
+        and the loss factors where they are not the defaults)."""
+        key = (f"v{round(self.speed * 1000):04d}_{self.profile.file_key}_"
+               f"{'dry' if self.dry_friction else 'nodry'}")
+        if self.trajectory:
+            key += "_" + self.trajectory.replace(":", "-").replace("=", "").replace(",", "-")
+        if (self.dry_scale, self.joule_scale) != (1.0, 1.0):
+            key += f"_cs{self.dry_scale:.4g}_kj{self.joule_scale:.4g}"
+        return key
 
 
 @dataclass(frozen=True)
@@ -102,6 +116,11 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
         from .transmission import transmission_cases
 
         return transmission_cases(speeds, radii, reference)
+    if study == "families":
+        from .families import family_chains
+
+        return [c for chain in family_chains(speeds, radii, reference, "joint-spline")
+                for c in chain]
     raise ParameterError("study", study, " or ".join(STUDIES))
 
 
@@ -141,8 +160,9 @@ def gait_problem(case: Case, settings: StudySettings):
     from ..robot.biped import Biped
     from ..robot.params import load_robot
 
-    biped = Biped.from_params(load_robot(settings.robot), knee=case.profile)
+    params = load_robot(settings.robot).with_loss_scales(case.dry_scale, case.joule_scale)
+    biped = Biped.from_params(params, knee=case.profile)
     return GaitProblem(biped, case.speed, dry_friction=case.dry_friction,
                        n_samples=settings.samples, dry_friction_rule=settings.dry_friction_rule,
-                       family=trajectory_family(settings.trajectory),
+                       family=trajectory_family(case.family_spec(settings)),
                        min_clearance_m=settings.min_clearance_m)

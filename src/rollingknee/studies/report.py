@@ -68,14 +68,19 @@ def feasible_row(r: StudyRow | None) -> bool:
 
 
 def _table_md(rows: Sequence[StudyRow]) -> str:
-    head = "| speed [m/s] | knee | r1 [m] | r2 [m] | friction | C [J/m] | feasible | optimal |"
-    lines = [head, "| --- | --- | --- | --- | --- | --- | --- | --- |"]
+    """Every case with its optimality evidence (feasible on the fine grid, KKT residual, starts
+    reaching the best to 0.1 %)."""
+    head = ("| speed [m/s] | knee | r1 [m] | r2 [m] | friction | family | C [J/m] | feasible | "
+            "optimal | KKT | starts agreeing |")
+    lines = [head, "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for r in rows:
         c = "n/a" if r["criterion"] is None else f"{r['criterion']:.3f}"
+        kkt = "" if r.kkt_residual is None else f"{r.kkt_residual:.1e}"
+        agree = "" if r.starts_agreeing is None else str(r.starts_agreeing)
         lines.append(
             f"| {r['speed']:.2f} | {r.profile.short_label} | {r['r1']:.3f} | {r['r2']:.3f} | "
-            f"{r['friction']} | {c} | {'yes' if r['feasible'] else '**no**'} | "
-            f"{'yes' if r['optimal'] else 'no'} |"
+            f"{r['friction']} | {r.trajectory} | {c} | {'yes' if r['feasible'] else '**no**'} | "
+            f"{'yes' if r['optimal'] else '**no**'} | {kkt} | {agree} |"
         )
     return "\n".join(lines)
 
@@ -403,11 +408,13 @@ def write_report(
     """Figures and ``report.md`` of one study in ``out``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    from .families import report_families
     from .profiles import report_profiles
     from .transmission import report_transmission
 
     maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee,
-             "profiles": report_profiles, "transmission": report_transmission}[study]
+             "profiles": report_profiles, "transmission": report_transmission,
+             "families": report_families}[study]
     files, text = maker(list(rows), out)
     title = {
         "speed": "Criterion vs walking speed, with and without dry friction",
@@ -415,6 +422,7 @@ def write_report(
         "knee": "Rolling knee against revolute knee",
         "profiles": "Knee contact profiles beyond two circles, and sliding",
         "transmission": "Geometry against transmission: the rolling knee and a geared hinge",
+        "families": "Optima as the trajectory family grows",
     }[study]
     n_bad = sum(1 for r in rows if not r["feasible"])
     lines = [f"# Study `{study}`: {title}", ""]

@@ -37,7 +37,8 @@ from .cases import (
 from .executors import execute, progress_bar
 from .table import StudyRow, best_radii, write_table
 
-__all__ = ["N_DONORS", "donors", "polish_case", "run_case", "run_cases", "run_study"]
+__all__ = ["N_DONORS", "donors", "polish_case", "run_case", "run_cases", "run_chains",
+           "run_study", "run_warm_case"]
 
 
 def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> StudyRow:
@@ -72,10 +73,7 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
     removes much of the case-to-case scatter of independent runs.  Both passes depend only on
     pass-1 results, so the numbers do not depend on the workers or on interruptions.
     """
-    gaits = out / "gaits"
-    gaits.mkdir(parents=True, exist_ok=True)
-    for stale in gaits.glob(".*.tmp"):  # left by a killed run; never read
-        stale.unlink(missing_ok=True)
+    gaits = _gaits_dir(out / "gaits")
     unique = list(dict.fromkeys(cases))
     first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
                       lambda c: row_from_file(gaits / f"{c.key}.json", c, settings),
@@ -84,10 +82,7 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
         # an exact-derivative optimizer's search-and-polish gives one answer per case: every
         # study reads the same pass-1 file, so a case is one number in every table
         return [first[c] for c in cases]
-    polished_dir = out / study / "gaits"
-    polished_dir.mkdir(parents=True, exist_ok=True)
-    for stale in polished_dir.glob(".*.tmp"):
-        stale.unlink(missing_ok=True)
+    polished_dir = _gaits_dir(out / study / "gaits")
     plan = {c: donors(c, first) for c in unique}
     second = _run_pass(
         [(c, polish_case, (c, plan[c], settings, str(gaits), str(polished_dir)))
@@ -97,6 +92,83 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
         workers, scheduler, progress, "pass 2")
     return [second[c] for c in cases]
 
+
+
+def _gaits_dir(path: Path) -> Path:
+    """A folder of gait files, created, without the temporary files a killed run left."""
+    path.mkdir(parents=True, exist_ok=True)
+    for stale in path.glob(".*.tmp"):  # never read
+        stale.unlink(missing_ok=True)
+    return path
+
+
+def run_chains(chains: Sequence[Sequence[Case]], settings: StudySettings, out: Path,
+               workers: int | None = None, scheduler: str | None = None,
+               progress: bool = True) -> list[StudyRow]:
+    """Continuation along chains of cases whose trajectory families are nested, each in the
+    next: the first case of a chain runs as any case (its file shared with the other studies),
+    each later one both cold and from its predecessor's optimum (:func:`run_warm_case`).  Level
+    by level (a level waits for the one before; the chains of a level run in parallel); rows
+    in chain order."""
+    gaits = _gaits_dir(out / "gaits")
+    before: dict[Case, Case | None] = {}
+    for chain in chains:
+        for k, case in enumerate(chain):
+            before.setdefault(case, chain[k - 1] if k else None)
+
+    def reuse(case: Case) -> StudyRow | None:
+        prev = before[case]
+        return row_from_file(gaits / f"{case.key}.json", case, settings,
+                             warm_starts=None if prev is None else [prev.key])
+
+    rows: dict[Case, StudyRow] = {}
+    depth = max((len(c) for c in chains), default=0)
+    for level in range(depth):
+        level_cases = list(dict.fromkeys(c[level] for c in chains if len(c) > level))
+        tasks = [(c, run_case, (c, settings, str(gaits))) if before[c] is None else
+                 (c, run_warm_case, (c, before[c], settings, str(gaits)))
+                 for c in level_cases if c not in rows]
+        rows.update(_run_pass(tasks, reuse, workers, scheduler, progress,
+                              f"level {level + 1}/{depth}"))
+    return [rows[c] for chain in chains for c in chain]
+
+
+def run_warm_case(case: Case, previous: Case, settings: StudySettings,
+                  gaits_dir: str) -> StudyRow:
+    """``case`` optimized cold (the settings' multi-start) and from the embedding of
+    ``previous``'s optimum into its family (one start); the better one is kept, and the file
+    records both criteria (``cold_criterion``, ``warm_criterion``)."""
+    from ..gait import trajectory_family
+    from ..gait.file import gait_to_dict, load_gait
+    from ..optim import optimize_gait
+
+    problem = gait_problem(case, settings)
+    cold = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
+                         starts=settings.starts)
+    prev = load_gait(Path(gaits_dir) / f"{previous.key}.json").doc
+    initial = problem.family.embed(problem, np.asarray(prev["params"], dtype=float),
+                                   trajectory_family(prev["trajectory"]))
+    warm = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed, starts=1,
+                         initial=initial)
+    if cold.interrupted or warm.interrupted:
+        raise KeyboardInterrupt
+    cold_doc = gait_to_dict(cold)
+    better = _better(warm.feasible, warm.evaluation.criterion, cold_doc)
+    doc = gait_to_dict(warm) if better else cold_doc
+    doc["optimizer"] = {
+        **doc["optimizer"], "starts": settings.starts, "warm_starts": [previous.key],
+        "evaluations": cold.evaluations + warm.evaluations,
+        "wall_time_s": cold.wall_time_s + warm.wall_time_s,
+        "start_criteria": list(cold.start_criteria), "search_samples": cold.search_samples,
+        "starts_agreeing_0.1%": cold.starts_agreeing,
+        "cold_criterion": cold.evaluation.criterion, "cold_optimal": cold.is_optimal(),
+        "warm_criterion": warm.evaluation.criterion, "warm_optimal": warm.is_optimal(),
+    }
+    path = Path(gaits_dir) / f"{case.key}.json"
+    atomic_write_json(path, doc)
+    row = row_from_file(path, case, settings, warm_starts=[previous.key])
+    assert row is not None
+    return row
 
 
 #: Pass-2 warm starts per case.
@@ -215,10 +287,15 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     order = ["speed", "radii", "knee"] if study == "all" else [study]
     if study in ("knee", "profiles", "transmission"):
         order = ["radii", study]  # they compare with the radii study's cases
-    if study == "profiles" and speeds == [float(v) for v in DEFAULT_SPEEDS]:
+    default_speeds = speeds == [float(v) for v in DEFAULT_SPEEDS]
+    if study == "profiles" and default_speeds:
         from .profiles import PROFILE_SPEEDS
 
         speeds = list(PROFILE_SPEEDS)
+    if study == "families" and default_speeds:
+        from .families import FAMILY_SPEEDS
+
+        speeds = list(FAMILY_SPEEDS)
     results: dict[str, list[StudyRow]] = {}
     for name in order:
         best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
@@ -227,8 +304,14 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
         if name == "radii":
             cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
                      for c in cases]
-        rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
-                         progress=progress, study=name)
+        if name == "families":
+            from .families import family_chains
+
+            rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
+                              settings, out, workers, scheduler, progress)
+        else:
+            rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
+                             progress=progress, study=name)
         results[name] = rows
         write_table(out / name / "table.csv", name, rows)
         if figures:

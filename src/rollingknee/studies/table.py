@@ -45,6 +45,18 @@ class StudyRow:
     wall_time: float
     gait_file: str
     knee_profile: str = ""
+    trajectory: str = ""  #: the trajectory family's spelling
+    parameters: int = 0  #: its number of parameters
+    dry_scale: float = 1.0  #: factor on every actuator's cs (regime map)
+    joule_scale: float = 1.0  #: factor on every actuator's kJ (regime map)
+    kkt_residual: float | None = None  #: first-order optimality of the result (scaled units)
+    starts_agreeing: int | None = None  #: starts within 0.1 % of the best start
+    #: max − min of the starts' end criteria [J/m] (on the search grid; None: one start)
+    start_spread: float | None = None
+    #: continuation along nested families: the cold multi-start's and the warm start's
+    #: criteria [J/m] (None for a case run cold only)
+    cold_criterion: float | None = None
+    warm_criterion: float | None = None
 
     def __getitem__(self, name: str) -> Any:
         return getattr(self, name)
@@ -61,11 +73,14 @@ class StudyRow:
 
 
 TABLE_COLUMNS = tuple(f.name for f in dataclasses.fields(StudyRow))
-#: The columns of tables written before ``knee_profile`` existed (still read).
-LEGACY_COLUMNS = TABLE_COLUMNS[:-1]
-_FLOATS = {"speed", "r1", "r2", "step_length", "wall_time"}
+#: The columns of the oldest tables still read (before ``knee_profile``); a table may have any
+#: leading part of :data:`TABLE_COLUMNS` from these on (the rest take their defaults).
+LEGACY_COLUMNS = TABLE_COLUMNS[:TABLE_COLUMNS.index("knee_profile")]
+_FLOATS = {"speed", "r1", "r2", "step_length", "wall_time", "dry_scale", "joule_scale"}
 _OPTIONAL = {"criterion", "energy_per_meter", "criterion_joule", "criterion_dry",
-             "criterion_viscous"}
+             "criterion_viscous", "kkt_residual", "start_spread", "cold_criterion",
+             "warm_criterion"}
+_DEFAULTS = {f.name: f.default for f in dataclasses.fields(StudyRow)}
 
 
 def _fmt(x: Any) -> Any:
@@ -89,15 +104,19 @@ def write_table(path: Path, study: str, rows: Sequence[StudyRow]) -> None:
 def _parse(r: dict[str, str]) -> StudyRow:
     values: dict[str, Any] = {}
     for name in TABLE_COLUMNS:
-        text = r.get(name, "")
-        if name in _FLOATS:
+        text = r.get(name)
+        if text is None:  # an older table: the column's default
+            values[name] = _DEFAULTS[name]
+        elif name in _FLOATS:
             values[name] = float(text)
         elif name in _OPTIONAL:
             values[name] = float(text) if text else None
         elif name in ("feasible", "optimal"):
             values[name] = text == "true"
-        elif name == "evaluations":
+        elif name in ("evaluations", "parameters"):
             values[name] = int(text)
+        elif name == "starts_agreeing":
+            values[name] = int(text) if text else None
         else:
             values[name] = text
     return StudyRow(**values)
@@ -111,8 +130,8 @@ def read_table(path: str | Path) -> list[StudyRow]:
     except FileNotFoundError:
         raise GaitFileError(f"{p}: no such study table") from None
     reader = csv.DictReader(io.StringIO(text))
-    if reader.fieldnames is None or tuple(reader.fieldnames) not in (TABLE_COLUMNS,
-                                                                      LEGACY_COLUMNS):
+    names = tuple(reader.fieldnames or ())
+    if len(names) < len(LEGACY_COLUMNS) or names != TABLE_COLUMNS[:len(names)]:
         raise GaitFileError(f"{p}: not a rollingknee study table (columns {reader.fieldnames})")
     rows = []
     for i, r in enumerate(reader, start=2):

@@ -233,6 +233,7 @@ def _floats(text: str) -> list[float]:
 
 def _cmd_study(args: argparse.Namespace) -> int:
     from ..studies import DEFAULT_SPEEDS, StudySettings, run_study
+    from ..studies.regime import check_scales
 
     if args.robot is not None:
         from ..robot.params import load_robot
@@ -258,7 +259,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         args.study, out,
         speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or None, flat_r1=args.flat_r1,
         settings=settings, workers=args.workers, scheduler=args.scheduler,
-        progress=not args.quiet,
+        progress=not args.quiet, scales=None if args.scales is None else check_scales(args.scales),
     )
     for name, rows in results.items():
         n_ok = sum(1 for r in rows if r.feasible)
@@ -376,8 +377,12 @@ def build_parser() -> argparse.ArgumentParser:
                     "(flat tibia, condyle, ellipses, roll-slide ratios); transmission: the "
                     "circles of the radii grid against a hinge behind a gear stage of their "
                     "ratio, and the hinge's best stage (both run the radii study first); "
+                    "families: the optima as the trajectory family grows (k-piece splines, "
+                    "Bézier steps) at 0.2, 0.5, 1.0 m/s; regime: the best radii over factors on "
+                    "the actuators' cs and kJ (--scales); radii-map: a 9 x 9 radii map and the "
+                    "flat-tibia line at 0.3, 0.5, 0.8 m/s with each cell's uncertainty; "
                     "robustness: the largest initial velocity and mass errors the tracking "
-                    "controller survives for 20 steps, rolling against revolute knee (these three "
+                    "controller survives for 20 steps, rolling against revolute knee (these "
                     "are not part of all).  Resumable: rerun the same command after an "
                     "interruption.")
     p.add_argument("study", choices=STUDY_COMMANDS)
@@ -391,6 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flat-r1", type=_floats, default=None, metavar="R1,...",
                    help="larger r1 toward a flat tibia, with the robot's own r2 (default "
                         "0.14,0.2,0.26, scaled like --radii; empty string for none)")
+    p.add_argument("--scales", type=_floats, default=None, metavar="F1,F2,...",
+                   help="regime study: factors on every actuator's dry friction cs and Joule "
+                        "coefficient kJ, each against each (default 0.1,0.316,1,3.16,10)")
     p.add_argument("--optimizer", default=DEFAULT_OPTIMIZER, choices=OPTIMIZERS,
                    help=_optimizer_help())
     p.add_argument("--seed", type=int, default=0)

@@ -19,28 +19,40 @@ from ..gait.file import GaitFile, file_knee, load_gait
 from .cases import Case, StudySettings
 from .table import StudyRow
 
-__all__ = ["criterion_parts", "row_from_file"]
+__all__ = ["criterion_parts", "knee_parts", "row_from_file"]
 
 
 def criterion_parts(g: GaitFile) -> tuple[float | None, float | None, float | None]:
     """The criterion's Joule, dry-friction and viscous terms [J/m], from the file alone: the
     trapezoid of the samples, the dry term by the file's ``dry_friction_rule`` (the exact
     total variation, or the trapezoid of |θ̇|)."""
+    return _loss_terms(g, slice(None))
+
+
+#: The knees in the paper's θ order (stance knee, swing knee).
+_KNEES = [1, 4]
+
+
+def knee_parts(g: GaitFile) -> tuple[float | None, float | None, float | None]:
+    """The two knee motors' Joule, dry-friction and viscous terms of the criterion [J/m], from
+    the file alone (as :func:`criterion_parts`, on the knee columns)."""
+    return _loss_terms(g, _KNEES)
+
+
+def _loss_terms(g: GaitFile, joints) -> tuple[float | None, float | None, float | None]:
+    """(Joule, dry, viscous) [J/m] of the joints ``joints`` (an index of the paper's θ)."""
     s, fr = g.samples, g.doc["friction"]
     if s["t"].size == 0:
         return None, None, None
-    w, t = s["theta_dot"], s["t"]
+    w, t, torque = s["theta_dot"][:, joints], s["t"], s["torque"][:, joints]
     scale = 2.0 / g.doc["step_length"]
-    cs = np.asarray(fr["cs"])
+    cs = np.asarray(fr["cs"])[joints]
     if g.doc.get("dry_friction_rule", "sampled") == "total-variation":
-        dry = scale * float(cs @ np.asarray(g.doc["theta_total_variation"]))
+        dry = scale * float(cs @ np.asarray(g.doc["theta_total_variation"])[joints])
     else:
         dry = scale * trapezoid(np.abs(w) @ cs, t)
-    return (
-        scale * trapezoid((s["torque"] ** 2) @ np.asarray(fr["kJ"]), t),
-        dry,
-        scale * trapezoid((w**2) @ np.asarray(fr["fv"]), t),
-    )
+    return (scale * trapezoid((torque**2) @ np.asarray(fr["kJ"])[joints], t), dry,
+            scale * trapezoid((w**2) @ np.asarray(fr["fv"])[joints], t))
 
 
 def _same_losses(doc: dict, case: Case, settings: StudySettings) -> bool:
@@ -89,6 +101,7 @@ def row_from_file(path: Path, case: Case, settings: StudySettings,
         return None
     d, opt = g.doc, g.doc["optimizer"]
     joule, dry, viscous = criterion_parts(g)
+    knee_joule, knee_dry, knee_viscous = knee_parts(g)
     return StudyRow(
         study="", speed=d["speed"], knee=d["knee"], r1=d["r1"], r2=d["r2"],
         friction="dry" if d["dry_friction"] else "no-dry",
@@ -101,6 +114,7 @@ def row_from_file(path: Path, case: Case, settings: StudySettings,
         joule_scale=case.joule_scale, kkt_residual=opt.get("kkt_residual"),
         starts_agreeing=opt.get("starts_agreeing_0.1%"), start_spread=_spread(opt),
         cold_criterion=opt.get("cold_criterion"), warm_criterion=opt.get("warm_criterion"),
+        knee_joule=knee_joule, knee_dry=knee_dry, knee_viscous=knee_viscous,
     )
 
 

@@ -26,7 +26,8 @@ __all__ = [
 ]
 
 #: The studies of tables of gait optima; "all" is the paper's three (speed, radii, knee).
-STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "families", "all")
+STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "families", "regime",
+           "radii-map", "all")
 DEFAULT_SPEEDS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
 DEFAULT_RADII = (0.02, 0.04, 0.06, 0.08, 0.10)
 #: Larger tibia radii toward the flat-tibia limit of the paper's ref. [4], with r2 = 0.05 m.
@@ -93,7 +94,8 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
               radii: Sequence[float] = DEFAULT_RADII,
               flat_r1: Sequence[float] = DEFAULT_FLAT_R1,
               best_radii: tuple[float, float] | None = None,
-              reference: tuple[float, float] = REFERENCE_RADII) -> list[Case]:
+              reference: tuple[float, float] = REFERENCE_RADII,
+              scales: Sequence[float] | None = None) -> list[Case]:
     """The cases of one study, in table order; ``reference`` = the robot file's own radii."""
     r1, r2 = reference
     if study == "speed":
@@ -121,6 +123,14 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
 
         return [c for chain in family_chains(speeds, radii, reference, "joint-spline")
                 for c in chain]
+    if study == "radii-map":
+        from .radii_map import radii_map_cases
+
+        return radii_map_cases(speeds, radii, flat_r1, reference)
+    if study == "regime":
+        from .regime import REGIME_SCALES, regime_cases
+
+        return regime_cases(radii, REGIME_SCALES if scales is None else scales)
     raise ParameterError("study", study, " or ".join(STUDIES))
 
 

@@ -410,11 +410,14 @@ def write_report(
     out.mkdir(parents=True, exist_ok=True)
     from .families import report_families
     from .profiles import report_profiles
+    from .radii_map import report_radii_map
+    from .regime import report_regime
     from .transmission import report_transmission
 
     maker = {"speed": _report_speed, "radii": _report_radii, "knee": _report_knee,
              "profiles": report_profiles, "transmission": report_transmission,
-             "families": report_families}[study]
+             "families": report_families, "regime": report_regime,
+             "radii-map": report_radii_map}[study]
     files, text = maker(list(rows), out)
     title = {
         "speed": "Criterion vs walking speed, with and without dry friction",
@@ -423,6 +426,8 @@ def write_report(
         "profiles": "Knee contact profiles beyond two circles, and sliding",
         "transmission": "Geometry against transmission: the rolling knee and a geared hinge",
         "families": "Optima as the trajectory family grows",
+        "regime": "The regime map: best radii over the actuators' loss balance",
+        "radii-map": "A dense radii map with its uncertainty",
     }[study]
     n_bad = sum(1 for r in rows if not r["feasible"])
     lines = [f"# Study `{study}`: {title}", ""]

@@ -267,16 +267,19 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
               radii: Sequence[float] | None = None, flat_r1: Sequence[float] | None = None,
               settings: StudySettings | None = None,
               workers: int | None = None, scheduler: str | None = None,
-              progress: bool = True, figures: bool = True) -> dict[str, list[StudyRow]]:
+              progress: bool = True, figures: bool = True,
+              scales: Sequence[float] | None = None) -> dict[str, list[StudyRow]]:
     """Run a study (or ``"all"``) into ``out``; returns the rows of each study run.
 
-    ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot.
+    ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot;
+    ``scales``: the regime study's factors on cs and kJ (default its ``REGIME_SCALES``).
     """
     if study not in STUDIES:
         raise ParameterError("study", study, " or ".join(STUDIES))
     settings = settings or StudySettings()
     reference, grid, flat = default_grids(settings.robot)
     speeds = [float(v) for v in speeds]
+    user_radii = radii
     radii = grid if radii is None else [float(r) for r in radii]
     flat_r1 = flat if flat_r1 is None else [float(r) for r in flat_r1]
     check_grid(speeds, radii + flat_r1)
@@ -296,11 +299,17 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
         from .families import FAMILY_SPEEDS
 
         speeds = list(FAMILY_SPEEDS)
+    if study == "radii-map":
+        from .radii_map import MAP_SPEEDS, dense_radii
+
+        speeds = list(MAP_SPEEDS) if default_speeds else speeds
+        radii = dense_radii(grid) if user_radii is None else radii
     results: dict[str, list[StudyRow]] = {}
     for name in order:
         best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
                 else None)
-        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference)
+        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference,
+                          scales=scales)
         if name == "radii":
             cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
                      for c in cases]

@@ -57,6 +57,10 @@ class StudyRow:
     #: criteria [J/m] (None for a case run cold only)
     cold_criterion: float | None = None
     warm_criterion: float | None = None
+    #: the two knee motors' share of criterion_joule, _dry, _viscous [J/m]
+    knee_joule: float | None = None
+    knee_dry: float | None = None
+    knee_viscous: float | None = None
 
     def __getitem__(self, name: str) -> Any:
         return getattr(self, name)
@@ -79,7 +83,7 @@ LEGACY_COLUMNS = TABLE_COLUMNS[:TABLE_COLUMNS.index("knee_profile")]
 _FLOATS = {"speed", "r1", "r2", "step_length", "wall_time", "dry_scale", "joule_scale"}
 _OPTIONAL = {"criterion", "energy_per_meter", "criterion_joule", "criterion_dry",
              "criterion_viscous", "kkt_residual", "start_spread", "cold_criterion",
-             "warm_criterion"}
+             "warm_criterion", "knee_joule", "knee_dry", "knee_viscous"}
 _DEFAULTS = {f.name: f.default for f in dataclasses.fields(StudyRow)}
 
 

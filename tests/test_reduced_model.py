@@ -8,6 +8,7 @@ mimic model's numbers.  The coupling's G and Ġ v are checked against finite dif
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from rollingknee.errors import ParameterError
@@ -51,6 +52,18 @@ def test_batched_rnea_equals_single(biped, rng):
         batch = model.rnea(q, v, a)
         for i in range(4):
             np.testing.assert_allclose(batch[i], model.rnea(q[i], v[i], a[i]), atol=1e-12)
+
+
+def test_batched_rnea_is_pinocchios_rnea_bit_for_bit(biped, rng):
+    """One ``rneaInParallel`` call gives what ``pin.rnea`` gives sample by sample, exactly."""
+    states = [_state(rng, biped) for _ in range(7)]
+    q, v, a = (np.array(x) for x in zip(*states))
+    for model in (biped.dynamics, _linear(biped)):
+        qm, vm, am, project = model.lift(q, v, a)
+        data = model.model.createData()
+        one_by_one = project(np.array([pin.rnea(model.model, data, x, y, z)
+                                       for x, y, z in zip(qm, vm, am)]))
+        np.testing.assert_array_equal(model.rnea(q, v, a), one_by_one)
 
 
 def test_unknown_frame_is_a_parameter_error(rolling):

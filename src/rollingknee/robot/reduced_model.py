@@ -42,11 +42,12 @@ class ContactTerms:
 class ReducedModel(ABC):
     """Inverse dynamics, mass matrix, frames and energies in the biped's 9 coordinates, through
     the Pinocchio ``model`` (a ``Data`` of its own, reused: every algorithm used overwrites what
-    it reads)."""
+    it reads; and a one-``Data`` ``ModelPool`` for the batched RNEA, reused likewise)."""
 
     def __init__(self, model: pin.Model) -> None:
         self.model = model
         self.data = model.createData()
+        self.pool = pin.ModelPool(model, 1)
         self._frame_ids: dict[str, int] = {}
         for i, f in enumerate(model.frames):
             self._frame_ids.setdefault(f.name, i)  # the first match, like Model.getFrameId
@@ -71,12 +72,18 @@ class ReducedModel(ABC):
 
     # -- shared ---------------------------------------------------------------------------------
     def rnea(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
-        """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,)."""
+        """τ = M(q) a + h(q, v) for states (N, 9) → (N, 9), or (9,) → (9,).
+
+        All samples in one call of Pinocchio's ``rneaInParallel`` on one thread: the same RNEA
+        as ``pin.rnea`` sample by sample (bit for bit; a test checks), without a Python call per
+        sample, which cost as much as the RNEA itself."""
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
         single = q.ndim == 1
         qm, vm, am, project = self.lift(*(np.atleast_2d(x) for x in (q, v, a)))
-        rnea, model, data = pin.rnea, self.model, self.data
-        tau = project(np.array([rnea(model, data, x, y, z) for x, y, z in zip(qm, vm, am)]))
+        tau = np.empty((qm.shape[0], self.model.nv))
+        # samples are the columns: the transposes of C-ordered (N, n) arrays, so no copies
+        pin.rneaInParallel(1, self.pool, qm.T, vm.T, am.T, tau.T)
+        tau = project(tau)
         return tau[0] if single else tau
 
     def contact_terms(self, q: np.ndarray, v: np.ndarray, frame: str) -> ContactTerms:

@@ -208,6 +208,14 @@ class Chain:
             out = out + k.position(np.asarray(theta, dtype=float))
         return out
 
+    def height(self, theta: np.ndarray) -> np.ndarray:
+        """The z of :meth:`position` (...,) [m] (the same numbers), without its x."""
+        a = np.asarray(theta) @ self.coeffs.T + self.phases
+        out = self.origin[1] + -np.cos(a) @ self.lengths
+        for k in self.knees:
+            out = out + k.position(np.asarray(theta, dtype=float))[..., 1]
+        return out
+
     def motion(
         self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -221,7 +229,8 @@ class Chain:
         pos[..., 0], pos[..., 1] = s @ L, -c @ L
         pos += self.origin
         vel[..., 0], vel[..., 1] = (c * da) @ L, (s * da) @ L
-        acc[..., 0], acc[..., 1] = (c * dda - s * da**2) @ L, (s * dda + c * da**2) @ L
+        da2 = da**2
+        acc[..., 0], acc[..., 1] = (c * dda - s * da2) @ L, (s * dda + c * da2) @ L
         for k in self.knees:
             kp, kv, ka = k.motion(theta, dtheta, ddtheta)
             pos, vel, acc = pos + kp, vel + kv, acc + ka

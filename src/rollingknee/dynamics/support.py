@@ -47,52 +47,58 @@ class SupportDynamics:
         return self.sole_xz[:, 0] - self.grf[:, 2] / self.grf[:, 1]
 
 
-def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> dict[str, Any]:
-    """World (x, z) of the stance leg's joint axes and sole, walking down from the hip."""
+#: rows of :func:`_stance_points`: the stance leg's joint axes from the hip down, then its sole
+_HIP, _C2, _C1, _ANKLE, _SOLE = range(5)
+
+
+def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> tuple[np.ndarray, Any]:
+    """World (x, z) (5, 2, N) of the stance hip, C2, C1, ankle and sole, walking down from the
+    hip, and (a profiled knee; else None) dE1/dφ (N, 2) in the world, femur fixed [m/rad].
+    Samples last: every operation below is then on contiguous rows."""
     X = kin.to_paper(biped, q, stance)
-    q0, q1, q2 = X[:, 0], X[:, 1], X[:, 2]
     rho = biped.knee_ratio
-    g1 = rho * q1 + (1 - rho) * q2
-
-    def u(a: np.ndarray) -> np.ndarray:
-        out = np.empty((a.shape[0], 2))
-        out[:, 0], out[:, 1] = np.sin(a), -np.cos(a)
-        return out
-
-    hip = q[:, 0:2]
-    c2 = hip + biped.femur_m * u(q2)
-    if biped.leg.contact is None:
-        c1 = c2 + biped.r_sum_m * u(g1)
-        knee_rate = None
-    else:  # a profiled knee: C2, C1 are the femur and tibia ends E2, E1; E1 = E2 + Rot(q2) p(φ)
-        p, dp, _ = offsets(biped.leg.contact, "tibia")(q2 - q1)
-        c1 = c2 + rotate(p, q2)
-        knee_rate = rotate(dp, q2)  # dE1/dφ in the world, femur fixed [m/rad]
-    ankle = c1 + biped.tibia_m * u(q1)
-    sole = ankle + biped.params.foot.ankle_height_m * u(q0)
-    return {"hip": hip, "C2": c2, "C1": c1, "ankle": ankle, "sole": sole,
-            "knee_rate": knee_rate}
+    angle = np.empty((4, q.shape[0]))  # of the links: femur, rod γ1, tibia, foot
+    angle[0], angle[2], angle[3] = X[:, 2], X[:, 1], X[:, 0]
+    angle[1] = rho * X[:, 1] + (1 - rho) * X[:, 2]
+    lengths = np.array([[biped.femur_m], [biped.r_sum_m], [biped.tibia_m],
+                        [biped.params.foot.ankle_height_m]])
+    pts = np.empty((5, 2, q.shape[0]))  # the hip, then each link L u(a), u(a) = (sin a, -cos a)
+    pts[_HIP] = q[:, 0:2].T
+    pts[1:, 0] = np.sin(angle) * lengths
+    pts[1:, 1] = -np.cos(angle) * lengths
+    knee_rate = None
+    if biped.leg.contact is not None:  # a profiled knee: C2, C1 are the femur and tibia ends
+        p, dp, _ = offsets(biped.leg.contact, "tibia")(X[:, 2] - X[:, 1])  # E1 = E2 + Rot(q2) p
+        pts[_C1] = rotate(p, X[:, 2]).T
+        knee_rate = rotate(dp, X[:, 2])
+    for k in range(1, 5):  # each point is the one above plus its link
+        pts[k] += pts[k - 1]
+    return pts, knee_rate
 
 
-def _knee_load(biped: Biped, grf: np.ndarray, pts: dict[str, Any]) -> np.ndarray:
-    """The ground wrench's generalized force on the stance knee motor's coordinate (N,) [N·m].
+def _moments(tau: np.ndarray, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ground moment Cy at the sole (N,) from τ_pitch, and the moments about +y (4, N) at the
+    hip, C2, C1 and the ankle of the ground wrench (F1x, F1z, Cy) = (τ_x, τ_z, Cy) at the sole."""
+    r = pts[_SOLE] - pts[:_SOLE]  # sole − point (4, 2, N)
+    fx_arm = r[:, 1] * tau[:, 0]
+    fz_arm = r[:, 0] * tau[:, 1]
+    # τ_pitch = Cy + moment of the force at O about H  =>  Cy = τ_pitch - (that moment)
+    cy = tau[:, 2] - (fx_arm[_HIP] - fz_arm[_HIP])
+    return cy, (cy + fx_arm) - fz_arm
+
+
+def _knee_load(biped: Biped, fx: np.ndarray, fz: np.ndarray, moment: np.ndarray,
+               knee_rate: Any) -> np.ndarray:
+    """The ground wrench's generalized force on the stance knee motor's coordinate (N,) [N·m],
+    from the force (fx, fz) and its ``moment`` s (4, N) of :func:`_moments`.
 
     Circles: its moment about C2, plus r2/r1 times that about C1 (the passive joint turns r2/r1
     times as fast).  A profiled knee: θ = n φ moves the tibia by dE1 = Rot(q2) p'(φ) dφ and turns
     it by dφ about +y, so the load is (F · Rot(q2) p' + moment about E1) / n."""
-    sole = pts["sole"]
-    if pts["knee_rate"] is None:
-        return _moment_about(grf, sole, pts["C2"]) + biped.knee.passive_ratio * (
-            _moment_about(grf, sole, pts["C1"]))
-    rate = pts["knee_rate"]
-    work = grf[:, 0] * rate[:, 0] + grf[:, 1] * rate[:, 1]
-    return (work + _moment_about(grf, sole, pts["C1"])) / biped.knee_ratio
-
-
-def _moment_about(grf: np.ndarray, sole: np.ndarray, point: np.ndarray) -> np.ndarray:
-    """Moment about +y at ``point`` of the wrench (F1x, F1z, Cy) applied at ``sole``."""
-    r = sole - point
-    return grf[:, 2] + r[:, 1] * grf[:, 0] - r[:, 0] * grf[:, 1]
+    if knee_rate is None:
+        return moment[_C2] + biped.knee.passive_ratio * moment[_C1]
+    work = fx * knee_rate[:, 0] + fz * knee_rate[:, 1]
+    return (work + moment[_C1]) / biped.knee_ratio
 
 
 def single_support(
@@ -111,23 +117,20 @@ def single_support(
     q, v, a = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, v, a))
     tau = biped.dynamics.rnea(q, v, a)
     idx = biped.actuated_index(stance)
-    pts = _stance_points(biped, q, stance)
+    pts, knee_rate = _stance_points(biped, q, stance)
+    sole = pts[_SOLE].T
     if method == "jacobian":
-        return _single_support_jacobian(biped, stance, q, tau, idx, pts["sole"])
+        return _single_support_jacobian(biped, stance, q, tau, idx, sole)
     if method != "closed-form":
         raise ValueError(f"method = {method!r}; expected 'closed-form' or 'jacobian'")
-    n = q.shape[0]
-    grf = np.empty((n, 3))
-    grf[:, 0] = tau[:, 0]
-    grf[:, 1] = tau[:, 1]
-    # τ_pitch = Cy + moment of the force at O about H  =>  Cy = τ_pitch - (that moment)
-    grf[:, 2] = 0.0
-    grf[:, 2] = tau[:, 2] - _moment_about(grf, pts["sole"], pts["hip"])
-    torque = tau[:, idx].copy()
-    torque[:, 0] -= _moment_about(grf, pts["sole"], pts["ankle"])
-    torque[:, 1] -= _knee_load(biped, grf, pts)
-    torque[:, 2] -= _moment_about(grf, pts["sole"], pts["hip"])
-    return SupportDynamics(torque=torque, grf=grf, sole_xz=pts["sole"], tau=tau)
+    cy, moment = _moments(tau, pts)
+    grf = np.empty((q.shape[0], 3))
+    grf[:, 0:2], grf[:, 2] = tau[:, 0:2], cy
+    torque = tau[:, idx].copy()  # C order (the fancy index's is not): products round by layout
+    torque[:, 0] -= moment[_ANKLE]
+    torque[:, 1] -= _knee_load(biped, tau[:, 0], tau[:, 1], moment, knee_rate)
+    torque[:, 2] -= moment[_HIP]
+    return SupportDynamics(torque=torque, grf=grf, sole_xz=sole, tau=tau)
 
 
 def _single_support_jacobian(biped, stance, q, tau, idx, sole) -> SupportDynamics:

@@ -96,23 +96,41 @@ PAPER_PARAMS: tuple[ParamSpec, ...] = (
 
 def _pieces(knots, values, slope_start, slope_end):
     """The two cubics c0 + c1 τ + c2 τ² + c3 τ³ (τ = t − ta on [ta, ta + h]) of the clamped C2
-    spline through (0, t_m, T), both pieces at once: (ta (2,), h (2, 1), c0, c1, c2, c3), the
-    coefficients (2 pieces, joints)."""
+    spline through (0, t_m, T), both pieces at once: (ta (2,), h (2, 1), coefficients (c0, c1,
+    c2, c3) (4, 2 pieces, joints))."""
     t0, tm, tf = (float(k) for k in knots)
     h1, h2 = tm - t0, tf - tm
     values = np.asarray(values, dtype=float)
-    y0, ym, yf = values
+    ya, yb = values[0:2], values[1:3]
+    rise = yb - ya  # (ym − y0, yf − ym)
     # C2 at the junction fixes its slope (clamped cubic spline with one interior knot)
-    sm = (3.0 * (ym - y0) / h1**2 + 3.0 * (yf - ym) / h2**2 - slope_start / h1 - slope_end / h2) / (
+    sm = (3.0 * rise[0] / h1**2 + 3.0 * rise[1] / h2**2 - slope_start / h1 - slope_end / h2) / (
         2.0 * (1.0 / h1 + 1.0 / h2)
     )
     h = np.array([[h1], [h2]])
-    ya, yb = values[0:2], values[1:3]
-    sa, sb = np.empty_like(ya), np.empty_like(ya)
+    coef = np.empty((4, *ya.shape))
+    coef[0] = ya
+    sa, sb = coef[1], np.empty_like(ya)
     sa[0], sa[1], sb[0], sb[1] = slope_start, sm, sm, slope_end
-    c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
-    c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
-    return np.array([t0, tm]), h, ya, sa, c2, c3
+    coef[2] = (3.0 * rise / h - 2.0 * sa - sb) / h
+    coef[3] = (2.0 * (ya - yb) / h + sa + sb) / h**2
+    return np.array([t0, tm]), h, coef
+
+
+def _sample_pieces(pieces, t_junction: float, t: np.ndarray):
+    """(position, velocity, acceleration) (len(t), joints) of :func:`_pieces`' spline at the
+    sorted times ``t``: [0, k) on the left piece, [k, n) on the right one (a sample at the
+    junction is the left piece's)."""
+    ta, _h, coef = pieces
+    piece = np.zeros(t.size, dtype=np.intp)
+    piece[int(np.searchsorted(t, t_junction, side="right")):] = 1
+    c0, c1, c2, c3 = coef.take(piece, axis=1)  # per sample (n, joints), in one gather
+    tau = (t - ta[piece])[:, None]
+    pos = c0 + tau * (c1 + tau * (c2 + tau * c3))
+    c2x2 = 2.0 * c2
+    vel = c1 + tau * (c2x2 + 3.0 * tau * c3)
+    acc = c2x2 + 6.0 * tau * c3
+    return pos, vel, acc
 
 
 def clamped_spline(
@@ -130,38 +148,37 @@ def clamped_spline(
     (a test checks), written out because the optimizer evaluates it ~10⁵ times and SciPy's
     constructor costs as much as the dynamics of a whole step.
     """
-    t = np.asarray(t, dtype=float)
-    ta, _h, c0, c1, c2, c3 = _pieces(knots, values, slope_start, slope_end)
-    # each sample's piece: [0, k) the left one, [k, n) the right one
-    piece = np.zeros(t.size, dtype=np.intp)
-    piece[int(np.searchsorted(t, float(knots[1]), side="right")):] = 1
-    c0, c1, c2, c3 = c0[piece], c1[piece], c2[piece], c3[piece]  # per sample (n, joints)
-    tau = (t - ta[piece])[:, None]
-    pos = c0 + tau * (c1 + tau * (c2 + tau * c3))
-    vel = c1 + tau * (2.0 * c2 + 3.0 * tau * c3)
-    acc = 2.0 * c2 + 6.0 * tau * c3
-    return pos, vel, acc
+    pieces = _pieces(knots, values, slope_start, slope_end)
+    return _sample_pieces(pieces, float(knots[1]), np.asarray(t, dtype=float))
 
 
 def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
     """∫₀ᵀ |θ̇ᵢ| dt of each joint (n,) [rad]: on each piece θ̇ is a quadratic, so the total
-    variation is Σ |θ(b) − θ(a)| over the intervals between its roots (exact).  Both pieces at
-    once (arrays (2 pieces, joints))."""
-    _ta, h, c0, c1, c2, c3 = _pieces(knots, values, slope_start, slope_end)
+    variation is Σ |θ(b) − θ(a)| over the intervals between its roots (exact)."""
+    return _pieces_total_variation(_pieces(knots, values, slope_start, slope_end))
+
+
+def _pieces_total_variation(pieces) -> np.ndarray:
+    """:func:`spline_total_variation` of :func:`_pieces`' spline, both pieces at once (arrays
+    (2 pieces, joints))."""
+    _ta, h, (c0, c1, c2, c3) = pieces
     a, b = 3.0 * c3, 2.0 * c2  # θ̇ = a τ² + b τ + c1
     disc = b * b - 4.0 * a * c1
-    sq = np.sqrt(np.where(disc > 0.0, disc, 0.0))
+    inside = disc > 0.0  # two distinct roots: θ̇ changes sign at each
+    sq = np.sqrt(np.maximum(disc, 0.0))  # its roots are used only where inside
+    neg_b, two_a = -b, 2.0 * a
     with np.errstate(divide="ignore", invalid="ignore"):
-        quad = a != 0.0
-        r1 = np.where(quad, (-b - sq) / (2.0 * a), -c1 / b)  # a = 0: θ̇ is linear
-        r2 = np.where(quad, (-b + sq) / (2.0 * a), np.nan)
+        r1 = np.where(a != 0.0, (neg_b - sq) / two_a, -c1 / b)  # a = 0: θ̇ is linear
+        r2 = (neg_b + sq) / two_a  # a = 0: ±inf or NaN, never inside the piece below
     # a root strictly inside the piece where θ̇ changes sign; others collapse onto τ = h
-    inside = disc > 0.0
-    r1, r2 = (np.where((r > 0.0) & (r < h) & inside, r, h) for r in (r1, r2))
     tau = np.empty((4, *r1.shape))  # interval ends: 0, the roots in order, h
-    tau[0], tau[1], tau[2], tau[3] = 0.0, np.minimum(r1, r2), np.maximum(r1, r2), h
+    tau[0], tau[3] = 0.0, h
+    r1, r2 = (np.where((r > 0.0) & (r < h) & inside, r, h) for r in (r1, r2))
+    np.minimum(r1, r2, out=tau[1])
+    np.maximum(r1, r2, out=tau[2])
     theta = c0 + tau * (c1 + tau * (c2 + tau * c3))
-    per_piece = np.abs(np.diff(theta, axis=0)).sum(axis=0)
+    step = np.abs(theta[1:] - theta[:-1])
+    per_piece = step[0] + step[1] + step[2]
     return per_piece[0] + per_piece[1]
 
 
@@ -250,12 +267,14 @@ class TwoPieceSpline(TrajectoryFamily):
         theta_0, omega_0, theta_m, theta_f, omega_f, impact = self.knots(problem, p)
         T = self.step_length_m(p) / problem.speed_mps
         t = T * unit_grid
-        knots = np.array([0.0, float(p[self.JUNCTION_INDEX]) * T, T])
+        t_junction = float(p[self.JUNCTION_INDEX]) * T
         values = np.vstack([theta_0, theta_m, theta_f])
-        th, dth, ddth = clamped_spline(knots, values, omega_0, omega_f, t)
+        # the spline's pieces once, for the samples and the total variation
+        pieces = _pieces((0.0, t_junction, T), values, omega_0, omega_f)
+        th, dth, ddth = _sample_pieces(pieces, t_junction, t)
         return StepMotion(
             t=t, theta=th, theta_dot=dth, theta_ddot=ddth, impact=impact,
-            total_variation_of=lambda: spline_total_variation(knots, values, omega_0, omega_f),
+            total_variation_of=lambda: _pieces_total_variation(pieces),
         )
 
 

@@ -51,7 +51,7 @@ IGM_ERROR = 1e6
 
 def trapezoid(y: np.ndarray, t: np.ndarray) -> float:
     """∫ y dt by the trapezoid rule on samples (t sorted); y of shape (N,)."""
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+    return float((0.5 * (y[1:] + y[:-1]) * (t[1:] - t[:-1])).sum())  # np.diff, np.sum: slower
 
 
 def constraint_sizes(n_samples: int, torque_limited: int = 0,
@@ -208,9 +208,11 @@ def _limit_margin(limit: np.ndarray, values_of: Callable[[], np.ndarray],
 
 
 def _penalty(violation: np.ndarray) -> np.ndarray:
-    """e^x - 1 for x = |Ψ| - Ψ, continued linearly beyond x = 50 (no overflow)."""
+    """e^x - 1 for x = |Ψ| - Ψ >= 0, continued linearly beyond x = 50 (no overflow)."""
     x = np.asarray(violation)
     cap = 50.0
+    if x.max(initial=0.0) <= cap:  # the usual case: the continuation would add exact zeros
+        return np.expm1(x)
     return np.expm1(np.minimum(x, cap)) + math.exp(cap) * np.maximum(x - cap, 0.0)
 
 
@@ -227,10 +229,8 @@ def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
     angles = kin.angles_from_theta(biped, th)
     f = biped.params.foot
     # heel and toe from the sole point and the foot angle q5 (eq. 4 and 6)
-    sole_z = kin.swing_chain(biped, "sole").position(th)[:, 1]
+    sole_z = kin.swing_chain(biped, "sole").height(th)
     sin_q5 = np.sin(angles[:, 5])
-    heel_z = sole_z - f.heel_m * sin_q5
-    toe_z = sole_z + f.toe_m * sin_q5
     zmp = dyn.zmp_x
     path = np.empty((N_PATH, th.shape[0]))
     path[0] = dyn.grf[:, 1]
@@ -238,17 +238,17 @@ def _path_values(problem: GaitProblem, th: np.ndarray, dyn: SupportDynamics):
     path[2] = f.toe_m - zmp
     path[3] = angles[:, 2] - angles[:, 1]
     path[4] = angles[:, 3] - angles[:, 4]
-    path[5] = heel_z
-    path[6] = toe_z
+    np.subtract(sole_z, f.heel_m * sin_q5, out=path[5])  # the heel
+    np.add(sole_z, f.toe_m * sin_q5, out=path[6])  # the toe
     path[7] = problem.biped.params.friction_coefficient * dyn.grf[:, 1] - np.abs(dyn.grf[:, 0])
-    return path, heel_z, toe_z
+    return path, path[5], path[6]
 
 
 def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
              derivatives: bool = False) -> GaitEvaluation:
     """The step of parameters ``p`` at ``n`` samples (see :meth:`GaitProblem.evaluate`)."""
     family = problem.family
-    if p.shape != (family.size,) or not np.all(np.isfinite(p)):
+    if p.shape != (family.size,) or not np.isfinite(p).all():
         raise ParameterError("params", p.tolist(), f"{family.size} finite numbers")
     if derivatives:
         if problem.derivatives_unavailable:
@@ -289,10 +289,16 @@ def _penalized(criterion: float, path: np.ndarray, impact_c: np.ndarray, t: np.n
                d: float) -> float:
     """C_E of eq. 17 (module docstring) [J/m]."""
     viol_path = np.abs(path) - path
-    viol_path[5:7, [0, -1]] = 0.0  # touchdown samples: the foot is on the ground by construction
-    pen_path = PENALTY_K * _penalty(viol_path).sum(axis=0)
-    pen_impact = PENALTY_K * float(_penalty(np.abs(impact_c) - impact_c).sum())
-    return criterion + 2.0 / d * trapezoid(pen_path, t) + pen_impact
+    # touchdown samples: the foot is on the ground by construction
+    viol_path[5:7, 0] = viol_path[5:7, -1] = 0.0
+    penalized = criterion
+    if viol_path.any():  # else its penalty is exactly 0 (e^0 - 1): skip computing it
+        pen_path = PENALTY_K * _penalty(viol_path).sum(axis=0)
+        penalized += 2.0 / d * trapezoid(pen_path, t)
+    viol_impact = np.abs(impact_c) - impact_c
+    if viol_impact.any():
+        penalized += PENALTY_K * float(_penalty(viol_impact).sum())
+    return penalized
 
 
 def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:

@@ -66,7 +66,7 @@ from ..dynamics.impact import (
 from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .cubic_spline import TwoPieceSpline
-from .evaluation import N_PATH
+from .evaluation import N_PATH, trapezoid
 from .problem import DRY_FRICTION_RULES
 
 if TYPE_CHECKING:
@@ -450,10 +450,9 @@ def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Sam
     A[:, 5:, :, 16] = Y
     A *= scale[:, None, None, None]
     x, X = np.empty((n, 18)), np.empty((n, 18, NP))
+    X_blocks = X.reshape(n, 3, 6 * NP)  # a view: the products are written in place
     for m in range(3):
-        X[:, 6 * m : 6 * m + 6] = (B[:, 10 * m : 10 * m + 10] @ A[m].reshape(10, -1)).reshape(
-            n, 6, NP
-        )
+        np.matmul(B[:, 10 * m : 10 * m + 10], A[m].reshape(10, -1), out=X_blocks[:, m])
         x[:, 6 * m : 6 * m + 6] = B[:, 10 * m : 10 * m + 5] @ (scale[m] * Y)
     hip, hip_jac = kin.swing_chain(biped, "hip").motion_jacobian(x[:, 0:6], x[:, 6:12], x[:, 12:])
     state = x @ _state_map(biped, problem.stance).T  # as kinematics.pinocchio_state, then G
@@ -651,7 +650,8 @@ def _path(
     L_out[:, 6, :6] = J_sole_z + f.toe_m * cos_q5 * A[5]
     mu = biped.params.friction_coefficient
     L_out[:, 7] = mu * L3[:, 1] - np.sign(fx)[:, None] * L3[:, 0]  # μ F1z − |F1x|
-    jac = np.ascontiguousarray((L_out @ smp.X).transpose(1, 0, 2))
+    jac = np.empty((N_PATH, n, NP))
+    np.matmul(L_out, smp.X, out=jac.transpose(1, 0, 2))  # (8, N, 17) without a transposed copy
     path = np.empty((N_PATH, n))
     path[0] = fz
     path[1] = zmp + f.heel_m
@@ -704,14 +704,9 @@ def _torque_adjoint(
     return x_bar
 
 
-def _trapezoid(y: np.ndarray, t: np.ndarray) -> float:
-    """∫ y dt on the samples, summed as ``gait.evaluation.trapezoid`` does."""
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
-
-
 def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
     """w with w @ y = the trapezoid of y on the samples t [s]."""
-    half = 0.5 * np.diff(t)
+    half = 0.5 * (t[1:] - t[:-1])
     w = np.zeros(t.size)
     w[:-1] += half
     w[1:] += half
@@ -738,11 +733,11 @@ def _criterion(
     if rule == "sampled":
         # the sum of gait._evaluate, term for term, for the same rounding
         power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
-        dry = 2.0 / d * _trapezoid(np.abs(dth) @ cs, t)
-        return 2.0 / d * _trapezoid(power, t), grad, dry, None
+        dry = 2.0 / d * trapezoid(np.abs(dth) @ cs, t)
+        return 2.0 / d * trapezoid(power, t), grad, dry, None
     tv, d_tv = _total_variation(*smp.spline)
     dry = 2.0 / d * float(cs @ tv)
     grad += 2.0 / d * (cs @ d_tv)
     grad[0] -= dry / d
     joule_viscous = (torque**2) @ kj + (dth**2) @ fv
-    return 2.0 / d * _trapezoid(joule_viscous, t) + dry, grad, dry, tv
+    return 2.0 / d * trapezoid(joule_viscous, t) + dry, grad, dry, tv

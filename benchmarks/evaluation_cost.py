@@ -1,0 +1,71 @@
+"""What one evaluation of the default optimal step costs, beside what Pinocchio alone costs.
+
+    .venv/bin/python benchmarks/evaluation_cost.py [--repeat 8]
+
+Least times of interleaved batches (``run._best_time``), as ratios to the bare ``pin.rnea`` loop
+on the step's 201 samples (issue 10's targets: value <= 2x, value + derivatives <= 6x), beside the
+floor of the derivatives: the bare ``pin.computeRNEADerivatives`` loop on the same samples of the
+non-mimic model (Pinocchio 4.1 refuses mimic models), results left in its Data.  Also the minor
+page faults per call: this loop drops each result at once, so glibc returns the freed heap to the
+system after every call and the next one faults it back in (an optimizer keeps its results).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+
+import pinocchio as pin
+from run import _best_time
+
+from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
+from rollingknee.gait import derivatives as der
+
+
+def _faults_per_call(fn, number: int = 20) -> float:
+    fn()
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(number):
+        fn()
+    return (resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before) / number
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=8)
+    args = ap.parse_args(argv)
+    biped = Biped.from_params(load_robot())
+    problem = GaitProblem(biped, 0.5)
+    p = optimize_gait(problem, seed=0).evaluation.params
+    ev = problem.evaluate(p)
+    model, data = biped.model, biped.model.createData()
+    full = biped.full_model[0]
+    full_data = full.createData()
+    nv = full.nv
+    state = der._samples(problem, p, der._knot_derivatives(problem, p), problem.n_samples).state
+
+    def bare_rnea():
+        for i in range(ev.q.shape[0]):
+            pin.rnea(model, data, ev.q[i], ev.v[i], ev.a[i])
+
+    def bare_derivatives():
+        for s in state:
+            pin.computeRNEADerivatives(full, full_data, s[:nv], s[nv:2 * nv], s[2 * nv:])
+
+    jobs = {"bare rnea": bare_rnea, "value": lambda: problem.evaluate(p),
+            "value + derivatives": lambda: problem.evaluate(p, derivatives=True),
+            "bare computeRNEADerivatives": bare_derivatives}
+    times: dict[str, list[float]] = {k: [] for k in jobs}
+    for _ in range(args.repeat):
+        for name, fn in jobs.items():
+            times[name].append(_best_time(fn, 3, 10))
+    base = min(times["bare rnea"])
+    print(f"| what ({ev.q.shape[0]} samples) | least [µs] | / bare rnea | page faults per call |")
+    print("| --- | --- | --- | --- |")
+    for name, fn in jobs.items():
+        t = min(times[name])
+        print(f"| {name} | {t * 1e6:.0f} | {t / base:.2f}x | {_faults_per_call(fn):.0f} |")
+
+
+if __name__ == "__main__":
+    main()

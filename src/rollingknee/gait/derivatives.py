@@ -737,8 +737,8 @@ def _path(
     L_out[:, 6, :6] = J_sole_z + f.toe_m * cos_q5 * A[5]
     mu = biped.params.friction_coefficient
     L_out[:, 7] = mu * L3[:, 1] - np.sign(fx)[:, None] * L3[:, 0]  # μ F1z − |F1x|
-    jac = np.empty((N_PATH, n, NP))
-    np.matmul(L_out, smp.X, out=jac.transpose(1, 0, 2))  # (8, N, 17) without a transposed copy
+    jac = np.empty((N_PATH, n, smp.X.shape[2]))
+    np.matmul(L_out, smp.X, out=jac.transpose(1, 0, 2))  # (8, N, n) without a transposed copy
     path = np.empty((N_PATH, n))
     path[0] = fz
     path[1] = zmp + f.heel_m

@@ -31,15 +31,20 @@ lint: setup
 bench: setup
 	$(PY) benchmarks/run.py
 
-# Regenerate the README's pictures and tables (≈ 20 min on 2 cores).
+# Regenerate the README's pictures and tables.  Resumable (rerun after a kill: finished cases
+# are reused); SCHEDULER=tcp://HOST:PORT runs the studies' cases on a Dask cluster.
+STUDY = $(VENV)/bin/rollingknee study --out out/studies $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 docs: setup
 	$(PY) tools/make_model_figure.py
 	$(VENV)/bin/rollingknee demo --quiet --out $(OUT)
 	$(PY) tools/make_strip.py --gait $(OUT)/gait.json --out docs
-	$(VENV)/bin/rollingknee study all --quiet --out out/studies
-	$(VENV)/bin/rollingknee study profiles --quiet --out out/studies
-	$(VENV)/bin/rollingknee study transmission --quiet --out out/studies
-	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png out/studies/transmission/*.png docs/studies/
+	$(STUDY) all
+	$(STUDY) profiles
+	$(STUDY) transmission
+	$(STUDY) families
+	$(STUDY) regime
+	$(STUDY) radii-map
+	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png out/studies/transmission/*.png out/studies/families/*.png out/studies/regime/*.png out/studies/radii-map/*.png docs/studies/
 	$(PY) tools/robots_table.py --out out/robots
 
 clean:

@@ -26,6 +26,7 @@ from rollingknee.studies import (
     run_study,
 )
 from rollingknee.studies.report import speed_gains, write_report
+from rollingknee.studies.runner import run_chains
 
 FAST = StudySettings(starts=1, samples=61)
 SPEEDS = (0.4, 0.8)
@@ -152,11 +153,16 @@ def test_dask_cluster_on_loopback(tmp_path):
         assert address.startswith("tcp://127.0.0.1:")
         res = run_study("speed", tmp_path, speeds=(0.4,), settings=FAST, scheduler=address,
                         progress=False)
+        chain = [Case(0.4), Case(0.4, trajectory="joint-spline:k=3")]  # the families' runner
+        chained = run_chains([chain], FAST, tmp_path / "chain", scheduler=address,
+                             progress=False)
     rows = res["speed"]
     assert len(rows) == 2 and all(r["feasible"] for r in rows)
     local = run_study("speed", tmp_path / "local", speeds=(0.4,), settings=FAST, workers=1,
                       progress=False)["speed"]
     assert _without_time(local) == _without_time(rows)
+    alone = run_chains([chain], FAST, tmp_path / "chain_local", workers=1, progress=False)
+    assert _without_time(alone) == _without_time(chained)
 
 
 def test_unreachable_scheduler_is_one_line_error(tmp_path):

@@ -197,9 +197,54 @@ def _findings(cells, marks) -> list[str]:
         out.append(f"Transmission argument at the hinge's motion against the optimized circles "
                    f"({e.size} cases): the optimized C is {np.median(e):+.2f} % from the "
                    f"prediction (median; {e.min():+.2f} % to {e.max():+.2f} %), within 1 % in "
-                   f"{int(np.sum(np.abs(e) <= 1.0))} cases; below it where re-optimizing the "
-                   "motion for the new ratio pays, above it where the rolling geometry costs.")
+                   f"{int(np.sum(np.abs(e) <= 1.0))} cases and below it in "
+                   f"{int(np.sum(e < 0))}: below where re-optimizing the motion for the new "
+                   "ratio pays (most where the predicted Joule term J/ρ² is large), above where "
+                   "the rolling geometry costs.")
+    same, larger, total = _best_ratio_agreement(cells)
+    if total:
+        out.append(f"The ratio the argument predicts best (least predicted C over the cell's "
+                   f"radii) is the optimized best ratio in {same} of {total} cells, larger than "
+                   f"it in {larger}.")
+    travel = _travel_ratios(cells)
+    if travel:
+        out.append(f"The best circles' knees flex {min(travel):.1f} to {max(travel):.1f} times "
+                   "as much per metre as the hinge's (∫|φ̇| dt / d, from their dry-friction "
+                   f"terms), more in {sum(t > 1 for t in travel)} of {len(travel)} cells: the "
+                   "argument at the hinge's motion, where the knee travels little because its "
+                   "motor is costly, undervalues a small ρ, which the optimizer spends on more "
+                   "knee motion.")
     return out
+
+
+def _travel_ratios(cells) -> list[float]:
+    """Per cell, the best circles' knee flexion travel per metre over the hinge's: their knee
+    dry-friction terms are cs ρ ∫|φ̇| dt · 2/d and cs ∫|φ̇| dt · 2/d (the same cs)."""
+    out = []
+    for h, circles in cells.values():
+        if feasible_row(h) and circles and h.knee_dry:
+            best = min(circles, key=_c)
+            if best.knee_dry is not None:
+                out.append(best.knee_dry / _rho(best) / h.knee_dry)
+    return out
+
+
+def _best_ratio_agreement(cells) -> tuple[int, int, int]:
+    """(cells whose predicted best ρ is the optimized best ρ, cells where it is larger, cells
+    compared)."""
+    same = larger = total = 0
+    for h, circles in cells.values():
+        if not feasible_row(h) or not circles:
+            continue
+        predicted = [(predicted_criterion(h, _rho(r)), r) for r in circles]
+        if any(p is None for p, _ in predicted):
+            continue
+        total += 1
+        guess = _rho(min(predicted, key=lambda x: x[0])[1])  # type: ignore[arg-type, return-value]
+        best = _rho(min(circles, key=_c))
+        same += abs(guess - best) < 1e-9
+        larger += guess > best + 1e-9
+    return same, larger, total
 
 
 def loss_balance_marks() -> dict[str, tuple[float, float]]:

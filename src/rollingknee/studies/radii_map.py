@@ -94,6 +94,7 @@ def _maps(rows, speeds, r1s, r2s, out: Path) -> list[str]:
             ax.set_ylabel("femur radius r2 [m]")
             ax.set_title(title + " (★ best, · tied with it)", fontsize=9)
             fig.colorbar(im, ax=ax)
+    fig.tight_layout()
     return finish_figure(fig, out, "radii_map")
 
 

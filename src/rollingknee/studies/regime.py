@@ -134,7 +134,7 @@ def _map_figure(cells, out: Path, marks: dict[str, tuple[float, float]]) -> list
                             ha="center", va="center", fontsize=7)
         for label, (x, y) in marks.items():  # in log-factor coordinates of the axes
             ax.plot(np.interp(math.log(x), np.log(cs), range(len(cs))),
-                    np.interp(math.log(y), np.log(kj), range(len(kj))), "k*", ms=12)
+                    np.interp(math.log(y), np.log(kj), range(len(kj))), "k*", ms=14, mfc="none")
             ax.annotate(label, (np.interp(math.log(x), np.log(cs), range(len(cs))),
                                 np.interp(math.log(y), np.log(kj), range(len(kj)))),
                         xytext=(6, 6), textcoords="offset points", fontsize=8)

@@ -118,8 +118,8 @@ def report_radii_map(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], li
     beyond = [r.r2 for r in rows if r.r1 not in grid]  # the flat-tibia line
     r2_line = beyond[0] if beyond else grid[len(grid) // 2]
     text = ["| speed [m/s] | best r1 [m] | best r2 [m] | C best [J/m] | ± [J/m] | cells tied "
-            "with it | of | worst feasible [J/m] | one start only |",
-            "| --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
+            "with it | of | worst feasible [J/m] | one start only | not verified optima |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     lines = []
     for v in speeds:
         ok = [r for r in rows if r.speed == v and feasible_row(r)]
@@ -127,9 +127,12 @@ def report_radii_map(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], li
             continue
         best, tied = _ties(ok)
         lone = sum(1 for r in ok if (r.starts_agreeing or 0) < 2)
+        unverified = f"{sum(1 for r in ok if not r.optimal)}" + (
+            "" if best.optimal else " (the best among them)")
         text.append(f"| {v:g} | {best.r1:g} | {best.r2:g} | {_c(best):.3f} | "
                     f"{uncertainty(best):.3f} | {len(tied)} | {len(ok)} | "
-                    f"{max(_c(r) for r in ok):.3f} | {lone} |")
+                    f"{max(_c(r) for r in ok):.3f} | {lone} | "
+                    f"{unverified} |")
         rho = [r.r1 / (r.r1 + r.r2) for r in tied]
         lines.append(f"At {v:g} m/s the best cell is r1 = {best.r1:g} m, r2 = {best.r2:g} m "
                      f"({_c(best):.3f} ± {uncertainty(best):.3f} J/m); {len(tied) - 1} other "

@@ -276,16 +276,24 @@ def report_regime(rows: Sequence[StudyRow], out: Path,
     cells = _cells(rows)
     marks = loss_balance_marks() if marks is None else marks
     table = ["| cs × | kJ × | C hinge [J/m] | best r1 [m] | best r2 [m] | ρ | C best [J/m] | "
-             "gain [%] | radii spread [J/m] |", "| --- | --- | --- | --- | --- | --- | --- | "
-             "--- | --- |"]
+             "gain [%] | radii spread [J/m] | hinge, best optimal |",
+             "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"]
     for (a, b), (h, circles) in sorted(cells.items()):
         e = _effect(h, circles)
         if e is None:
-            table.append(f"| {a:g} | {b:g} | n/a | | | | | | |")
+            table.append(f"| {a:g} | {b:g} | n/a | | | | | | | |")
             continue
+        assert h is not None
         best, gain = e
         spread = max(_c(r) for r in circles) - _c(best)
+        marks_ = ", ".join("yes" if r.optimal else "**no**" for r in (h, best))
         table.append(f"| {a:g} | {b:g} | {_c(h):.3f} | {best.r1:g} | {best.r2:g} | "
-                     f"{_rho(best):.2f} | {_c(best):.3f} | {gain:+.2f} | {spread:.3f} |")
+                     f"{_rho(best):.2f} | {_c(best):.3f} | {gain:+.2f} | {spread:.3f} | "
+                     f"{marks_} |")
+    unverified = sum(1 for r in rows if not r.optimal)
+    if unverified:
+        table += ["", f"{unverified} of the {len(rows)} cases are feasible but not verified "
+                  "optima (KKT residual above the tolerance: the table's last column); their "
+                  "criteria are real gaits' but may be above the optimum."]
     files = _map_figure(cells, out, marks) + _check_figure(cells, out)
     return files, [*table, "", *_findings(cells, marks)]

@@ -189,9 +189,11 @@ def _report_speed(rows, out: Path) -> tuple[list[str], list[str]]:
 
 
 def _c(r) -> str:
+    """A case's criterion for a table: marked when infeasible or not a verified optimum."""
     if r is None or r["criterion"] is None:
         return "n/a"
-    return f"{r['criterion']:.3f}" + ("" if r["feasible"] else " (infeasible)")
+    mark = "" if r["optimal"] else " (infeasible)" if not r["feasible"] else " (not verified)"
+    return f"{r['criterion']:.3f}{mark}"
 
 
 def _report_radii(rows, out: Path) -> tuple[list[str], list[str]]:

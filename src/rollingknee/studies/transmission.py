@@ -115,6 +115,8 @@ def report_transmission(rows: Sequence[StudyRow], out: Path) -> tuple[list[str],
                     f"{_geometry(s, c)} |")
     files = (_map_figure(cells, hinge.get(v0), out)
              + _speed_figure(hinge, stage, circles, out) + _scan_figure(hinge, stage, grid, out))
+    if any(not r.optimal for r in rows):
+        text += ["", "† feasible, not a verified optimum (KKT residual above the tolerance)."]
     text += ["", *_findings(cells, shares, hinge, stage, circles)]
     return files, text
 
@@ -127,7 +129,11 @@ def _geometry(stage: StudyRow | None, circles: StudyRow) -> str:
 
 
 def _fmt(r: StudyRow | None) -> str:
-    return "n/a" if not feasible_row(r) else f"{_c(r):.3f}"
+    """A feasible case's criterion, marked † when it is not a verified optimum."""
+    if not feasible_row(r):
+        return "n/a"
+    assert r is not None
+    return f"{_c(r):.3f}" + ("" if r.optimal else " †")
 
 
 def _findings(cells, shares, hinge, stage, circles) -> list[str]:

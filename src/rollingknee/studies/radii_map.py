@@ -137,7 +137,9 @@ def report_radii_map(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], li
         lines.append(f"At {v:g} m/s the best cell is r1 = {best.r1:g} m, r2 = {best.r2:g} m "
                      f"({_c(best):.3f} ± {uncertainty(best):.3f} J/m); {len(tied) - 1} other "
                      f"cells are tied with it (ρ = r1/(r1+r2) of the tied cells "
-                     f"{min(rho):.2f} to {max(rho):.2f}); the whole map spans "
+                     f"{min(rho):.2f} to {max(rho):.2f}, r2 >= r1 in "
+                     f"{sum(1 for r in tied if r.r2 >= r.r1)} of the {len(tied)}); the whole "
+                     "map spans "
                      f"{max(_c(r) for r in ok) - _c(best):.3f} J/m.")
     files = _maps(rows, speeds, grid, grid, out) + _flat_figure(rows, speeds, r2_line, out)
     return files, [*text, "", *lines]

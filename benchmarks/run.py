@@ -14,6 +14,8 @@
    1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the same case.
 2b. profiled knees (issue 12): one criterion evaluation of a flat tibia and of two ellipses
    (through the general path) against the circles', interleaved; their default optimize.
+2c. trajectory families (issue 13): one default optimization per larger family at 0.5 m/s, and
+   its value + derivatives evaluation against the default family's (same run).
 3. simulate: 10 steps of the default optimal gait with the tracking controller, simulated time
    per wall-clock time, beside one criterion evaluation.
 4. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
@@ -134,6 +136,34 @@ def _import_time(module_statement: str, repeat: int) -> float:
     times = [float(subprocess.run([sys.executable, "-c", code], check=True, capture_output=True,
                                   text=True).stdout) for _ in range(repeat)]
     return statistics.median(times)
+
+
+#: Larger trajectory families (issue 13) timed at 0.5 m/s: one default optimization each.
+FAMILIES = ("joint-spline:k=4", "joint-spline:k=8", "bezier:M=6", "bezier:M=12")
+
+
+def bench_families(biped: Biped) -> dict:
+    """One default optimization (exact derivatives) and one value + derivatives evaluation per
+    larger family, beside the default family's evaluation (same run)."""
+    out = {}
+    base = GaitProblem(biped, 0.5)
+    p0 = base.initial_parameters()
+    t_base = _best_time(lambda: base.evaluate(p0, derivatives=True), 3, 10)
+    for spec in FAMILIES:
+        problem = GaitProblem(biped, 0.5, family=trajectory_family(spec))
+        r = optimize_gait(problem)
+        p = r.evaluation.params
+        t = _best_time(lambda pr=problem, q=p: pr.evaluate(q, derivatives=True), 3, 10)
+        out[spec] = (r, problem.family.size, t / t_base)
+    return out
+
+
+def _family_lines(fams: dict) -> list[str]:
+    return [f"| optimize 0.5 m/s, `--trajectory {spec}` ({n} parameters; value + derivatives "
+            f"{ratio:.2f}x the default family's) | **{r.wall_time_s:.1f} s**, {r.evaluations} "
+            f"evaluations, C = {r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
+            f"{r.kkt_residual:.1e}, starts agreeing {r.starts_agreeing}/{r.starts} | (reported) |"
+            for spec, (r, n, ratio) in fams.items()]
 
 
 def bench_import(repeat: int = 7) -> dict:
@@ -364,6 +394,7 @@ def main(argv=None) -> int:
     crit = bench_criterion(best.problem, best.params, repeat=5)
     der = bench_derivatives(best.problem, best.params, repeat=5)
     prof = bench_profiles(load_robot(), repeat=3 if args.quick else 5)
+    fams = bench_families(biped)
     sim = bench_simulation(opt[METHODS[0].label][0], args.quick)
     seeds = {} if args.quick else bench_seeds(biped)
     studies = None if args.skip_studies else bench_studies(args.quick)
@@ -389,6 +420,7 @@ def main(argv=None) -> int:
         f"**{der['derivatives_ratio']:.2f}x** | <= 6x |",
         *_optimize_lines(opt),
         *_profile_lines(prof),
+        *_family_lines(fams),
         *_simulation_lines(sim),
         *_seed_lines(seeds),
         *(_study_lines(studies) if studies else []),

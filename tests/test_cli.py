@@ -45,6 +45,8 @@ def test_urdf_any_radii(tmp_path, capsys):
     (["optimize", "--speed", "0.5", "--trajectory", "joint-spline:k=1", "--out", "x.json"],
      "k = 1"),
     (["study", "radii", "--trajectory", "joint-spline:k=x", "--out", "s"], "--trajectory"),
+    (["study", "radii-map", "--radii", "", "--out", "s"], "--radii"),
+    (["study", "families", "--speeds", "", "--out", "s"], "--speeds"),
 ])
 def test_bad_input_one_line_exit_2(argv, field, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

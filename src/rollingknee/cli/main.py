@@ -239,8 +239,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
         from ..robot.params import load_robot
 
         load_robot(args.robot)  # fail now, with one line, not in a worker
+    from ..errors import ParameterError
     from ..gait import trajectory_family
 
+    for flag, grid in (("--speeds", args.speeds), ("--radii", args.radii)):
+        if grid is not None and not grid:  # given, but empty: no default behind the user's back
+            raise ParameterError(flag, "", "a non-empty comma-separated list")
     settings = StudySettings(robot=args.robot, optimizer=args.optimizer, seed=args.seed,
                              starts=args.starts, samples=args.samples,
                              dry_friction_rule=args.dry_friction_rule,

@@ -200,9 +200,9 @@ def test_negligible_leading_coefficients_do_not_lose_roots():
     alpha = np.array([[0.0], [1.0], [-1.0], [0.5]])  # cubic, θ̇ changes sign twice
     coef = (bernstein_to_power(5) @ elevate(elevate(alpha)))[None]
     ref = (bernstein_to_power(3) @ alpha)[None]
-    breaks = np.array([0.0, 1.0])
-    assert pieces_total_variation(breaks, coef) == pytest.approx(
-        pieces_total_variation(breaks, ref)[0], rel=1e-12)
+    lengths = np.array([1.0])
+    assert pieces_total_variation(lengths, coef) == pytest.approx(
+        pieces_total_variation(lengths, ref)[0], rel=1e-12)
 
 
 # -- exact derivatives -------------------------------------------------------------------------

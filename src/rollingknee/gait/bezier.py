@@ -200,7 +200,7 @@ class BezierStep(TrajectoryFamily, UnitPieces):
         t = T * np.asarray(unit_grid, dtype=float)
         th, dth, ddth = evaluate_pieces(breaks, coef, t)
         return StepMotion(t=t, theta=th, theta_dot=dth, theta_ddot=ddth, impact=impact,
-                          total_variation_of=lambda: pieces_total_variation(breaks, coef))
+                          total_variation_of=lambda: pieces_total_variation(np.array([T]), coef))
 
     def initial(self, biped: Biped, speed_mps: float) -> np.ndarray:
         """The two-piece family's initial step: its pre-impact pose and rates, the free

@@ -30,6 +30,7 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import plastic_impact, swap_legs
 from ..errors import UnreachableError
 from ..robot.biped import Biped
+from .polynomial import pieces_total_variation
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
 
 if TYPE_CHECKING:
@@ -159,27 +160,10 @@ def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
 
 
 def _pieces_total_variation(pieces) -> np.ndarray:
-    """:func:`spline_total_variation` of :func:`_pieces`' spline, both pieces at once (arrays
-    (2 pieces, joints))."""
-    _ta, h, (c0, c1, c2, c3) = pieces
-    a, b = 3.0 * c3, 2.0 * c2  # θ̇ = a τ² + b τ + c1
-    disc = b * b - 4.0 * a * c1
-    inside = disc > 0.0  # two distinct roots: θ̇ changes sign at each
-    sq = np.sqrt(np.maximum(disc, 0.0))  # its roots are used only where inside
-    neg_b, two_a = -b, 2.0 * a
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r1 = np.where(a != 0.0, (neg_b - sq) / two_a, -c1 / b)  # a = 0: θ̇ is linear
-        r2 = (neg_b + sq) / two_a  # a = 0: ±inf or NaN, never inside the piece below
-    # a root strictly inside the piece where θ̇ changes sign; others collapse onto τ = h
-    tau = np.empty((4, *r1.shape))  # interval ends: 0, the roots in order, h
-    tau[0], tau[3] = 0.0, h
-    r1, r2 = (np.where((r > 0.0) & (r < h) & inside, r, h) for r in (r1, r2))
-    np.minimum(r1, r2, out=tau[1])
-    np.maximum(r1, r2, out=tau[2])
-    theta = c0 + tau * (c1 + tau * (c2 + tau * c3))
-    step = np.abs(theta[1:] - theta[:-1])
-    per_piece = step[0] + step[1] + step[2]
-    return per_piece[0] + per_piece[1]
+    """:func:`spline_total_variation` of :func:`_pieces`' spline: the two pieces through
+    :func:`~rollingknee.gait.polynomial.pieces_total_variation`."""
+    _ta, h, coef = pieces
+    return pieces_total_variation(h[:, 0], coef.transpose(1, 0, 2))
 
 
 @dataclass(frozen=True, eq=False)

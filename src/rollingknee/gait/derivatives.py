@@ -1,5 +1,7 @@
-"""Exact first derivatives of a step's criterion and constraints w.r.t. its 17 parameters (either
-two-piece spline family: the paper's task-coordinate knots or the joint-coordinate ones).
+"""Exact first derivatives of a step's criterion and constraints w.r.t. its family's n parameters:
+the two-piece spline families (17: the paper's task-coordinate knots or the joint-coordinate
+ones) and the :class:`~rollingknee.gait.polynomial.UnitPieces` families (k-piece splines,
+Bézier steps: section 3b).  Shapes below say 17 where n is the family's size.
 
 The chain rule through every stage of :meth:`GaitProblem.evaluate <rollingknee.gait.GaitProblem>`
 (no finite differences):
@@ -76,13 +78,14 @@ if TYPE_CHECKING:
 
 __all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
 
-NP = 17  #: number of gait parameters
+NP = 17  #: number of parameters of the two-piece families
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
 
 
 @dataclass(frozen=True, eq=False)
 class GaitDerivatives:
-    """Criterion and constraints of one step with their Jacobians w.r.t. the 17 parameters.
+    """Criterion and constraints of one step with their Jacobians w.r.t. the family's parameters
+    (17 for the two-piece families).
 
     ``ok`` is False when the IGM (or a linear solve) failed or d, t_m/T are out of range; then
     only ``error`` is meaningful.
@@ -144,7 +147,7 @@ def evaluate_derivatives(
     dry_friction_rule: str = "total-variation",
 ) -> GaitDerivatives:
     """Criterion C [J/m], path constraints (7, N), impact values (3,) and their exact Jacobians
-    w.r.t. the 17 gait parameters, on the samples of ``problem.evaluate(params, n_samples)``."""
+    w.r.t. the family's parameters, on the samples of ``problem.evaluate(params, n_samples)``."""
     p = np.asarray(params, dtype=float)
     size = problem.family.size
     if p.shape != (size,) or not np.all(np.isfinite(p)):
@@ -532,7 +535,7 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
     piece ends' does (θ̇(h) ∂h/∂shape)."""
     P = C.shape[1]
     coef = np.einsum("kpy,yj->kpj", C, Y)
-    tau = variation_ends(breaks, coef)  # (K, 6, R)
+    tau = variation_ends(np.diff(breaks), coef)  # (K, 6, R)
     V = tau[..., None] ** np.arange(P)  # (K, 6, R, P)
     basis = np.einsum("kjrp,kpy->kjry", V, C)
     steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)

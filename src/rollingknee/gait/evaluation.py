@@ -339,7 +339,7 @@ def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> G
     """The step with its gradient and Jacobians by central differences (step
     :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order, where a neighbour
     is no step, e.g. the junction on its bound): for the problems without exact derivatives
-    (:attr:`GaitProblem.derivatives_unavailable`).  2 × 17 more evaluations per call."""
+    (:attr:`GaitProblem.derivatives_unavailable`).  2 n more evaluations per call (n parameters)."""
     base = evaluate(problem, p, n)
     if not base.ok:
         return base

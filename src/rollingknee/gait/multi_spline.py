@@ -195,7 +195,8 @@ class KPieceSpline(JointSplineStep, UnitPieces):
         th, dth, ddth = evaluate_pieces(breaks, coef, T * np.asarray(unit_grid, dtype=float))
         return StepMotion(t=T * np.asarray(unit_grid, dtype=float), theta=th, theta_dot=dth,
                           theta_ddot=ddth, impact=impact,
-                          total_variation_of=lambda: pieces_total_variation(breaks, coef))
+                          total_variation_of=lambda: pieces_total_variation(np.diff(breaks),
+                                                                            coef))
 
     def unit_pieces(self, params: np.ndarray):
         """The spline's pieces in u as linear maps of Y = (θ at the pieces + 1 knots, T θ̇(0),

@@ -92,22 +92,31 @@ def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
     return out
 
 
-def variation_ends(breaks: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """τ (K, joints, P) of the monotone intervals of each piece: 0, the roots of θ̇ inside it
-    (sorted, padded with h: intervals of no length), then its length h."""
-    h = np.diff(breaks)
+def variation_ends(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """τ (K, joints, P) of the monotone intervals of each piece of length ``lengths`` (K,) [s]:
+    0, the roots of θ̇ inside it (sorted, padded with h: intervals of no length), then h."""
+    h = np.asarray(lengths, dtype=float)
     roots = _cubic_rate_roots(coef, h) if coef.shape[1] == 4 else _rate_roots(coef, h)
     K, _, J = coef.shape
     return np.concatenate([np.zeros((K, J, 1)), roots, np.repeat(h[:, None, None], J, 1)], 2)
 
 
-def pieces_total_variation(breaks: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """∫|θ̇ᵢ| dt (joints,) [rad] over [b₀, b_K] of the pieces ``coef`` (K, P, joints), exact."""
-    tau = variation_ends(breaks, coef)
+def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """∫|θ̇ᵢ| dt (joints,) [rad] over the pieces ``coef`` (K, P, joints) of lengths ``lengths``
+    (K,) [s], exact.  Summed interval by interval, then piece by piece, in order (the two-piece
+    family's value path relies on these bits)."""
+    tau = variation_ends(lengths, coef)
     theta = np.zeros_like(tau)
     for k in range(coef.shape[1] - 1, -1, -1):
         theta = theta * tau + coef[:, k][:, :, None]
-    return np.abs(np.diff(theta, axis=2)).sum(axis=(0, 2))
+    steps = np.abs(theta[:, :, 1:] - theta[:, :, :-1])
+    per_piece = steps[:, :, 0]
+    for r in range(1, steps.shape[2]):
+        per_piece = per_piece + steps[:, :, r]
+    total = per_piece[0]
+    for piece in per_piece[1:]:
+        total = total + piece
+    return total
 
 
 class UnitPieces(ABC):

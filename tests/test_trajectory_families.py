@@ -247,3 +247,22 @@ def test_exact_derivatives_are_central_differences(family, knee, stance, request
         assert rel_err(ev.path_jac, fd["path"]) < RTOL
         assert rel_err(ev.impact_jac, fd["impact"]) < RTOL
         checked += 1
+
+
+@pytest.mark.parametrize("spec", ["bezier:M=5", "joint-spline:k=3"])
+def test_a_larger_familys_gait_walks_in_the_forward_simulation(rolling, spec, tmp_path):
+    """The gait file records the family's spelling; the simulation rebuilds the step from it
+    (its samples checked against the file's) and the tracking controller walks it, at the
+    file's criterion."""
+    from rollingknee import optimize_gait
+    from rollingknee.gait.file import load_gait, save_gait
+    from rollingknee.sim import simulate
+
+    problem = GaitProblem(rolling, 0.5, family=trajectory_family(spec), n_samples=61)
+    result = optimize_gait(problem, seed=0, starts=1)
+    assert result.is_optimal()
+    gait = load_gait(save_gait(result, tmp_path / "gait.json"))
+    assert gait.doc["trajectory"] == spec and len(gait.doc["params"]) == problem.family.size
+    sim = simulate(gait, steps=2)
+    assert sim.walked and sim.completed_steps == 2, sim.detail
+    assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)

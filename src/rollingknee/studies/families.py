@@ -102,14 +102,20 @@ def _figure(chains, out: Path) -> list[str]:
     knees = {k for _, k, _ in chains if all((v, k, "spline") in chains for v in speeds)}
     fig, axes = pyplot().subplots(1, len(speeds), figsize=(4.2 * len(speeds), 3.8),
                                   squeeze=False)
+    colors = dict(zip(sorted(knees), ("tab:blue", "tab:red", "tab:green", "tab:purple")))
     for ax, v in zip(axes[0], speeds):
         for (speed, knee, name), rs in sorted(chains.items()):
             if speed == v and knee in knees:
-                pts = [(r.parameters, _c(r)) for r in rs if feasible_row(r)]
-                ax.plot([p for p, _ in pts], [c for _, c in pts],
-                        "o-" if name == "spline" else "s--", ms=4, label=f"{knee}, {name}")
+                ok = [r for r in rs if feasible_row(r)]
+                style = dict(color=colors[knee], ls="-" if name == "spline" else "--",
+                             marker="o" if name == "spline" else "s", ms=4)
+                ax.plot([r.parameters for r in ok], [_c(r) for r in ok], **style,
+                        label=f"{knee}, {name}")
+                loose = [r for r in ok if not r.optimal]  # hollow: not a verified optimum
+                ax.plot([r.parameters for r in loose], [_c(r) for r in loose], ls="none",
+                        marker=style["marker"], ms=8, mfc="none", color=colors[knee])
         label_axes(ax, "parameters of the family", "optimal criterion C [J/m]",
-                   f"{v:g} m/s", fontsize=7)
+                   f"{v:g} m/s (large hollow: not verified)", fontsize=7)
     return finish_figure(fig, out, "families_convergence")
 
 

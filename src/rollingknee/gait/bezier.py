@@ -161,36 +161,43 @@ class BezierStep(TrajectoryFamily, UnitPieces):
         return (np.array([0.0, 1.0]), bernstein_to_power(self.degree)[None], np.zeros(2),
                 np.zeros((1, n, n)))
 
+    def _end_rows(self) -> tuple[tuple[int, int, int | None, float], ...]:
+        """(row of α, row of its end value, row of its end rate or None, sign): α = θ ± T θ̇ / M
+        at the ends, the rows those of ``ends`` = (θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T))."""
+        M = self.degree
+        return ((0, 0, None, 0.0), (1, 0, 3, 1.0), (M - 1, 2, 4, -1.0), (M, 2, None, 0.0))
+
+    def _alpha(self, params: np.ndarray, ends: np.ndarray, duration_s: float) -> np.ndarray:
+        """α (M+1, 6) [rad] from the free coefficients and the boundary's ``ends``."""
+        M, T = self.degree, duration_s
+        alpha = np.empty((M + 1, 6))
+        for row, value, rate, sign in self._end_rows():
+            alpha[row] = ends[value] if rate is None else ends[value] + sign * T * ends[rate] / M
+        alpha[2 : M - 1] = np.asarray(params[10:], dtype=float).reshape(-1, 6)
+        return alpha
+
     def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray,
                        duration_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """Y = α (:meth:`coefficients`) and its Jacobian."""
+        """Y = α (:meth:`coefficients`) and its Jacobian (T = d / v: ∂T/∂d = T/d)."""
         M, T, d = self.degree, duration_s, self.step_length_m(params)
-        Y = np.empty((M + 1, 6))
         dY = np.zeros((M + 1, 6, self.size))
-        for row, value, rate, sign in ((0, 0, None, 0.0), (1, 0, 3, 1.0),
-                                       (M - 1, 2, 4, -1.0), (M, 2, None, 0.0)):
-            Y[row], dY[row] = ends[value], ends_jac[value]
-            if rate is not None:  # α = θ ± T θ̇ / M, T = d / v
-                Y[row] += sign * T / M * ends[rate]
+        for row, value, rate, sign in self._end_rows():
+            dY[row] = ends_jac[value]
+            if rate is not None:
                 dY[row] += sign * T / M * ends_jac[rate]
                 dY[row, :, 0] += sign * T / (d * M) * ends[rate]
-        Y[2 : M - 1] = np.asarray(params[10:], dtype=float).reshape(-1, 6)
         for i in range(2, M - 1):
             first = 10 + 6 * (i - 2)
             dY[i, :, first : first + 6] = np.eye(6)
-        return Y, dY
+        return self._alpha(params, ends, T), dY
 
     def coefficients(self, problem: GaitProblem, params: np.ndarray):
         """α (M+1, 6) [rad], the step duration T [s] and the closing impact."""
-        theta_0, omega_0, _, theta_f, omega_f, impact = _TWO_PIECE.knots(
+        theta_0, omega_0, theta_m, theta_f, omega_f, impact = _TWO_PIECE.knots(
             problem, self._two_piece(params))
-        M = self.degree
         T = self.step_length_m(params) / problem.speed_mps
-        alpha = np.empty((M + 1, 6))
-        alpha[0], alpha[1] = theta_0, theta_0 + T * omega_0 / M
-        alpha[M - 1], alpha[M] = theta_f - T * omega_f / M, theta_f
-        alpha[2 : M - 1] = np.asarray(params[10:], dtype=float).reshape(-1, 6)
-        return alpha, T, impact
+        ends = np.stack([theta_0, theta_m, theta_f, omega_0, omega_f])
+        return self._alpha(params, ends, T), T, impact
 
     def motion(self, problem: GaitProblem, params: np.ndarray, unit_grid: np.ndarray) -> StepMotion:
         alpha, T, impact = self.coefficients(problem, params)

@@ -145,12 +145,14 @@ def run_warm_case(case: Case, previous: Case, settings: StudySettings,
     problem = gait_problem(case, settings)
     cold = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed,
                          starts=settings.starts)
+    if cold.interrupted:  # Ctrl-C reached the worker: do not store a partial case
+        raise KeyboardInterrupt
     prev = load_gait(Path(gaits_dir) / f"{previous.key}.json").doc
     initial = problem.family.embed(problem, np.asarray(prev["params"], dtype=float),
                                    trajectory_family(prev["trajectory"]))
     warm = optimize_gait(problem, optimizer=settings.optimizer, seed=settings.seed, starts=1,
                          initial=initial)
-    if cold.interrupted or warm.interrupted:
+    if warm.interrupted:
         raise KeyboardInterrupt
     cold_doc = gait_to_dict(cold)
     better = _better(warm.feasible, warm.evaluation.criterion, cold_doc)

@@ -27,6 +27,7 @@ def test_loss_scales_scale_cs_and_kj_only(params):
     np.testing.assert_allclose(kj2, 3.0 * kj)
     np.testing.assert_array_equal(fv2, fv)
     assert params.with_loss_scales() is params
+    assert "cs x 0.1 and kJ x 3" in scaled.description  # a file of it says so
     for bad in (0.0, -1.0, float("nan"), float("inf")):
         with pytest.raises(ParameterError, match="dry_scale"):
             params.with_loss_scales(bad, 1.0)

@@ -185,8 +185,10 @@ class RobotParams:
         def scaled(a: Actuator) -> Actuator:
             return dataclasses.replace(a, cs_Nm=a.cs_Nm * dry, kj_W_per_Nm2=a.kj_W_per_Nm2 * joule)
 
+        note = f"every actuator's cs x {dry:g} and kJ x {joule:g}"
         return dataclasses.replace(self, ankle=scaled(self.ankle), knee=scaled(self.knee),
-                                   hip=scaled(self.hip))
+                                   hip=scaled(self.hip),
+                                   description=f"{self.description} ({note})".strip())
 
     def without_dry_friction(self) -> RobotParams:
         """The same robot with cs = 0 at every joint."""

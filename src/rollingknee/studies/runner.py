@@ -35,6 +35,7 @@ from .cases import (
     gait_problem,
 )
 from .executors import execute, progress_bar
+from .families import family_chains
 from .table import StudyRow, best_radii, write_table
 
 __all__ = ["N_DONORS", "donors", "polish_case", "run_case", "run_cases", "run_chains",
@@ -292,20 +293,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     order = ["speed", "radii", "knee"] if study == "all" else [study]
     if study in ("knee", "profiles", "transmission"):
         order = ["radii", study]  # they compare with the radii study's cases
-    default_speeds = speeds == [float(v) for v in DEFAULT_SPEEDS]
-    if study == "profiles" and default_speeds:
-        from .profiles import PROFILE_SPEEDS
-
-        speeds = list(PROFILE_SPEEDS)
-    if study == "families" and default_speeds:
-        from .families import FAMILY_SPEEDS
-
-        speeds = list(FAMILY_SPEEDS)
-    if study == "radii-map":
-        from .radii_map import MAP_SPEEDS, dense_radii
-
-        speeds = list(MAP_SPEEDS) if default_speeds else speeds
-        radii = dense_radii(grid) if user_radii is None else radii
+    speeds, radii = _own_defaults(study, speeds, radii, user_radii is None)
     results: dict[str, list[StudyRow]] = {}
     for name in order:
         best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
@@ -315,9 +303,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
         if name == "radii":
             cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
                      for c in cases]
-        if name == "families":
-            from .families import family_chains
-
+        if name == "families":  # continuation along nested families, level by level
             rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
                               settings, out, workers, scheduler, progress)
         else:
@@ -330,3 +316,24 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
 
             write_report(name, rows, out / name, settings=asdict(settings))
     return results
+
+
+def _own_defaults(study: str, speeds: list[float], radii: list[float],
+                  default_radii: bool) -> tuple[list[float], list[float]]:
+    """The speeds and radii of a study that has its own defaults (profiles, families,
+    radii-map), where the caller left the general ones."""
+    default_speeds = speeds == [float(v) for v in DEFAULT_SPEEDS]
+    if study == "profiles" and default_speeds:
+        from .profiles import PROFILE_SPEEDS
+
+        return list(PROFILE_SPEEDS), radii
+    if study == "families" and default_speeds:
+        from .families import FAMILY_SPEEDS
+
+        return list(FAMILY_SPEEDS), radii
+    if study == "radii-map":
+        from .radii_map import MAP_SPEEDS, dense_radii
+
+        return (list(MAP_SPEEDS) if default_speeds else speeds,
+                dense_radii(radii) if default_radii else radii)
+    return speeds, radii

@@ -120,9 +120,7 @@ def _profile_lines(prof: dict) -> list[str]:
             f"{k['ms']:.3f} ms / {prof['circle_ms']:.3f} ms = **{k['ratio']:.2f}x** | <= 2x |")
         lines.append(
             f"| optimize 0.5 m/s, `--knee {spec}` (default; central-difference derivatives) | "
-            f"**{r.wall_time_s:.1f} s**, {r.evaluations} evaluations, C = "
-            f"{r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
-            f"{r.kkt_residual:.1e}, starts agreeing {r.starts_agreeing}/{r.starts} | (reported) |")
+            f"**{r.wall_time_s:.1f} s**, {_result_cell(r, '.1e')} | (reported) |")
     return lines
 
 
@@ -160,10 +158,8 @@ def bench_families(biped: Biped) -> dict:
 
 def _family_lines(fams: dict) -> list[str]:
     return [f"| optimize 0.5 m/s, `--trajectory {spec}` ({n} parameters; value + derivatives "
-            f"{ratio:.2f}x the default family's) | **{r.wall_time_s:.1f} s**, {r.evaluations} "
-            f"evaluations, C = {r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
-            f"{r.kkt_residual:.1e}, starts agreeing {r.starts_agreeing}/{r.starts} | (reported) |"
-            for spec, (r, n, ratio) in fams.items()]
+            f"{ratio:.2f}x the default family's) | **{r.wall_time_s:.1f} s**, "
+            f"{_result_cell(r, '.1e')} | (reported) |" for spec, (r, n, ratio) in fams.items()]
 
 
 def bench_import(repeat: int = 7) -> dict:
@@ -289,8 +285,15 @@ def bench_studies(quick: bool) -> dict:
     return res
 
 
-def _kkt(r) -> str:
-    return "n/a" if r.kkt_residual is None else f"{r.kkt_residual:.2g}"
+def _kkt(r, fmt: str = ".2g") -> str:
+    return "n/a" if r.kkt_residual is None else format(r.kkt_residual, fmt)
+
+
+def _result_cell(r, kkt_fmt: str = ".2g") -> str:
+    """An optimization's evidence: evaluations, criterion, optimal, KKT, starts agreeing."""
+    return (f"{r.evaluations} evaluations, C = {r.evaluation.criterion:.3f} J/m, optimal "
+            f"{r.is_optimal()}, KKT {_kkt(r, kkt_fmt)}, starts agreeing "
+            f"{r.starts_agreeing}/{r.starts}")
 
 
 def _optimize_lines(opt: dict) -> list[str]:
@@ -304,9 +307,8 @@ def _optimize_lines(opt: dict) -> list[str]:
         t = statistics.median(x.wall_time_s for x in runs)
         lines.append(
             f"| optimize 0.5 m/s, {m.label}: `{m.optimizer}`, `{m.family}`, `{m.rule}`, "
-            f"{m.starts} starts | **{t:.1f} s** (median of {len(runs)}), {r.evaluations} "
-            f"evaluations, C = {r.evaluation.criterion:.3f} J/m, optimal {r.is_optimal()}, KKT "
-            f"{_kkt(r)}, starts agreeing {r.starts_agreeing}/{r.starts} | <= 1 s, optimal |")
+            f"{m.starts} starts | **{t:.1f} s** (median of {len(runs)}), {_result_cell(r)} | "
+            "<= 1 s, optimal |")
     lines.append(
         f"| default vs before, same run | {t_old:.1f} s / {t_new:.1f} s = **{t_old / t_new:.1f}x"
         f" faster**, C {before[0].evaluation.criterion:.3f} -> "

@@ -2,17 +2,15 @@
 
 from __future__ import annotations
 
-import dataclasses
 import itertools
 import json
 
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee.gait import trajectory_family
 from rollingknee.studies import Case, StudySettings
 from rollingknee.studies.families import BEZIER_CHAIN, SPLINE_CHAIN, family_chains
-from rollingknee.studies.report import write_report
 from rollingknee.studies.runner import run_chains
 
 
@@ -35,10 +33,10 @@ def test_case_keys_name_family_and_factors():
 
 
 def _row(c, family, n, knee="rolling", speed=0.5, cold=None, warm=None, feasible=True):
-    r = study_row(c, speed=speed, knee=knee, r1=0.05 if knee == "rolling" else 0.0,
-                  r2=0.05 if knee == "rolling" else 0.0, feasible=feasible)
-    return dataclasses.replace(r, trajectory=family, parameters=n, cold_criterion=cold,
-                               warm_criterion=warm, kkt_residual=1e-6, starts_agreeing=3)
+    radius = 0.05 if knee == "rolling" else 0.0
+    return study_row(c, speed=speed, knee=knee, r1=radius, r2=radius, feasible=feasible,
+                     trajectory=family, parameters=n, cold_criterion=cold,
+                     warm_criterion=warm, kkt_residual=1e-6, starts_agreeing=3)
 
 
 def test_report_from_rows(tmp_path):
@@ -47,14 +45,12 @@ def test_report_from_rows(tmp_path):
             _row(41.0, "joint-spline", 17, knee="revolute"),
             _row(39.0, "joint-spline:k=4", 29, knee="revolute", cold=39.5, warm=39.0),
             _row(42.0, "bezier:M=4", 16), _row(38.5, "bezier:M=6", 28, cold=38.5, warm=38.6)]
-    write_report("families", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("families", rows, tmp_path, ["families_convergence"])
     assert "worse than the smaller one's (by > 0.1 %) in 0 of 3 steps" in text
     assert "beat the cold multi-start by more than 0.1 % in 1 of 3 cases" in text  # 39.0 < 39.5
     assert "spline: 40.000 J/m (17 parameters) to 38.000 J/m (29), the last step -5.00 %" in text
     assert "the largest families differ by +1.32 %" in text  # 38.5 against 38.0
     assert "the circles save 2.4 % over the hinge in `joint-spline` and 2.6 % in" in text
-    assert (tmp_path / "families_convergence.png").exists()
 
 
 def test_continuation_is_never_worse_and_reused(tmp_path):

@@ -5,12 +5,11 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee.knee import CircularRolling, ProfiledKnee, Revolute, parse_knee
 from rollingknee.studies import StudyRow, cases_for
 from rollingknee.studies.profiles import FLAT_R2, SLIDES, profile_cases
-from rollingknee.studies.report import write_report
 
 
 def test_cases_cover_the_issue_and_are_unique():
@@ -42,18 +41,15 @@ def test_report_sentences_follow_the_rows(tmp_path):
             _row("profile:femur=circle:r=0.05;tibia=circle:r=0.05;slide=0", 39.0),
             _row("profile:femur=circle:r=0.05;tibia=circle:r=0.05;slide=0.5", 38.5,
                  optimal=False)]
-    write_report("profiles", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("profiles", rows, tmp_path,
+                       ["profiles_bar", "profiles_sweeps", "profiles_speed"])
     assert "least criterion is 38.000 J/m, with the rolling r1=0.05, r2=0.05 knee: +5.0 %" in text
     assert "least at r2 = 0.1 m" in text
     assert "criterion falls from κ = 0 (39.000 J/m, transmission n = 1.000) to κ = 1" in text
     assert "Dry friction is 80 %" in text
     assert "1 case(s) at 0.5 m/s are not verified optima" in text
-    for name in ("profiles_bar", "profiles_sweeps", "profiles_speed"):
-        assert (tmp_path / f"{name}.png").exists()
     rows[3] = dataclasses.replace(rows[3], criterion=40.5)  # now the small radius wins
-    write_report("profiles", rows, tmp_path)
-    assert "least at r2 = 0.02 m" in (tmp_path / "report.md").read_text()
+    assert "least at r2 = 0.02 m" in report_text("profiles", rows, tmp_path)
 
 
 @pytest.mark.slow

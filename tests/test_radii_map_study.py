@@ -5,11 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee.studies import cases_for
 from rollingknee.studies.radii_map import dense_radii, uncertainty
-from rollingknee.studies.report import write_report
 
 
 def test_dense_grid_contains_the_radii_studys():
@@ -22,8 +21,7 @@ def test_dense_grid_contains_the_radii_studys():
 
 
 def _cell(c, r1, r2, agree=3, spread=0.5, speed=0.5):
-    return dataclasses.replace(study_row(c, r1=r1, r2=r2, speed=speed), starts_agreeing=agree,
-                               start_spread=spread)
+    return study_row(c, r1=r1, r2=r2, speed=speed, starts_agreeing=agree, start_spread=spread)
 
 
 def test_uncertainty_rule():
@@ -37,8 +35,7 @@ def test_report_counts_ties_from_rows(tmp_path):
     rows = [_cell(40.00, 0.02, 0.02), _cell(40.05, 0.02, 0.04),  # within 0.04 + 0.04: a tie
             _cell(40.20, 0.04, 0.02), _cell(40.50, 0.04, 0.04, agree=1, spread=0.6),  # tie
             _cell(41.50, 0.14, 0.04), _cell(41.0, 0.02, 0.02, speed=0.8)]
-    write_report("radii-map", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("radii-map", rows, tmp_path, ["radii_map", "radii_map_flat"])
     assert ("At 0.5 m/s the best cell is r1 = 0.02 m, r2 = 0.02 m (40.000 ± 0.040 J/m); 2 "
             "other") in text
     assert "| 0.5 | 0.02 | 0.02 | 40.000 | 0.040 | 3 | 5 | 41.500 | 1 |" in text

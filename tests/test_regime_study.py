@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee import Biped, GaitProblem
 from rollingknee.errors import ParameterError
@@ -14,7 +12,6 @@ from rollingknee.knee import Revolute
 from rollingknee.robot.params import load_robot
 from rollingknee.studies import Case, cases_for
 from rollingknee.studies.regime import check_scales, predicted_criterion
-from rollingknee.studies.report import write_report
 
 KNEES = [1, 4]  # stance and swing knee in the paper's θ order
 
@@ -81,25 +78,21 @@ def test_transmission_prediction_is_the_geared_hinge_at_the_same_motion(params, 
     knee = dict(knee_joule=integral(a.torque[:, KNEES] ** 2 @ kj[KNEES]),
                 knee_dry=2 / d * float(cs[KNEES] @ a.total_variation[KNEES]),
                 knee_viscous=integral(a.theta_dot[:, KNEES] ** 2 @ fv[KNEES]))
-    hinge = dataclasses.replace(study_row(a.criterion, knee="revolute"), **knee)
+    hinge = study_row(a.criterion, knee="revolute", **knee)
     assert predicted_criterion(hinge, n) == pytest.approx(b.criterion, rel=1e-9)
 
 
 def _cell(cs, kj, hinge, circles):
-    rows = [dataclasses.replace(study_row(hinge, knee="revolute", shares=(0.1, 0.8, 0.1)),
-                                dry_scale=cs, joule_scale=kj, knee_joule=1.0, knee_dry=2.0,
-                                knee_viscous=0.5)]
-    for (r1, r2), c in circles.items():
-        rows.append(dataclasses.replace(study_row(c, r1=r1, r2=r2), dry_scale=cs,
-                                        joule_scale=kj))
-    return rows
+    rows = [study_row(hinge, knee="revolute", dry_scale=cs, joule_scale=kj, knee_joule=1.0,
+                      knee_dry=2.0, knee_viscous=0.5)]
+    return rows + [study_row(c, r1=r1, r2=r2, dry_scale=cs, joule_scale=kj)
+                   for (r1, r2), c in circles.items()]
 
 
 def test_report_from_rows(tmp_path):
     rows = (_cell(1.0, 1.0, 40.0, {(0.02, 0.10): 38.0, (0.10, 0.02): 39.0})
             + _cell(0.1, 10.0, 20.0, {(0.02, 0.10): 21.0, (0.10, 0.02): 19.0}))
-    write_report("regime", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("regime", rows, tmp_path, ["regime_map", "regime_transmission_check"])
     assert "save energy over the hinge in 2 of 2 cells (gains +5.0 % to +5.0 %)" in text
     assert "(ρ > 0.5, the paper's conclusion) is the best and saves energy in 1 cells" in text
     assert "Nearest cell to HYDROïD (cs × 1, kJ × 1): best r1 = 0.02 m, r2 = 0.1 m" in text

@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee.errors import GaitFileError, ParameterError
 from rollingknee.studies import (
@@ -25,7 +25,7 @@ from rollingknee.studies import (
     read_table,
     run_study,
 )
-from rollingknee.studies.report import speed_gains, write_report
+from rollingknee.studies.report import speed_gains
 from rollingknee.studies.runner import run_chains
 
 FAST = StudySettings(starts=1, samples=61)
@@ -37,12 +37,8 @@ def _without_time(rows):
 
 
 def _row(feasible: bool, criterion: float) -> StudyRow:
-    """A table row with only what donors() reads set to something meaningful."""
-    return StudyRow(study="", speed=0.5, knee="rolling", r1=0.05, r2=0.05, friction="dry",
-                    criterion=criterion, energy_per_meter=None, criterion_joule=None,
-                    criterion_dry=None, criterion_viscous=None, feasible=feasible,
-                    optimal=feasible, step_length=0.3, evaluations=1, wall_time=0.0,
-                    gait_file="")
+    """A table row with what donors() reads set to something meaningful."""
+    return study_row(criterion, r1=0.05, r2=0.05, feasible=feasible)
 
 
 @pytest.fixture(scope="module")
@@ -199,13 +195,11 @@ def test_radii_report_marks_infeasible_and_finds_optimum(tmp_path):
     rows = [_table_row(0.5, a, b, 40 + 10 * b - 5 * a) for a in (0.02, 0.06, 0.1)
             for b in (0.02, 0.06, 0.1)]
     rows[0] = _table_row(0.5, 0.02, 0.02, 1.0, feasible=False)  # cheapest, but infeasible
-    write_report("radii", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("radii", rows, tmp_path, ["criterion_radii_map"])
     assert "**1 infeasible**" in text
     assert "optimum lies at r1 = 0.1 m, r2 = 0.02 m" in text
     assert "Energy falls when r1 > r2" in text
     assert "dry friction is 70 %" in text
-    assert (tmp_path / "criterion_radii_map.png").exists()
 
 
 def test_read_table_rejects_foreign_csv(tmp_path):

@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from study_rows import study_row
+from study_rows import report_text, study_row
 
 from rollingknee.knee import CircularRolling, Revolute
 from rollingknee.studies import StudyRow, cases_for
-from rollingknee.studies.report import write_report
 from rollingknee.studies.transmission import STAGE_RATIOS
 
 
@@ -33,13 +32,11 @@ def test_report_computes_the_stage_share(tmp_path):
             _row(Revolute(0.5), 38.5), _row(Revolute(0.3), 39.0), _row(Revolute(0.7), 39.2),
             _row(Revolute(), 36.0, speed=0.3), _row(Revolute(0.5), 35.0, speed=0.3),
             _row(CircularRolling(0.05, 0.05), 34.0, speed=0.3, r1=0.05, r2=0.05)]
-    write_report("transmission", rows, tmp_path)
-    text = (tmp_path / "report.md").read_text()
+    text = report_text("transmission", rows, tmp_path,
+                       ["transmission_share_map", "transmission_speed", "transmission_scan"])
     assert "gets 75 % to 75 % of their saving" in text  # (40 - 38.5) / (40 - 38)
     assert "The best stage for the hinge at 0.5 m/s is n = 0.5 (38.500 J/m)" in text
     assert "the stage's share is 50 % to 75 %" in text  # 0.3 m/s: (36 - 35) / (36 - 34)
-    for name in ("transmission_share_map", "transmission_speed", "transmission_scan"):
-        assert (tmp_path / f"{name}.png").exists()
 
 
 @pytest.mark.slow

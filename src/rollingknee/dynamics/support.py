@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from ..knee.profiled import offsets
-from ..planar import rotate
+from ..planar import rotate_cs
 from ..robot.biped import Biped
 from . import kinematics as kin
 
@@ -69,8 +69,9 @@ def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> tuple[np.ndarray
     knee_rate = None
     if biped.leg.contact is not None:  # a profiled knee: C2, C1 are the femur and tibia ends
         p, dp, _ = offsets(biped.leg.contact, "tibia")(X[:, 2] - X[:, 1])  # E1 = E2 + Rot(q2) p
-        pts[_C1] = rotate(p, X[:, 2]).T
-        knee_rate = rotate(dp, X[:, 2])
+        c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+        pts[_C1] = rotate_cs(p, c, s).T
+        knee_rate = rotate_cs(dp, c, s)
     for k in range(1, 5):  # each point is the one above plus its link
         pts[k] += pts[k - 1]
     return pts, knee_rate

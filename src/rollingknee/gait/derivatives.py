@@ -69,7 +69,7 @@ from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .bezier import BezierStep
 from .cubic_spline import TwoPieceSpline
-from .evaluation import N_PATH, trapezoid
+from .evaluation import N_PATH, trapezoid, unit_grid
 from .polynomial import UnitPieces, piece_index, variation_ends
 from .problem import DRY_FRICTION_RULES
 
@@ -398,13 +398,6 @@ def _total_variation(
 
 
 # -- 4. the samples: x = (θ, θ̇, θ̈) and X = dx/dp ------------------------------------------------
-@lru_cache(maxsize=16)
-def _unit_grid(n: int) -> np.ndarray:
-    grid = np.linspace(0.0, 1.0, n)
-    grid.flags.writeable = False
-    return grid
-
-
 @dataclass(frozen=True)
 class _Samples:
     t: np.ndarray  #: (N,) [s]
@@ -445,7 +438,7 @@ def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Sam
     biped = problem.biped
     d, frac = float(p[0]), float(p[16])
     T = d / problem.speed_mps
-    u = _unit_grid(n)
+    u = unit_grid(n)
     t = T * u
     k = int(np.searchsorted(t, frac * T, side="right"))  # as clamped_spline splits them
     # knot data per unit of u: slopes T θ̇, with ∂T/∂d = T/d
@@ -510,7 +503,7 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
     assert isinstance(family, UnitPieces)
     d = family.step_length_m(p)
     T = d / problem.speed_mps
-    u = _unit_grid(n)
+    u = unit_grid(n)
     Y, dY = family.unit_knot_data(p, knots.values, knots.jac, T)
     breaks, C, d_breaks, dC = family.unit_pieces(p)
     B, dB = _unit_basis(breaks, C, d_breaks, dC, u)

@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes",
-           "evaluate", "mid_step_index", "trapezoid"]
+           "evaluate", "mid_step_index", "trapezoid", "unit_grid"]
 
 N_PATH = 8  #: rows of path_constraints: Ψ1..Ψ7, then Ψ10 (the friction cone), on the samples
 N_IMPACT = 3  #: impact_constraints: Ψ8, Ψ9, Ψ11
@@ -217,7 +217,8 @@ def _penalty(violation: np.ndarray) -> np.ndarray:
 
 
 @lru_cache(maxsize=16)
-def _unit_grid(n: int) -> np.ndarray:
+def unit_grid(n: int) -> np.ndarray:
+    """n samples evenly over [0, 1], read-only and cached (the steps' normalized times)."""
     grid = np.linspace(0.0, 1.0, n)
     grid.flags.writeable = False
     return grid
@@ -259,7 +260,7 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     if error:
         return GaitEvaluation(problem, p, ok=False, error=error, penalized=IGM_ERROR)
     try:  # a profiled knee's map also ends: a flexion beyond it is no step either
-        m = family.motion(problem, p, _unit_grid(n))
+        m = family.motion(problem, p, unit_grid(n))
         t, th, dth, ddth, impact = m.t, m.theta, m.theta_dot, m.theta_ddot, m.impact
         q, v, a = kin.pinocchio_state(biped, problem.stance, th, dth, ddth)
         dyn = single_support(biped, problem.stance, q, v, a)

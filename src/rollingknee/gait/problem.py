@@ -76,7 +76,7 @@ class GaitProblem:
         :attr:`derivatives_unavailable` says why)."""
         return "central differences" if self.derivatives_unavailable else "exact"
 
-    @property
+    @cached_property
     def derivatives_unavailable(self) -> str:
         """Why the exact derivatives cannot serve this problem ("" if they can)."""
         why = self.family.exact_derivatives_unavailable()

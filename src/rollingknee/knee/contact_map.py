@@ -69,15 +69,15 @@ from ..errors import ParameterError, UnreachableError
 from ..lazy import lazy_attr
 from ..planar import quarter_turn, rotate
 from .curves import ProfileCurve
+from .offset_table import quintic
 from .profile import MAX_KNEE_FLEXION_RAD
 
 if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
     from scipy.integrate import solve_ivp
-    from scipy.interpolate import BPoly, PchipInterpolator, PPoly
+    from scipy.interpolate import PchipInterpolator, PPoly
     from scipy.optimize import brentq
 else:
     solve_ivp = lazy_attr("scipy.integrate", "solve_ivp")
-    BPoly = lazy_attr("scipy.interpolate", "BPoly")
     PchipInterpolator = lazy_attr("scipy.interpolate", "PchipInterpolator")
     PPoly = lazy_attr("scipy.interpolate", "PPoly")
     brentq = lazy_attr("scipy.optimize", "brentq")
@@ -221,11 +221,6 @@ def _piece_of(curve: ProfileCurve, s: float, direction: int) -> tuple[float, flo
         return None if below.size == 0 else (float(below.max()), float(b[b >= s - _SNAP_M].min()))
     above = b[b > s + _SNAP_M]
     return None if above.size == 0 else (float(b[b <= s + _SNAP_M].max()), float(above.min()))
-
-
-def _quintic(nodes: np.ndarray, y: np.ndarray, d: np.ndarray, dd: np.ndarray) -> PPoly:
-    """The C2 quintic through values y, slopes d, curvatures dd at increasing nodes."""
-    return PPoly.from_bernstein_basis(BPoly.from_derivatives(nodes, np.stack([y, d, dd], 1)))
 
 
 def _join(pieces: list[PPoly]) -> PPoly:
@@ -404,7 +399,7 @@ class ContactMap:
         d_f, d_t, dd_f, dd_t = arc_rates(
             self.femur, self.tibia, self.slide, phi, np.clip(s_f, lo_f + margin, hi_f - margin),
             np.clip(s_t, lo_t + margin, hi_t - margin))
-        return _quintic(phi, s_f, d_f, dd_f), _quintic(phi, s_t, d_t, dd_t)
+        return quintic(phi, s_f, d_f, dd_f), quintic(phi, s_t, d_t, dd_t)
 
     # -- the map ------------------------------------------------------------------------------
     def flexion(self, phi: Any) -> np.ndarray:

@@ -25,7 +25,12 @@ else:
     BPoly = lazy_attr("scipy.interpolate", "BPoly")
     PPoly = lazy_attr("scipy.interpolate", "PPoly")
 
-__all__ = ["TABLE_STEP_RAD", "OffsetTable"]
+__all__ = ["TABLE_STEP_RAD", "OffsetTable", "quintic"]
+
+
+def quintic(nodes: np.ndarray, y: np.ndarray, d: np.ndarray, dd: np.ndarray) -> PPoly:
+    """The C2 quintic through values y, slopes d, curvatures dd at increasing nodes."""
+    return PPoly.from_bernstein_basis(BPoly.from_derivatives(nodes, np.stack([y, d, dd], 1)))
 
 #: Largest spacing of the nodes [rad].
 TABLE_STEP_RAD = 0.005
@@ -48,8 +53,7 @@ class OffsetTable:
             inner[0], inner[-1] = a + _SIDE_RAD * (a != lo), b - _SIDE_RAD * (b != hi)
             p = sample(x)[0]
             _, dp, ddp = sample(inner)
-            pieces = [PPoly.from_bernstein_basis(BPoly.from_derivatives(
-                x, np.stack([p[:, k], dp[:, k], ddp[:, k]], axis=1))).c for k in range(2)]
+            pieces = [quintic(x, p[:, k], dp[:, k], ddp[:, k]).c for k in range(2)]
             knots.append(x[:-1])
             coeffs.append(np.stack(pieces, axis=-1))
         self.lo, self.hi = float(lo), float(hi)

@@ -69,10 +69,6 @@ class Coupling(ABC):
         """a_F = G(q) a + Ġ(q, v) v (..., nq_full)."""
         return self.lift(q, v, a)[2]
 
-    def drift(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
-        """Ġ(q, v) v (..., nq_full): a_F at a = 0."""
-        return self.lift(q, v, np.zeros(np.shape(v)))[2]
-
     def project(self, q: np.ndarray, force_full: np.ndarray) -> np.ndarray:
         """Gᵀ f (..., 9): generalized forces of the model in the biped's coordinates."""
         zero = np.zeros(np.shape(q))

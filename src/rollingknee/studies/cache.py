@@ -9,6 +9,7 @@ is recomputed and replaced atomically, never trusted.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -55,12 +56,20 @@ def _loss_terms(g: GaitFile, joints) -> tuple[float | None, float | None, float 
             scale * trapezoid((w**2) @ np.asarray(fr["fv"])[joints], t))
 
 
-def _same_losses(doc: dict, case: Case, settings: StudySettings) -> bool:
-    """The file's loss coefficients are the case's (its robot with its factors)."""
+@lru_cache(maxsize=64)
+def _case_losses(robot: str | None, dry_scale: float, joule_scale: float,
+                 dry: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(kJ, cs, fv) of a case's robot with its factors (the robot file read once)."""
     from ..robot.params import load_robot
 
-    params = load_robot(settings.robot).with_loss_scales(case.dry_scale, case.joule_scale)
-    kj, cs, fv = params.loss_coefficients(dry=case.dry_friction)
+    params = load_robot(robot).with_loss_scales(dry_scale, joule_scale)
+    return params.loss_coefficients(dry=dry)
+
+
+def _same_losses(doc: dict, case: Case, settings: StudySettings) -> bool:
+    """The file's loss coefficients are the case's (its robot with its factors)."""
+    kj, cs, fv = _case_losses(settings.robot, case.dry_scale, case.joule_scale,
+                              case.dry_friction)
     fr = doc["friction"]
     return all(np.allclose(np.asarray(fr[k]), v, rtol=1e-12, atol=0.0)
                for k, v in (("kJ", kj), ("cs", cs), ("fv", fv)))
@@ -78,11 +87,11 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or opt["starts"] != settings.starts or len(d["samples"]["t"]) != settings.samples
         or d.get("dry_friction_rule", "sampled") != settings.dry_friction_rule
         or d.get("trajectory", "spline") != case.family_spec(settings)
-        or not _same_losses(d, case, settings)
         or d.get("min_clearance_m", 0.0) != settings.min_clearance_m
         or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
         or not math.isclose(d["speed"], case.speed)
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)
+        or not _same_losses(d, case, settings)  # last: the dearest check
     )
 
 

@@ -95,8 +95,11 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
               flat_r1: Sequence[float] = DEFAULT_FLAT_R1,
               best_radii: tuple[float, float] | None = None,
               reference: tuple[float, float] = REFERENCE_RADII,
-              scales: Sequence[float] | None = None) -> list[Case]:
-    """The cases of one study, in table order; ``reference`` = the robot file's own radii."""
+              scales: Sequence[float] | None = None,
+              trajectory: str = "joint-spline") -> list[Case]:
+    """The cases of one study, in table order; ``reference`` = the robot file's own radii,
+    ``scales`` the regime study's factors, ``trajectory`` the settings' family (the families
+    study's cases of that family are the other studies' own)."""
     r1, r2 = reference
     if study == "speed":
         return [Case(v, "rolling", r1, r2, dry) for dry in (True, False) for v in speeds]
@@ -121,7 +124,7 @@ def cases_for(study: str, speeds: Sequence[float] = DEFAULT_SPEEDS,
     if study == "families":
         from .families import family_chains
 
-        return [c for chain in family_chains(speeds, radii, reference, "joint-spline")
+        return [c for chain in family_chains(speeds, radii, reference, trajectory)
                 for c in chain]
     if study == "radii-map":
         from .radii_map import radii_map_cases

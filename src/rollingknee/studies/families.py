@@ -22,7 +22,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .cases import RADII_SPEED, Case
-from .report import feasible_row, finish_figure, label_axes, pyplot
+from .report import criterion_of as _c
+from .report import feasible_row, finish_figure, gain_percent, label_axes, pyplot
 from .table import StudyRow
 
 __all__ = ["BEZIER_CHAIN", "FAMILY_SPEEDS", "SPLINE_CHAIN", "family_chains", "report_families"]
@@ -50,11 +51,6 @@ def family_chains(speeds: Sequence[float], radii: Sequence[float],
             chains.append([Case(RADII_SPEED, "rolling", a, b, trajectory=spell(f))
                            for f in SPLINE_CHAIN])
     return chains
-
-
-def _c(r: StudyRow) -> float:
-    assert r.criterion is not None
-    return float(r.criterion)
 
 
 def _chain_name(r: StudyRow) -> str:
@@ -164,8 +160,8 @@ def _knee_lines(chains) -> list[str]:
                 continue
             (r0, h0), (r1, h1) = first[0], first[-1]
             out.append(f"{v:g} m/s, {name} chain: the circles save "
-                       f"{100 * (_c(h0) - _c(r0)) / _c(h0):.1f} % over the hinge in "
-                       f"`{r0.trajectory}` and {100 * (_c(h1) - _c(r1)) / _c(h1):.1f} % in "
+                       f"{gain_percent(r0, h0):.1f} % over the hinge in "
+                       f"`{r0.trajectory}` and {gain_percent(r1, h1):.1f} % in "
                        f"`{r1.trajectory}`.")
     return out
 

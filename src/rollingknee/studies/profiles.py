@@ -28,7 +28,8 @@ import numpy as np
 from ..knee import CircularRolling, ProfiledKnee, Revolute
 from ..knee.curves import Circle, Line
 from .cases import RADII_SPEED, Case
-from .report import feasible_row, finish_figure, label_axes, pyplot
+from .report import feasible_row, finish_figure, label_axes, pyplot, radii_ratio
+from .report import gain_percent as _gain
 from .table import StudyRow
 
 __all__ = ["CONDYLE", "ELLIPSE_FEMUR", "FLAT_R2", "PROFILE_SPEEDS", "SLIDES", "TWO_ELLIPSES",
@@ -61,7 +62,7 @@ def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
         at.append(Case(v0, "rolling", *best_radii))
         circles.append((best_radii[0], best_radii[1]))
     # the hinge behind a stage of the circles' ratio ρ = r1/(r1 + r2): their transmission alone
-    at += [Case(v0, f"revolute:n={a / (a + b)!r}", 0.0, 0.0) for a, b in circles]
+    at += [Case(v0, f"revolute:n={radii_ratio(a, b)!r}", 0.0, 0.0) for a, b in circles]
     at += [Case(v0, f"flat:r2={r!r}", 0.0, r) for r in sorted({*FLAT_R2, r2})]
     at += [Case(v0, k, 0.0, 0.0) for k in (CONDYLE, ELLIPSE_FEMUR, TWO_ELLIPSES)]
     at += [Case(v0, _circles(r1, r2, k), r1, r2) for k in SLIDES]
@@ -69,12 +70,6 @@ def profile_cases(speeds: Sequence[float] = PROFILE_SPEEDS,
         ("revolute", 0.0, 0.0), ("rolling", r1, r2), (f"flat:r2={r2!r}", 0.0, r2),
         (CONDYLE, 0.0, 0.0), (TWO_ELLIPSES, 0.0, 0.0))]
     return list(dict.fromkeys(at + across))
-
-
-def _gain(r: StudyRow, base: StudyRow | None) -> float | None:
-    if not (feasible_row(r) and feasible_row(base)):
-        return None
-    return 100.0 * (base.criterion - r.criterion) / base.criterion  # type: ignore[union-attr,operator]
 
 
 def _pct(x: float | None) -> str:

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from .cases import Case
-from .report import feasible_row, finish_figure, label_axes, pyplot
+from .report import criterion_of as _c
+from .report import feasible_row, finish_figure, label_axes, pyplot, radii_ratio
 from .table import StudyRow
 
 __all__ = ["MAP_SIZE", "MAP_SPEEDS", "dense_radii", "radii_map_cases", "report_radii_map",
@@ -53,11 +54,6 @@ def uncertainty(r: StudyRow) -> float | None:
     if (r.starts_agreeing or 0) >= 2 or r.start_spread is None:
         return _AGREE * r.criterion
     return max(r.start_spread, _AGREE * r.criterion)
-
-
-def _c(r: StudyRow) -> float:
-    assert r.criterion is not None
-    return float(r.criterion)
 
 
 def _ties(cells: Sequence[StudyRow]) -> tuple[StudyRow, list[StudyRow]]:
@@ -133,7 +129,7 @@ def report_radii_map(rows: Sequence[StudyRow], out: Path) -> tuple[list[str], li
                     f"{uncertainty(best):.3f} | {len(tied)} | {len(ok)} | "
                     f"{max(_c(r) for r in ok):.3f} | {lone} | "
                     f"{unverified} |")
-        rho = [r.r1 / (r.r1 + r.r2) for r in tied]
+        rho = [radii_ratio(r.r1, r.r2) for r in tied]
         lines.append(f"At {v:g} m/s the best cell is r1 = {best.r1:g} m, r2 = {best.r2:g} m "
                      f"({_c(best):.3f} ± {uncertainty(best):.3f} J/m); {len(tied) - 1} other "
                      f"cells are tied with it (ρ = r1/(r1+r2) of the tied cells "

@@ -27,7 +27,8 @@ import numpy as np
 
 from ..errors import ParameterError
 from .cases import RADII_SPEED, Case
-from .report import feasible_row, finish_figure, pyplot
+from .report import criterion_of as _c
+from .report import feasible_row, finish_figure, gain_percent, pyplot, radii_ratio
 from .table import StudyRow
 
 __all__ = ["REGIME_SCALES", "check_scales", "loss_balance_marks", "predicted_criterion",
@@ -61,13 +62,8 @@ def regime_cases(radii: Sequence[float], scales: Sequence[float] = REGIME_SCALES
     return out
 
 
-def _rho(r: StudyRow) -> float:
-    return r.r1 / (r.r1 + r.r2)
-
-
-def _c(r: StudyRow) -> float:
-    assert r.criterion is not None
-    return float(r.criterion)
+def _ratio(r: StudyRow) -> float:
+    return radii_ratio(r.r1, r.r2)
 
 
 def predicted_criterion(hinge: StudyRow, rho: float) -> float | None:
@@ -98,7 +94,7 @@ def _effect(hinge: StudyRow | None, circles: list[StudyRow]):
         return None
     assert hinge is not None
     best = min(circles, key=_c)
-    return best, 100 * (_c(hinge) - _c(best)) / _c(hinge)
+    return best, gain_percent(best, hinge)
 
 
 def _grid(cells, value) -> tuple[list[float], list[float], np.ndarray]:
@@ -119,7 +115,7 @@ def _map_figure(cells, out: Path, marks: dict[str, tuple[float, float]]) -> list
         ("gain of the best circles over the hinge [%]",
          lambda h, c: None if _effect(h, c) is None else _effect(h, c)[1], "RdBu"),
         ("ρ = r1/(r1+r2) of the best circles",
-         lambda h, c: None if _effect(h, c) is None else _rho(_effect(h, c)[0]), "viridis"),
+         lambda h, c: None if _effect(h, c) is None else _ratio(_effect(h, c)[0]), "viridis"),
     ]
     for ax, (title, value, cmap) in zip(axes, panels):
         cs, kj, g = _grid(cells, value)
@@ -153,10 +149,10 @@ def _check_figure(cells, out: Path) -> list[str]:
     x, y = [], []
     for h, circles in cells.values():
         for r in circles if feasible_row(h) else []:
-            p = predicted_criterion(h, _rho(r))
-            if p is not None:
+            p, gain = predicted_criterion(h, _ratio(r)), gain_percent(r, h)
+            if p is not None and gain is not None:
                 x.append(100 * (_c(h) - p) / _c(h))
-                y.append(100 * (_c(h) - _c(r)) / _c(h))
+                y.append(gain)
     ax.plot(x, y, "o", ms=3)
     lo, hi = min(x + y, default=0.0), max(x + y, default=1.0)
     ax.plot([lo, hi], [lo, hi], "k--", lw=0.8, label="optimized = predicted")
@@ -174,7 +170,7 @@ def _findings(cells, marks) -> list[str]:
     if not ok:
         return ["No cell has both a feasible hinge and feasible circles."]
     saving = [k for k, g in ok.items() if g[1] > 0]
-    larger_tibia = [k for k, g in ok.items() if _rho(g[0]) > 0.5 and g[1] > 0]
+    larger_tibia = [k for k, g in ok.items() if _ratio(g[0]) > 0.5 and g[1] > 0]
     out = [f"The best circles save energy over the hinge in {len(saving)} of {len(ok)} cells "
            f"(gains {min(g[1] for g in ok.values()):+.1f} % to "
            f"{max(g[1] for g in ok.values()):+.1f} %); a larger tibia radius than femur radius "
@@ -184,12 +180,12 @@ def _findings(cells, marks) -> list[str]:
         near = min(ok, key=lambda k: abs(math.log(k[0] / key[0])) + abs(math.log(k[1] / key[1])))
         best, gain = ok[near]
         out.append(f"Nearest cell to {label} (cs × {near[0]:g}, kJ × {near[1]:g}): best r1 = "
-                   f"{best.r1:g} m, r2 = {best.r2:g} m (ρ = {_rho(best):.2f}), "
+                   f"{best.r1:g} m, r2 = {best.r2:g} m (ρ = {_ratio(best):.2f}), "
                    f"{gain:+.1f} % over the hinge.")
     err = []
     for h, circles in cells.values():
         for r in circles:
-            p = predicted_criterion(h, _rho(r)) if feasible_row(h) else None
+            p = predicted_criterion(h, _ratio(r)) if feasible_row(h) else None
             if p is not None:
                 err.append(100 * (_c(r) - p) / p)
     if err:
@@ -225,7 +221,7 @@ def _travel_ratios(cells) -> list[float]:
         if feasible_row(h) and circles and h.knee_dry:
             best = min(circles, key=_c)
             if best.knee_dry is not None:
-                out.append(best.knee_dry / _rho(best) / h.knee_dry)
+                out.append(best.knee_dry / _ratio(best) / h.knee_dry)
     return out
 
 
@@ -236,12 +232,12 @@ def _best_ratio_agreement(cells) -> tuple[int, int, int]:
     for h, circles in cells.values():
         if not feasible_row(h) or not circles:
             continue
-        predicted = [(predicted_criterion(h, _rho(r)), r) for r in circles]
+        predicted = [(predicted_criterion(h, _ratio(r)), r) for r in circles]
         if any(p is None for p, _ in predicted):
             continue
         total += 1
-        guess = _rho(min(predicted, key=lambda x: x[0])[1])  # type: ignore[arg-type, return-value]
-        best = _rho(min(circles, key=_c))
+        guess = _ratio(min(predicted, key=lambda x: x[0])[1])  # type: ignore[arg-type, return-value]
+        best = _ratio(min(circles, key=_c))
         same += abs(guess - best) < 1e-9
         larger += guess > best + 1e-9
     return same, larger, total
@@ -288,7 +284,7 @@ def report_regime(rows: Sequence[StudyRow], out: Path,
         spread = max(_c(r) for r in circles) - _c(best)
         marks_ = ", ".join("yes" if r.optimal else "**no**" for r in (h, best))
         table.append(f"| {a:g} | {b:g} | {_c(h):.3f} | {best.r1:g} | {best.r2:g} | "
-                     f"{_rho(best):.2f} | {_c(best):.3f} | {gain:+.2f} | {spread:.3f} | "
+                     f"{_ratio(best):.2f} | {_c(best):.3f} | {gain:+.2f} | {spread:.3f} | "
                      f"{marks_} |")
     unverified = sum(1 for r in rows if not r.optimal)
     if unverified:

@@ -18,8 +18,8 @@ from ..knee import Revolute
 from .cases import PAPER_GAIN
 from .table import StudyRow
 
-__all__ = ["feasible_row", "finish_figure", "label_axes", "pyplot", "save_figure", "speed_gains",
-           "write_report"]
+__all__ = ["criterion_of", "feasible_row", "finish_figure", "gain_percent", "label_axes", "pyplot",
+           "radii_ratio", "save_figure", "speed_gains", "write_report"]
 
 
 
@@ -65,6 +65,26 @@ def label_axes(ax, xlabel: str, ylabel: str, title: str, **legend: Any) -> None:
 def feasible_row(r: StudyRow | None) -> bool:
     """A row with a feasible step and its criterion (an infeasible one is never an optimum)."""
     return r is not None and r.feasible and r.criterion is not None
+
+
+def criterion_of(r: StudyRow | None) -> float:
+    """The criterion [J/m] of a row known to be feasible (:func:`feasible_row`)."""
+    assert r is not None and r.criterion is not None
+    return float(r.criterion)
+
+
+def gain_percent(r: StudyRow | None, base: StudyRow | None) -> float | None:
+    """100 (C_base − C) / C_base [%]: what ``r`` saves against ``base`` (None unless both are
+    feasible)."""
+    if not (feasible_row(r) and feasible_row(base)):
+        return None
+    return 100 * (criterion_of(base) - criterion_of(r)) / criterion_of(base)
+
+
+def radii_ratio(r1: float, r2: float) -> float:
+    """ρ = r1 / (r1 + r2): the circles' transmission (:attr:`CircularRolling.ratio
+    <rollingknee.knee.CircularRolling.ratio>`) from a row's radii, without parsing its knee."""
+    return r1 / (r1 + r2)
 
 
 def _table_md(rows: Sequence[StudyRow]) -> str:
@@ -373,9 +393,8 @@ def _report_knee(rows, out: Path) -> tuple[list[str], list[str]]:
         xs, ys = [], []
         for r in sorted(rs, key=lambda r: r["speed"]):
             base = rev.get(r["speed"])
-            gain = None
-            if base and feasible_row(base) and feasible_row(r):
-                gain = 100 * (base["criterion"] - r["criterion"]) / base["criterion"]
+            gain = gain_percent(r, base)
+            if gain is not None:
                 xs.append(r["speed"])
                 ys.append(gain)
             text.append(

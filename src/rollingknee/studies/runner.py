@@ -12,6 +12,7 @@ the number of workers.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -155,9 +156,10 @@ def run_warm_case(case: Case, previous: Case, settings: StudySettings,
                          initial=initial)
     if warm.interrupted:
         raise KeyboardInterrupt
-    cold_doc = gait_to_dict(cold)
-    better = _better(warm.feasible, warm.evaluation.criterion, cold_doc)
-    doc = gait_to_dict(warm) if better else cold_doc
+    c = cold.evaluation.criterion
+    cold_summary = {"feasible": cold.feasible, "criterion": c if math.isfinite(c) else None}
+    doc = gait_to_dict(warm if _better(warm.feasible, warm.evaluation.criterion, cold_summary)
+                       else cold)  # the file of the better one only
     doc["optimizer"] = {
         **doc["optimizer"], "starts": settings.starts, "warm_starts": [previous.key],
         "evaluations": cold.evaluations + warm.evaluations,
@@ -298,15 +300,15 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     for name in order:
         best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
                 else None)
-        cases = cases_for(name, speeds, radii, flat_r1, best_radii=best, reference=reference,
-                          scales=scales)
-        if name == "radii":
-            cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1, c.r2)
-                     for c in cases]
         if name == "families":  # continuation along nested families, level by level
             rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
                               settings, out, workers, scheduler, progress)
         else:
+            cases = cases_for(name, speeds, radii, flat_r1, best_radii=best,
+                              reference=reference, scales=scales)
+            if name == "radii":
+                cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1,
+                              c.r2) for c in cases]
             rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
                              progress=progress, study=name)
         results[name] = rows

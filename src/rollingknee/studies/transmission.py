@@ -25,7 +25,15 @@ import numpy as np
 
 from ..knee import CircularRolling, Revolute
 from .cases import DEFAULT_SPEEDS, RADII_SPEED, Case
-from .report import feasible_row, finish_figure, label_axes, pyplot
+from .report import criterion_of as _c
+from .report import (
+    feasible_row,
+    finish_figure,
+    gain_percent,
+    label_axes,
+    pyplot,
+)
+from .report import radii_ratio as _rho
 from .table import StudyRow
 
 __all__ = ["STAGE_RATIOS", "TRANSMISSION_SPEEDS", "report_transmission",
@@ -34,10 +42,6 @@ __all__ = ["STAGE_RATIOS", "TRANSMISSION_SPEEDS", "report_transmission",
 TRANSMISSION_SPEEDS = DEFAULT_SPEEDS
 #: Stage ratios n of the hinge scanned at 0.5 m/s (1: the plain hinge).
 STAGE_RATIOS = (0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.25)
-
-
-def _rho(r1: float, r2: float) -> float:
-    return r1 / (r1 + r2)
 
 
 def _stage(n: float, speed: float) -> Case:
@@ -57,12 +61,6 @@ def transmission_cases(speeds: Sequence[float], radii: Sequence[float],
         out += [Case(v, "revolute", 0.0, 0.0), Case(v, "rolling", r1, r2),
                 _stage(_rho(r1, r2), v)]
     return list(dict.fromkeys(out))
-
-
-def _c(r: StudyRow | None) -> float:
-    """The criterion of a row known to be feasible [J/m]."""
-    assert r is not None and r.criterion is not None
-    return float(r.criterion)
 
 
 def _stage_n(r: StudyRow) -> float | None:
@@ -221,7 +219,7 @@ def _speed_figure(hinge, stage, circles, out: Path) -> list[str]:
                         (f"hinge behind a stage n = ρ = {_rho(r1, r2):.3f}",
                          lambda c: _stage_for(stage, c))):
         pairs = [(c.speed, hinge.get(c.speed), pick(c)) for c in ref]
-        pts = [(v, 100 * (_c(h) - _c(r)) / _c(h)) for v, h, r in pairs
+        pts = [(v, gain_percent(r, h)) for v, h, r in pairs
                if feasible_row(h) and feasible_row(r)]
         ax.plot([v for v, _ in pts], [g for _, g in pts], "o-", label=label)
     ax.axhline(0, color="k", lw=0.8)

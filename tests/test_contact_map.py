@@ -188,25 +188,26 @@ def test_slip_velocity_is_one_minus_kappa_of_the_contact_speed(femur, tibia, sli
                          + [("ellipse", "arcs", "k0.4"), ("points", "points", "table"),
                             ("arcs", "line", "slide")])
 def test_contact_conditions_hold_without_overlap(femur, tibia, slide):
-    """The two contact points coincide, the tangents are parallel and the outward normals
-    opposite; near the contact the femur lies on its side of the common tangent and the tibia
-    on the other (convex bodies touching, not overlapping)."""
+    """The tangents at the contact are parallel and the outward normals opposite; the whole
+    femur profile lies on its side of the common tangent and the whole tibia profile on the
+    other (convex bodies touching, nowhere overlapping).  (That the two contact points coincide
+    is the pose's definition, not checked here.)"""
     cmap = contact(femur, tibia, slide)
     f, t = cmap.femur, cmap.tibia
+    whole_f = np.linspace(*np.clip(f.s_range, -0.3, 0.3), 401)  # a line's range is unbounded
+    whole_t = np.linspace(*np.clip(t.s_range, -0.3, 0.3), 401)
     for phi in np.linspace(-0.2, 2.6, 15):
         s_f, s_t = cmap.arc_lengths(phi)
         theta = cmap.pose(phi)[2]
         k = cmap.contact_point(phi)
-        np.testing.assert_allclose(tibia_point_in_femur(cmap, phi, t.point(s_t, "tibia")), k,
-                                   atol=1e-13)
         np.testing.assert_allclose(rotate(t.tangent(s_t, "tibia"), theta), f.tangent(s_f),
                                    atol=1e-11)
         np.testing.assert_allclose(rotate(t.normal(s_t, "tibia"), theta), -f.normal(s_f),
                                    atol=1e-11)
         n = f.normal(s_f)
         d = np.concatenate([-np.geomspace(1e-2, 1e-5, 12), np.geomspace(1e-5, 1e-2, 12)])
-        sf = np.clip(s_f + d, *(np.clip(f.s_range, -1, 1)))
-        st = np.clip(s_t + d, *(np.clip(t.s_range, -1, 1)))
+        sf = np.concatenate([np.clip(s_f + d, *(np.clip(f.s_range, -1, 1))), whole_f])
+        st = np.concatenate([np.clip(s_t + d, *(np.clip(t.s_range, -1, 1))), whole_t])
         femur_side = (f.point(sf) - k) @ n
         tibia_side = (tibia_point_in_femur(cmap, phi, t.point(st, "tibia")) - k) @ n
         assert np.all(femur_side <= 1e-13) and np.all(tibia_side >= -1e-13)

@@ -3,11 +3,13 @@
 Two formulations agree: the geared hinge (its motor angle θ = n φ: a zero-length rod and a
 mimic stage joint turning (1/n − 1) θ) and the plain hinge moving the same way give the same
 ground reaction, impact and constraints, the knee torque divided by n and every other torque
-equal; its criterion is eq. 15 of the plain hinge's torques and speeds so transformed; its exact
-derivatives match central differences.
+equal; its criterion is the plain hinge's with knee actuators of kJ/n², n cs and n² fv (the
+losses through the stage); its exact derivatives match central differences.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -38,11 +40,15 @@ def test_spelling_and_files():
         parse_knee("revolute", slide=0.5)
 
 
-def test_geared_hinge_is_the_hinge_with_a_transmission(revolute, geared, rng):
+def test_geared_hinge_is_the_hinge_with_a_transmission(params, revolute, geared, rng):
     assert not geared.coupled and geared.model.nv == 9  # the mimic model: exact derivatives
     plain, stage = GaitProblem(revolute, 0.5), GaitProblem(geared, 0.5)
     p0 = plain.initial_parameters()
-    kj, cs, fv = plain.loss_coefficients
+    k = params.knee
+    stage_losses = dataclasses.replace(params, knee=dataclasses.replace(
+        k, kj_W_per_Nm2=k.kj_W_per_Nm2 / N**2, cs_Nm=k.cs_Nm * N,
+        fv_Nms_per_rad=k.fv_Nms_per_rad * N**2))
+    through_stage = GaitProblem(Biped.from_params(stage_losses, rolling=False), 0.5)
     checked = 0
     for k in range(4):
         p = p0 + (0 if k == 0 else 0.1) * plain.parameter_scales() * rng.uniform(-1, 1, p0.size)
@@ -63,13 +69,9 @@ def test_geared_hinge_is_the_hinge_with_a_transmission(revolute, geared, rng):
         rates = a.theta_dot.copy()
         rates[:, [1, 4]] *= N
         np.testing.assert_allclose(b.theta_dot, rates, atol=1e-9)
-        # eq. 15 of the plain hinge's motion through the stage: Γ/n, n φ̇, n × its variation
-        power = (expected**2) @ kj + (rates**2) @ fv
-        tv = a.total_variation.copy()
-        tv[[1, 4]] *= N
-        c = 2 / a.step_length_m * (float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(a.t)))
-                                   + float(cs @ tv))
-        assert b.criterion == pytest.approx(c, rel=1e-9)
+        # a second formulation of the losses through the stage (Γ/n, n φ̇): the plain hinge
+        # moving the same way with knee actuators of kJ/n², n cs and n² fv
+        assert b.criterion == pytest.approx(through_stage.evaluate(p).criterion, rel=1e-9)
     assert checked >= 2
 
 

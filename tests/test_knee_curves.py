@@ -193,15 +193,19 @@ def test_registry_lists_every_kind():
     assert CURVE_KINDS["ellipse"][1] == ("a", "b", "angle")
 
 
-@pytest.mark.parametrize("spec", ["hexagon", "circle", "circle:r=x", "circle:q=0.05",
-                                  "ellipse:a=0.06", "circle:r=nan", "ellipse:a=0.06,b"])
-def test_bad_curve_spec_is_one_line_naming_the_kinds(spec):
+KINDS_LISTED = "circle:r=R, line[:half_length=R], ellipse:a=R,b=R[,angle=R]"
+
+
+@pytest.mark.parametrize("spec, expected", [
+    ("hexagon", KINDS_LISTED), ("circle", "circle with r given"), ("circle:r=x", KINDS_LISTED),
+    ("circle:q=0.05", KINDS_LISTED), ("ellipse:a=0.06", "ellipse with b given"),
+    ("circle:r=nan", KINDS_LISTED), ("ellipse:a=0.06,b", KINDS_LISTED)])
+def test_bad_curve_spec_is_one_line_naming_the_kinds(spec, expected):
     with pytest.raises(ParameterError) as err:
         parse_curve(spec, field="--femur")
     text = str(err.value)
     assert "\n" not in text and "--femur" in text
-    assert "circle:r=R, line[:half_length=R], ellipse:a=R,b=R[,angle=R]" in text or (
-        "with" in text)
+    assert expected in text
 
 
 def test_bad_value_of_a_known_kind_names_the_curve_field():

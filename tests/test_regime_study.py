@@ -31,18 +31,22 @@ def test_loss_scales_scale_cs_and_kj_only(params):
 
 
 def test_a_gaits_criterion_is_linear_in_the_factors(params):
-    """Same motion, other actuators: C = b J + a D + V from the parts at factors (1, 1)."""
-    base = GaitProblem(Biped.from_params(params), 0.5)
-    p = base.initial_parameters()
-    ev = base.evaluate(p)
-    d, t = ev.step_length_m, ev.t
-    kj, cs, _ = base.loss_coefficients
-    joule = ev.torque**2 @ kj
-    J = 2 / d * float(np.sum(0.5 * np.diff(t) * (joule[1:] + joule[:-1])))
-    D = 2 / d * float(cs @ ev.total_variation)
-    V = ev.criterion - J - D
-    scaled = GaitProblem(Biped.from_params(params.with_loss_scales(0.2, 5.0)), 0.5)
-    assert scaled.evaluate(p).criterion == pytest.approx(5.0 * J + 0.2 * D + V, rel=1e-12)
+    """Same motion, other actuators: eq. 15 is linear in cs and kJ, so the criterion at any
+    factors follows from three others' (J and D measured as the changes at factor 2), and the
+    motion itself (the torques) does not depend on them."""
+    p = GaitProblem(Biped.from_params(params), 0.5).initial_parameters()
+
+    def at(dry: float, joule: float):
+        return GaitProblem(Biped.from_params(params.with_loss_scales(dry, joule)),
+                           0.5).evaluate(p)
+
+    base = at(1.0, 1.0)
+    J = at(1.0, 2.0).criterion - base.criterion  # the Joule term at factor 1
+    D = at(2.0, 1.0).criterion - base.criterion  # the dry-friction term
+    scaled = at(0.2, 5.0)
+    assert scaled.criterion == pytest.approx(base.criterion + 4.0 * J - 0.8 * D, rel=1e-12)
+    np.testing.assert_array_equal(scaled.torque, base.torque)
+    assert J > 0 and D > 0
 
 
 def test_cases_and_their_sharing():

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
+from rollingknee.dynamics.impact import swap_legs
 from rollingknee.errors import ParameterError
 from rollingknee.gait import (
     BezierStep,
@@ -159,17 +160,21 @@ def test_degree_elevation_is_the_same_polynomial(rng):
 
 
 def test_bezier_ends_close_the_cycle(rolling):
-    """The step starts at the impact's post-state and ends at the parameters' pre-impact one."""
+    """Cyclic by construction: the step ends in the impact's pre-state with the parameters'
+    pre-impact rates, and starts in the impact's post-state with the legs swapped (the next
+    step's start), through the polynomial itself."""
     fam = BezierStep(5)
     pr = problem_of(rolling, fam)
     p = pr.initial_parameters()
-    m = fam.motion(pr, p, np.array([0.0, 1.0]))
-    two = JointSplineStep()
-    theta_0, omega_0, _, theta_f, omega_f, _ = two.knots(pr, np.r_[p[:4], np.zeros(6), p[4:10],
-                                                                    0.5])
-    np.testing.assert_allclose(m.theta, [theta_0, theta_f], atol=1e-12)
-    np.testing.assert_allclose(m.theta_dot, [omega_0, omega_f], atol=1e-10)
-    np.testing.assert_allclose(p[4:10], omega_f)
+    ev = pr.evaluate(p)
+    assert ev.ok
+    idx, imp = pr.actuated_index, ev.impact
+    np.testing.assert_allclose(ev.theta[-1], imp.q[idx], atol=1e-12)
+    np.testing.assert_allclose(ev.theta_dot[-1], imp.v_minus[idx], atol=1e-10)
+    np.testing.assert_allclose(ev.theta_dot[-1], p[4:10], atol=1e-10)  # the rates' meaning
+    q0, v0 = swap_legs(imp.q, imp.v_plus, ev.step_length_m)
+    np.testing.assert_allclose(ev.theta[0], q0[idx], atol=1e-12)
+    np.testing.assert_allclose(ev.theta_dot[0], v0[idx], atol=1e-10)
 
 
 def test_bezier_embedding_and_fit_are_exact_within_the_family(rolling):

@@ -24,7 +24,7 @@ from rollingknee.robot.urdf import COLORS
 from rollingknee.viz import GaitViewer, decode_static_html
 from rollingknee.viz.meshcat import PROFILE_WIDTH_M, profile_mesh
 from rollingknee.viz.plots import FIGURES, fig_stick_diagram, stick_points
-from rollingknee.viz.profiles import knee_drawing, knee_flexion
+from rollingknee.viz.profiles import knee_drawing
 
 ELLIPSES = "profile:femur=ellipse:a=0.06,b=0.04;tibia=ellipse:a=0.1,b=0.06"
 KNEES = [ELLIPSES, "flat:r2=0.05",
@@ -103,6 +103,7 @@ def _act_inv(M: pin.SE3, xz: np.ndarray, dz: float = 0.0) -> np.ndarray:
 @pytest.mark.parametrize("spec", KNEES)
 def test_surfaces_sample_the_swept_curves(spec, bipeds):
     knee = bipeds[spec].knee
+    checked_breakpoints: list[float] = []
     femur, tibia = knee.surfaces()
     contact = bipeds[spec].leg.contact
     swept = contact.arc_lengths(np.linspace(*PHI_RANGE_RAD, 281))
@@ -116,15 +117,22 @@ def test_surfaces_sample_the_swept_curves(spec, bipeds):
         np.testing.assert_array_equal(np.array(surface.polyline_m), curve.point(arc, body))
         lo, hi = swept[:, i].min(), swept[:, i].max()
         s_min, s_max = curve.s_range
-        margin = max(KneeSurface.MARGIN * (hi - lo), KneeSurface.MIN_MARGIN_M)
-        assert arc[0] == pytest.approx(max(lo - margin, s_min), abs=1e-12)
-        assert arc[-1] == pytest.approx(min(hi + margin, s_max), abs=1e-12)
-        assert set(curve.breakpoints) & set(np.linspace(lo, hi, 50)) <= set(arc)
+        # what the drawing guarantees: the whole swept arc, within the curve, with a visible
+        # margin (1 cm or to the curve's end) beyond each end of it
+        assert s_min - 1e-12 <= arc[0] <= lo and hi <= arc[-1] <= s_max + 1e-12
+        assert lo - arc[0] >= min(0.01, lo - s_min) - 1e-12
+        assert arc[-1] - hi >= min(0.01, s_max - hi) - 1e-12
+        # every breakpoint of the curve inside the drawn arc is one of its vertices
+        inside = [b for b in curve.breakpoints if arc[0] < b < arc[-1]]
+        assert all(np.any(arc == b) for b in inside), inside
+        checked_breakpoints.extend(inside)
         # a vertex at any swept arc length: the drawing passes through the contact point
         s = float(swept[137, i])
         pts = surface.points([s])
         assert len(pts) == len(np.union1d(arc, s)) >= len(arc)
         assert np.min(np.abs(pts - curve.point(s, body)).sum(axis=1)) == 0.0
+    if "arcs" in spec:  # the condyle's breakpoint lies inside its drawn arc: checked above
+        assert checked_breakpoints
 
 
 def test_circles_and_hinge_keep_their_surfaces():
@@ -149,32 +157,41 @@ def test_bad_surfaces(kwargs):
 
 
 # -- placed in the world ---------------------------------------------------------------------
+def _pinocchio_flexion(M, side: str) -> float:
+    """The knee flexion φ [rad] from Pinocchio's frames: the tibia's turn from the femur's
+    about +y (independent of the package's kinematics)."""
+    rel = M[f"{side}_femur"].rotation.T @ M[f"{side}_tibia"].rotation
+    return math.atan2(rel[0, 2], rel[0, 0])
+
+
+def _placed_profiles(biped, M, side: str, phi: float) -> dict[str, np.ndarray]:
+    """Each body's drawn curve (its sampled arc plus the contact's arc length at φ) placed by
+    Pinocchio's frame of that body [m]."""
+    femur, tibia = biped.knee.surfaces()
+    s_f, s_t = biped.leg.contact.arc_lengths(phi)
+    l2 = biped.params.thigh_length_m
+    return {"femur": _act(M[f"{side}_femur"],
+                          femur.curve.point(np.union1d(femur.arc_m, s_f)), -l2),
+            "tibia": _act(M[f"{side}_tibia"],
+                          tibia.curve.point(np.union1d(tibia.arc_m, s_t), "tibia"))}
+
+
 @pytest.mark.parametrize("spec", KNEES)
 def test_drawn_profiles_lie_on_the_curves_and_touch_at_the_contact(spec, bipeds, rng):
     """At several configurations: each drawn point is its curve's point placed by Pinocchio's
     frame (1e-12 m); the femur and tibia drawings share the contact point, which is the femur's
     contact point and the tibia's, placed by each body's frame (1e-9 m)."""
     biped = bipeds[spec]
-    knee, contact = biped.knee, biped.leg.contact
+    contact = biped.leg.contact
     l2 = biped.params.thigh_length_m
-    femur, tibia = knee.surfaces()
     for q in _configurations(biped, rng):
         M = _frame_placements(biped, q)
         for side in SIDES:
             d = knee_drawing(biped, q, side)
-            phi = float(knee_flexion(biped, q, side))
-            assert d.phi == phi
-            s_f, s_t = contact.arc_lengths(phi)
-            fem = _act(M[f"{side}_femur"], femur.curve.point(np.union1d(femur.arc_m, s_f)),
-                       -l2)
-            tib = _act(M[f"{side}_tibia"],
-                       tibia.curve.point(np.union1d(tibia.arc_m, s_t), "tibia"))
-            np.testing.assert_allclose(d.profiles["femur"], fem, rtol=0, atol=1e-12)
-            np.testing.assert_allclose(d.profiles["tibia"], tib, rtol=0, atol=1e-12)
-            # back in each body's end frame, the drawn points are on its curve
-            local = _act_inv(M[f"{side}_femur"], d.profiles["femur"], -l2)
-            np.testing.assert_allclose(local, femur.curve.point(
-                np.union1d(femur.arc_m, s_f)), rtol=0, atol=1e-12)
+            phi = _pinocchio_flexion(M, side)
+            assert d.phi == pytest.approx(phi, abs=1e-12)
+            for body, placed in _placed_profiles(biped, M, side, phi).items():
+                np.testing.assert_allclose(d.profiles[body], placed, rtol=0, atol=1e-12)
             k = _act(M[f"{side}_femur"], contact.contact_point(phi)[None], -l2)[0]
             k_t = _act(M[f"{side}_tibia"], contact.tibia_contact_point(phi)[None])[0]
             assert np.linalg.norm(k - k_t) < 1e-9
@@ -222,9 +239,10 @@ def test_stick_points_of_a_profiled_gait(gait):
         q = gait.samples["q"][r]
         M = _frame_placements(biped, q)
         for side in SIDES:
-            d = knee_drawing(biped, q, side)
-            for body in ("femur", "tibia"):
-                np.testing.assert_array_equal(f[f"{side}_{body}_profile"], d.profiles[body])
+            for body, placed in _placed_profiles(biped, M, side,
+                                                 _pinocchio_flexion(M, side)).items():
+                np.testing.assert_allclose(f[f"{side}_{body}_profile"], placed, rtol=0,
+                                           atol=1e-12)
             assert np.linalg.norm(f[f"{side}_K"] - f[f"{side}_K_tibia"]) < 1e-9
             assert np.linalg.norm(f[f"{side}_E2"] - f[f"{side}_hip"]) == pytest.approx(l2)
             np.testing.assert_allclose(f[f"{side}_E1"], M[f"{side}_tibia"].translation[[0, 2]],

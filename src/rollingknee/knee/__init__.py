@@ -33,8 +33,9 @@ from .profile import (
     KneeProfile,
     KneeSurface,
     LegGeometry,
+    check_ratio,
 )
-from .profiled import RATIO_RANGE, ProfiledKnee, slide_law
+from .profiled import ProfiledKnee, slide_law
 from .revolute import Revolute
 
 __all__ = [
@@ -85,7 +86,7 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
     ellipse.a_m``, ...) and its valid range.
     """
     slide = None if slide is None else slide_law(slide, "--slide")
-    ratio = _option("--knee-ratio", ratio, RATIO_RANGE, "a transmission ratio n")
+    ratio = None if ratio is None else check_ratio("--knee-ratio", ratio)
     text = str(spec).strip()
     kind, _, rest = text.partition(":")
     kind = _LEGACY.get(kind, kind)
@@ -101,8 +102,8 @@ def parse_knee(spec: str, default_radii: tuple[float, float] | None = None,
                                      f"curve does not compute: {exc})") from None
     if kind == Revolute.kind:
         return _hinge(rest, spec, slide, ratio)
-    knee = _circle_or_hinge(kind, rest, spec, default_radii)
-    if (slide is None and ratio is None) or not isinstance(knee, CircularRolling):
+    knee = _circle(rest, spec, default_radii)
+    if slide is None and ratio is None:
         return knee
     return ProfiledKnee.circles(knee.r1_m, knee.r2_m, 1.0 if slide is None else slide, ratio)
 
@@ -152,8 +153,7 @@ def _profiled(kind: str, rest: str, spec: str, slide: Any,
         if "slide" in parts:
             options["slide"] = slide_law(parts["slide"], "--knee slide")
         if "ratio" in parts:
-            options["ratio_n"] = _option("--knee ratio", _float(parts["ratio"]), RATIO_RANGE,
-                                         "a transmission ratio n")
+            options["ratio_n"] = check_ratio("--knee ratio", _float(parts["ratio"]))
     else:
         femur, tibia = _curve(spec, "femur"), Line()
     return ProfiledKnee(femur, tibia, **options)  # type: ignore[arg-type]
@@ -164,18 +164,6 @@ def _float(text: str) -> float:
         return float(text)
     except ValueError:
         return math.nan
-
-
-def _option(name: str, value: float | None, valid: tuple[float, float],
-            what: str) -> float | None:
-    """``value`` (None: not given) checked inside ``valid``, else ParameterError ``name``."""
-    if value is None:
-        return None
-    lo, hi = valid
-    ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-    if not (ok and lo <= value <= hi):
-        raise ParameterError(name, value, f"{what} in [{lo:g}, {hi:g}]")
-    return float(value)
 
 
 def _curve(spec: str, body: str) -> ProfileCurve:
@@ -189,16 +177,14 @@ def _curve(spec: str, body: str) -> ProfileCurve:
         raise ParameterError(f"--knee {body} {exc.field}", exc.value, exc.valid) from None
 
 
-def _circle_or_hinge(kind: str, rest: str, spec: str,
-                     default_radii: tuple[float, float] | None) -> KneeProfile:
-    cls, names = KNEE_KINDS[kind]
+def _circle(rest: str, spec: str, default_radii: tuple[float, float] | None) -> CircularRolling:
+    """The two circles of ``circle[:r1=R,r2=R]`` (without radii: ``default_radii``)."""
+    kind = CircularRolling.kind
+    names = KNEE_KINDS[kind][1]
     values: dict[str, float] = {}
     for item in filter(None, (s.strip() for s in rest.split(","))):
         key, eq, val = item.partition("=")
-        try:
-            x = float(val)
-        except ValueError:
-            x = math.nan
+        x = _float(val)
         if not eq or key not in names or not math.isfinite(x):
             raise ParameterError("--knee", spec, f"one of {kinds_text()} (R in metres)")
         values[key] = x
@@ -207,7 +193,7 @@ def _circle_or_hinge(kind: str, rest: str, spec: str,
     missing = [n for n in names if n not in values]
     if missing:
         raise ParameterError("--knee", spec, f"{kind} with {', '.join(missing)} given")
-    return cls(**{f"{k}_m": v for k, v in values.items()})
+    return CircularRolling(**{f"{k}_m": v for k, v in values.items()})
 
 
 def knee_from_dict(data: dict[str, Any]) -> KneeProfile:

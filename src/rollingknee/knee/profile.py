@@ -25,15 +25,26 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import UnreachableError
+from ..errors import ParameterError, UnreachableError
 
 __all__ = [
-    "KNEE_JOINT_AXES", "MAX_KNEE_FLEXION_RAD", "KneeJoint", "KneeProfile", "KneeSurface",
-    "LegGeometry",
+    "KNEE_JOINT_AXES", "MAX_KNEE_FLEXION_RAD", "RATIO_RANGE", "KneeJoint", "KneeProfile",
+    "KneeSurface", "LegGeometry", "check_ratio",
 ]
 
 #: Upper bound of the total knee flexion φ = q_femur − q_tibia searched by the IGM [rad] (143°).
 MAX_KNEE_FLEXION_RAD = 2.5
+#: The transmission ratios n = dθ/dφ a knee accepts (a geared hinge's, a profiled knee's).
+RATIO_RANGE = (0.05, 20.0)
+
+
+def check_ratio(field_name: str, n: Any) -> float:
+    """A transmission ratio n in :data:`RATIO_RANGE`, as a float; else a ParameterError naming
+    ``field_name``."""
+    lo, hi = RATIO_RANGE
+    if isinstance(n, bool) or not isinstance(n, (int, float)) or not lo <= n <= hi:
+        raise ParameterError(field_name, n, f"a transmission ratio n in [{lo:g}, {hi:g}]")
+    return float(n)
 
 
 @dataclass(frozen=True)

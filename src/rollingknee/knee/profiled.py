@@ -30,15 +30,21 @@ import numpy as np
 from ..errors import InvalidStepError, ParameterError
 from .contact_map import PHI_RANGE_RAD, ContactMap, RollSlide
 from .curves import Circle, Line, Points, ProfileCurve, parse_curve
-from .profile import MAX_KNEE_FLEXION_RAD, KneeJoint, KneeProfile, KneeSurface, LegGeometry
+from .profile import (
+    MAX_KNEE_FLEXION_RAD,
+    RATIO_RANGE,
+    KneeJoint,
+    KneeProfile,
+    KneeSurface,
+    LegGeometry,
+    check_ratio,
+)
 
 __all__ = ["RATIO_RANGE", "SLIDE_RANGE", "PoseMap", "ProfiledKnee", "offsets", "slide_law"]
 
 #: The roll–slide ratios κ a profiled knee takes (1: rolling without slip, 0: sliding on one
 #: point of the tibia).
 SLIDE_RANGE = (0.0, 1.0)
-#: The transmission ratios n = dθ/dφ a profiled knee accepts.
-RATIO_RANGE = (0.05, 20.0)
 
 
 @dataclass(frozen=True)
@@ -65,12 +71,7 @@ class ProfiledKnee(KneeProfile):
                 raise ParameterError(f"knee.{name}", getattr(self, name), "a profile curve")
         object.__setattr__(self, "slide", slide_law(self.slide, "knee.slide"))
         if self.ratio_n is not None:
-            n = self.ratio_n
-            lo, hi = RATIO_RANGE
-            if not (isinstance(n, (int, float)) and not isinstance(n, bool) and lo <= n <= hi):
-                raise ParameterError("knee.ratio_n", n, f"a transmission ratio n in [{lo:g}, "
-                                     f"{hi:g}]")
-            object.__setattr__(self, "ratio_n", float(n))
+            object.__setattr__(self, "ratio_n", check_ratio("knee.ratio_n", self.ratio_n))
         kf, kt = float(self.femur.curvature(0.0)), float(self.tibia.curvature(0.0))
         if not kf > 0.0:
             raise ParameterError("knee", self.spec, "a femur profile curved at the straight knee "

@@ -12,17 +12,15 @@ hinge's geometry.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
-from ..errors import ParameterError
-from .profile import KneeJoint, KneeProfile, KneeSurface, LegGeometry
+from .profile import RATIO_RANGE, KneeJoint, KneeProfile, KneeSurface, LegGeometry, check_ratio
 
 __all__ = ["GEAR_RANGE", "Revolute"]
 
 #: The transmission ratios n = dθ/dφ a geared hinge accepts (as a profiled knee's).
-GEAR_RANGE = (0.05, 20.0)
+GEAR_RANGE = RATIO_RANGE
 
 
 @dataclass(frozen=True)
@@ -35,11 +33,7 @@ class Revolute(KneeProfile):
     legacy_name: ClassVar[str] = "revolute"
 
     def __post_init__(self) -> None:
-        n, (lo, hi) = self.ratio_n, GEAR_RANGE
-        ok = isinstance(n, (int, float)) and not isinstance(n, bool) and math.isfinite(n)
-        if not (ok and lo <= n <= hi):
-            raise ParameterError("knee.ratio_n", n, f"a transmission ratio n in [{lo:g}, {hi:g}]")
-        object.__setattr__(self, "ratio_n", float(n))
+        object.__setattr__(self, "ratio_n", check_ratio("knee.ratio_n", self.ratio_n))
 
     @property
     def geared(self) -> bool:

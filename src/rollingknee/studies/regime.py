@@ -77,15 +77,16 @@ def predicted_criterion(hinge: StudyRow, rho: float) -> float | None:
 
 def _cells(rows: Sequence[StudyRow]):
     """{(cs factor, kJ factor): (hinge row or None, [feasible circles rows])}."""
-    cells: dict[tuple[float, float], tuple[StudyRow | None, list[StudyRow]]] = {}
+    hinges: dict[tuple[float, float], StudyRow] = {}
+    circles: dict[tuple[float, float], list[StudyRow]] = {}
     for r in rows:
-        hinge, circles = cells.get((r.dry_scale, r.joule_scale), (None, []))
+        key = (r.dry_scale, r.joule_scale)
+        circles.setdefault(key, [])
         if r.knee == "revolute":
-            hinge = r
+            hinges[key] = r
         elif feasible_row(r):
-            circles = [*circles, r]
-        cells[(r.dry_scale, r.joule_scale)] = (hinge, circles)
-    return cells
+            circles[key].append(r)
+    return {key: (hinges.get(key), found) for key, found in circles.items()}
 
 
 def _effect(hinge: StudyRow | None, circles: list[StudyRow]):

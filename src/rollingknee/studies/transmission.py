@@ -98,7 +98,7 @@ def report_transmission(rows: Sequence[StudyRow], out: Path) -> tuple[list[str],
     hinge, stage, circles = _index(rows)
     v0 = RADII_SPEED
     grid = [c for c in circles if c.speed == v0]
-    cells = [(c, stage.get((v0, round(_rho(c.r1, c.r2), 12)))) for c in grid]
+    cells = [(c, _stage_for(stage, c)) for c in grid]
     text = ["| r1 [m] | r2 [m] | ρ | C circles [J/m] | C stage n = ρ [J/m] | C hinge [J/m] | "
             "stage's share of the saving [%] | geometry alone [J/m] |",
             "| --- | --- | --- | --- | --- | --- | --- | --- |"]
@@ -145,9 +145,7 @@ def _findings(cells, shares, hinge, stage, circles) -> list[str]:
         geo = [_c(s) - _c(c) for c, s in cells if feasible_row(s) and feasible_row(c)]
         out.append(f"The geometry alone (C_stage − C_circles) is {min(geo):+.3f} to "
                    f"{max(geo):+.3f} J/m over the grid.")
-    scan = sorted((n, r) for (v, n), r in stage.items() if v == RADII_SPEED and feasible_row(r))
-    if RADII_SPEED in hinge and feasible_row(hinge[RADII_SPEED]):
-        scan = sorted([*scan, (1.0, hinge[RADII_SPEED])], key=lambda x: x[0])
+    scan = _scan(hinge, stage)
     if len(scan) >= 3:
         n_best, best = min(scan, key=lambda x: _c(x[1]))
         edge = n_best in (scan[0][0], scan[-1][0])
@@ -228,10 +226,16 @@ def _speed_figure(hinge, stage, circles, out: Path) -> list[str]:
     return finish_figure(fig, out, "transmission_speed")
 
 
-def _scan_figure(hinge, stage, grid, out: Path) -> list[str]:
-    scan = sorted((n, _c(r)) for (v, n), r in stage.items() if v == RADII_SPEED and feasible_row(r))
+def _scan(hinge, stage) -> list[tuple[float, StudyRow]]:
+    """The hinge's feasible stages at 0.5 m/s by ratio n, the plain hinge as n = 1."""
+    scan = [(n, r) for (v, n), r in stage.items() if v == RADII_SPEED and feasible_row(r)]
     if RADII_SPEED in hinge and feasible_row(hinge[RADII_SPEED]):
-        scan = sorted([*scan, (1.0, _c(hinge[RADII_SPEED]))])
+        scan.append((1.0, hinge[RADII_SPEED]))
+    return sorted(scan, key=lambda x: x[0])
+
+
+def _scan_figure(hinge, stage, grid, out: Path) -> list[str]:
+    scan = [(n, _c(r)) for n, r in _scan(hinge, stage)]
     fig, ax = pyplot().subplots(figsize=(6, 4))
     ax.plot([n for n, _ in scan], [c for _, c in scan], "o-", color="tab:olive",
             label="hinge behind a stage n")

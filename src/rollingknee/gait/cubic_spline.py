@@ -30,7 +30,7 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import plastic_impact, swap_legs
 from ..errors import UnreachableError
 from ..robot.biped import Biped
-from .polynomial import pieces_total_variation
+from .polynomial import hermite_cubic, pieces_total_variation
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
 
 if TYPE_CHECKING:
@@ -113,8 +113,7 @@ def _pieces(knots, values, slope_start, slope_end):
     coef[0] = ya
     sa, sb = coef[1], np.empty_like(ya)
     sa[0], sa[1], sb[0], sb[1] = slope_start, sm, sm, slope_end
-    coef[2] = (3.0 * rise / h - 2.0 * sa - sb) / h
-    coef[3] = (2.0 * (ya - yb) / h + sa + sb) / h**2
+    coef[2], coef[3] = hermite_cubic(ya, yb, sa, sb, h)
     return np.array([t0, tm]), h, coef
 
 

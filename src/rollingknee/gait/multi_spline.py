@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .joint_spline import JOINT_NAMES, JOINT_PARAMS, JointSplineStep
-from .polynomial import UnitPieces, evaluate_pieces, pieces_total_variation
+from .polynomial import UnitPieces, evaluate_pieces, hermite_cubic, pieces_total_variation
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily
 
 if TYPE_CHECKING:
@@ -53,8 +53,7 @@ def clamped_cubic_pieces(breaks: np.ndarray, values: np.ndarray, slope_start: np
     rhs[-1] -= slope_end * inv[-1]
     s = np.vstack([slope_start, np.linalg.solve(A, rhs), slope_end])
     ya, yb, sa, sb, hh = y[:-1], y[1:], s[:-1], s[1:], h[:, None]
-    c2 = (3.0 * (yb - ya) / hh - 2.0 * sa - sb) / hh
-    c3 = (2.0 * (ya - yb) / hh + sa + sb) / hh**2
+    c2, c3 = hermite_cubic(ya, yb, sa, sb, hh)
     return np.stack([ya, sa, c2, c3], axis=1)
 
 

@@ -23,12 +23,21 @@ from typing import ClassVar
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-__all__ = ["UnitPieces", "evaluate_pieces", "piece_index", "pieces_total_variation",
-           "variation_ends"]
+__all__ = ["UnitPieces", "evaluate_pieces", "hermite_cubic", "piece_index",
+           "pieces_total_variation", "variation_ends"]
 
 #: A unit-time coefficient below this fraction of the largest one is rounding (dropped before
 #: the companion matrix, whose eigenvalues it would otherwise throw to ~1/ε).
 _NEGLIGIBLE = 1e-13
+
+
+def hermite_cubic(ya: np.ndarray, yb: np.ndarray, sa: np.ndarray, sb: np.ndarray,
+                  h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(c2, c3): the τ² and τ³ coefficients of the cubic from value ``ya`` and slope ``sa`` at
+    τ = 0 to ``yb``, ``sb`` at τ = h (c0 = ya, c1 = sa)."""
+    c2 = (3.0 * (yb - ya) / h - 2.0 * sa - sb) / h
+    c3 = (2.0 * (ya - yb) / h + sa + sb) / h**2
+    return c2, c3
 
 
 def piece_index(breaks: np.ndarray, t: np.ndarray) -> np.ndarray:

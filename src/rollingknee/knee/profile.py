@@ -316,6 +316,17 @@ class KneeProfile(ABC):
         frame (at C1).  The first one is the actuated ``{side}_knee``; an intermediate "rod"
         link appears if a joint names it."""
 
+    @property
+    def joint_suffixes(self) -> tuple[str, ...]:
+        """The URDF knee joints' names after ``{side}_`` (:meth:`urdf_joints`), in order."""
+        return tuple(j.suffix for j in self.urdf_joints(0.0, 0.0))
+
+    @property
+    def motor_is_joint(self) -> bool:
+        """Whether the knee motor's angle θ is a joint of the URDF (``knee``); if not, its
+        dynamics go through :meth:`joint_map`'s coupling."""
+        return "knee" in self.joint_suffixes
+
     def joint_map(self, leg: LegGeometry) -> Any:
         """For a knee whose motor angle θ is no joint of its URDF (:meth:`urdf_joints` has no
         ``knee``): the map θ ↦ the values of those joints, in their order, with its θ-derivatives

@@ -84,8 +84,8 @@ class Biped:
         except Exception as exc:  # Pinocchio raises plain RuntimeError/ValueError
             raise UrdfError(f"URDF cannot be parsed by Pinocchio: {exc}") from None
         names = list(model.names)
-        knee_suffixes = [j.suffix for j in profile.urdf_joints(0.0, 0.0)]
-        coupled = "knee" not in knee_suffixes  # the knee motor is no joint of the model
+        knee_suffixes = list(profile.joint_suffixes)
+        coupled = not profile.motor_is_joint
         joints = [j for j in LEG_JOINTS if j != "knee"] + knee_suffixes
         expected = list(BASE_NAMES) + [f"{s}_{j}" for s in SIDES for j in joints]
         missing = [n for n in expected if n not in names]
@@ -101,7 +101,7 @@ class Biped:
             for frame in ("sole", "heel", "toe"):
                 if not model.existFrame(f"{s}_{frame}"):
                     raise UrdfError(f"URDF lacks frame {s}_{frame}")
-        knee_joints = {f"{s}_{j.suffix}" for s in SIDES for j in profile.urdf_joints(0.0, 0.0)}
+        knee_joints = {f"{s}_{j}" for s in SIDES for j in knee_suffixes}
         found = {n for n in names if any(n.startswith(f"{s}_knee") for s in SIDES)}
         if found != knee_joints:
             raise UrdfError(
@@ -125,15 +125,11 @@ class Biped:
             if m.joints[i].nv > 0 and m.joints[i].shortname() != "JointModelMimic"
         }
 
-    @property
+    @cached_property
     def coupled(self) -> bool:
         """True when the knee motor's angle is no joint of the Pinocchio model (a profiled
         knee's planar pose): its dynamics then go through a coupling map."""
-        return "knee" not in self._knee_suffixes
-
-    @cached_property
-    def _knee_suffixes(self) -> tuple[str, ...]:
-        return tuple(j.suffix for j in self.knee.urdf_joints(0.0, 0.0))
+        return not self.knee.motor_is_joint
 
     def actuated_names(self, stance: str) -> tuple[str, ...]:
         """The six actuated joints in the paper's θ order: stance ankle, knee, hip, swing hip,
@@ -241,7 +237,7 @@ class Biped:
         joint_map = self.knee.joint_map(self.leg)
         knees = tuple(
             KneeLink(self.v_index[f"{s}_knee"],
-                     tuple(iv[f"{s}_{suffix}"] for suffix in self._knee_suffixes), joint_map)
+                     tuple(iv[f"{s}_{suffix}"] for suffix in self.knee.joint_suffixes), joint_map)
             for s in SIDES)
         return KneeCoupling(m.nv, identity, knees)
 

@@ -326,7 +326,7 @@ def urdf_xml(params: RobotParams, rolling: bool = True, knee: KneeProfile | None
     source = Path(params.source).name.replace("--", "- -")
     name = params.name.replace("--", "- -")
     extension = ""
-    if "knee" not in {j.suffix for j in knee.urdf_joints(0.0, 0.0)}:
+    if not knee.motor_is_joint:
         # the knee motor is no joint: the profiles are not in the tree, carry them
         root.insert(0, _knee_profile_element(knee))
         extension = (

@@ -10,6 +10,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...lazy import lazy_attr
+from ...planar import rotate_cs
 from .curve import ArcTable, ParametricCurve, check_positive
 
 if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
@@ -107,4 +108,4 @@ class Ellipse(ParametricCurve):
         e0 = (ca - a * math.cos(self.t0), sb - b * math.sin(self.t0))
         local = (e0, (-sa, cb), (-ca, -sb), (sa, -cb))[: upto + 1]
         # R(psi) e for each derivative e
-        return tuple(np.stack([c * x - s * z, s * x + c * z], axis=-1) for x, z in local)
+        return tuple(rotate_cs(np.stack([x, z], axis=-1), c, s) for x, z in local)

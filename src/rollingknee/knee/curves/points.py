@@ -13,7 +13,7 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...lazy import lazy_attr
-from .curve import ArcTable, ParametricCurve, polyline_self_intersects
+from .curve import ArcTable, ParametricCurve, mirror, polyline_self_intersects
 
 if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
     from scipy.interpolate import CubicSpline, PPoly
@@ -90,7 +90,7 @@ def _canonical(xz: np.ndarray, value: Any) -> np.ndarray:
     u0 = _horizontal(spline, value)
     c1, c2 = spline(u0, 1), spline(u0, 2)
     if np.sign(c1[0]) * np.sign(c1[0] * c2[1] - c1[1] * c2[0]) < 0:
-        xz = xz * np.array([1.0, -1.0])  # body below: a tibia's spelling
+        xz = mirror(xz, "tibia")  # body below: a tibia's spelling
     return xz if c1[0] > 0 else xz[::-1].copy()
 
 

@@ -28,6 +28,7 @@ from rollingknee.gait import (
     initial_parameters,
 )
 from rollingknee.gait.derivatives import (
+    IMPACT_TERMS,
     GaitDerivatives,
     _foot_chains,
     _full_data,
@@ -128,7 +129,12 @@ def test_values_are_those_of_evaluate(cases):
                 assert rel_err(row, ref, 1e-9) <= 1e-12
             np.testing.assert_allclose(d.impact_constraints, ev.impact_constraints, rtol=1e-12)
             assert min(d.impact[1], d.impact[2]) == ev.impact.lift_off_velocity_mps
+            np.testing.assert_allclose(d.impact[[3, 0, 4]], ev.impact.impulse, rtol=1e-12,
+                                       atol=1e-15)  # (I_F1x, I_F1z, I_Cy)
         assert c.sampled.criterion == pytest.approx(ev.criterion, rel=1e-12)
+        exact = c.problem.evaluate(c.params, derivatives=True)  # what the optimizers see
+        np.testing.assert_array_equal(exact.impact_terms, c.tv.impact)
+        np.testing.assert_array_equal(exact.impact_terms_jac, c.tv.impact_jac)
         # the two rules differ only in the dry-friction term
         assert c.tv.criterion - c.tv.dry_friction_term == pytest.approx(
             c.sampled.criterion - c.sampled.dry_friction_term, rel=1e-12
@@ -155,8 +161,8 @@ def test_path_jacobian_is_finite_differences(cases):
 def test_impact_jacobian_is_finite_differences(cases):
     for c in cases:
         scale = c.problem.parameter_scales()
-        for i in range(4):  # I_F1z, heel and toe lift-off velocities, I_F1x
-            assert rel_err(c.tv.impact_jac[i] * scale, c.fd["lift"][i]) <= RTOL
+        for i, name in enumerate(IMPACT_TERMS):  # I_F1z, heel and toe lift-off, I_F1x, I_Cy
+            assert rel_err(c.tv.impact_jac[i] * scale, c.fd["lift"][i]) <= RTOL, name
         for i in range(3):  # against evaluate's (Ψ8, Ψ9 = min of heel and toe, Ψ11)
             assert rel_err(c.tv.impact_constraints_jac[i] * scale, c.fd["impact"][i]) <= RTOL
 

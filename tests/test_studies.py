@@ -251,7 +251,9 @@ def test_second_pass_is_warm_started_and_never_worse(tmp_path):
 
     settings = dataclasses.replace(FAST, optimizer="slsqp-fd", dry_friction_rule="sampled",
                                    trajectory="spline")
-    cases = [Case(0.4), Case(0.8)]
+    # 0.5 and 0.8 m/s: both pass-1 optima feasible, so each is the other's donor (at 0.4 m/s
+    # this coarse setting's optimum dips 1 µm below the ground between samples: no donor)
+    cases = [Case(0.5), Case(0.8)]
     rows = run_cases(cases, settings, tmp_path, workers=1, progress=False, study="speed")
     for r in rows:
         doc = json.loads((tmp_path / r.gait_file).read_text())

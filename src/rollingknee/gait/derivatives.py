@@ -76,7 +76,12 @@ from .problem import DRY_FRICTION_RULES
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
+__all__ = ["DRY_FRICTION_RULES", "IMPACT_TERMS", "GaitDerivatives", "evaluate_derivatives"]
+
+#: What :attr:`GaitDerivatives.impact` holds, in order: the landing sole's impulse (normal,
+#: tangential, moment) and the leaving foot's heel and toe upward speeds right after the impact.
+IMPACT_TERMS = ("impulse_z_Ns", "heel_lift_off_mps", "toe_lift_off_mps", "impulse_x_Ns",
+                "impulse_moment_Nms")
 
 NP = 17  #: number of parameters of the two-piece families
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
@@ -104,9 +109,11 @@ class GaitDerivatives:
     path: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
     #: dΨ/dp (8, N, 17) on the samples
     path_jac: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0, NP)))
-    #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s], I_F1x [N·s]) of the impact
-    impact: np.ndarray = field(default_factory=lambda: np.zeros(4))
-    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((4, NP)))  #: d(impact)/dp
+    #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s], I_F1x [N·s], I_Cy [N·m·s]) of
+    #: the impact (:data:`IMPACT_TERMS`)
+    impact: np.ndarray = field(default_factory=lambda: np.zeros(len(IMPACT_TERMS)))
+    #: d(impact)/dp
+    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((len(IMPACT_TERMS), NP)))
     #: what :class:`~rollingknee.gait.GaitEvaluation` holds besides, from the same computation
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: sample times (N,) [s]
     #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
@@ -212,8 +219,8 @@ def evaluate_derivatives(
 class _Knots:
     values: np.ndarray  #: (5, 6): θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T) [rad, rad/s]
     jac: np.ndarray  #: (5, 6, 17)
-    impact: np.ndarray  #: (4,) see GaitDerivatives.impact
-    impact_jac: np.ndarray  #: (4, 17)
+    impact: np.ndarray  #: (5,) see GaitDerivatives.impact
+    impact_jac: np.ndarray  #: (5, 17)
     impact_result: ImpactResult  #: the impact itself
 
 
@@ -285,9 +292,10 @@ def _impact_derivatives(
     biped: Biped, leaving: str, impact: ImpactResult, mats: ImpactMatrices, dq: np.ndarray,
     dv_minus: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """dv⁺/dp (9, 17), and (I_F1z, heel vz, toe vz, I_F1x) with their Jacobian (4, 17), from the
-    derivative of the KKT system: K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺], with
-    the M and the Jacobians (landing sole, leaving heel and toe) the impact was solved with."""
+    """dv⁺/dp (9, 17), and the IMPACT_TERMS (I_F1z, heel vz, toe vz, I_F1x, I_Cy) with their
+    Jacobian (5, 17), from the derivative of the KKT system:
+    K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺], with the M and the Jacobians
+    (landing sole, leaving heel and toe) the impact was solved with."""
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
     M, J = mats.mass, mats.jacobians
     # d(J x)/dq: the Hessian of the point's (x, z); ωy is linear in q
@@ -305,8 +313,8 @@ def _impact_derivatives(
     dv_plus = dsol[:9]
     d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
     lift = [float(J[k, 1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
-    return (dv_plus, np.array([impulse[1], *lift, impulse[0]]),
-            np.vstack([dsol[10], d_lift, dsol[9]]))
+    return (dv_plus, np.array([impulse[1], *lift, impulse[0], impulse[2]]),
+            np.vstack([dsol[10], d_lift, dsol[9], dsol[11]]))
 
 
 # -- 3. the spline, in normalized time u = t / T --------------------------------------------------

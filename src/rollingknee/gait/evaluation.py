@@ -96,6 +96,11 @@ class GaitEvaluation:
     criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
     path_jac: np.ndarray | None = None  #: d(path_constraints)/dp on the samples (8, N, n)
     impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9, Ψ11)/dp (3, n)
+    #: the impact's smooth terms (derivatives.IMPACT_TERMS: I_F1z, heel and toe lift-off
+    #: speeds, I_F1x, I_Cy) [N·s, m/s, m/s, N·s, N·m·s] and their Jacobian (5, n), where the
+    #: exact derivatives are computed: Ψ8, Ψ9 and Ψ11 are functions of them
+    impact_terms: np.ndarray | None = None
+    impact_terms_jac: np.ndarray | None = None
     #: dΓm/dp and dθ̇/dp (N, 6, n), only where the robot has actuator limits (Ψ13-14)
     motor_torque_jac: np.ndarray | None = None
     theta_dot_jac: np.ndarray | None = None
@@ -327,7 +332,7 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
         criterion=der.criterion, penalized=_penalized(der.criterion, path, impact_c, t, d),
         motion=motion, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
         impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
-        theta_dot_jac=der.theta_dot_jac,
+        theta_dot_jac=der.theta_dot_jac, impact_terms=der.impact, impact_terms_jac=der.impact_jac,
     )
 
 

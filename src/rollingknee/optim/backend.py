@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import ClassVar
 
 import numpy as np
@@ -87,16 +87,28 @@ class Objective:
         if self._last_scaled[0] == key:
             return self._last_scaled[1]
         ev = self(z, derivatives=True)
-        point = None
-        if ev.ok:
-            assert ev.criterion_grad is not None
-            fs = self.criterion_scale
-            jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
-                                  for b in ev.constraints])
-            point = ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
-                                scaled_constraints(ev, self.margins), jac)
+        point = self._point(ev) if ev.ok else None
         self._last_scaled = (key, point)
         return point
+
+    @property
+    def inequality_count(self) -> int:
+        """Rows of :attr:`ScaledPoint.c`."""
+        return sum(self.problem.constraint_sizes())
+
+    @property
+    def equality_count(self) -> int:
+        """Rows of :attr:`ScaledPoint.ceq` (none: the gait problem has inequalities only)."""
+        return 0
+
+    def _point(self, ev: GaitEvaluation) -> ScaledPoint:
+        """The scaled problem at a valid step with exact derivatives."""
+        assert ev.criterion_grad is not None
+        fs = self.criterion_scale
+        jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
+                              for b in ev.constraints])
+        return ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
+                           scaled_constraints(ev, self.margins), jac)
 
     def kkt_residual(self, z: np.ndarray, zbounds: np.ndarray) -> float | None:
         """First-order optimality of the scaled problem at z, box bounds included
@@ -128,12 +140,15 @@ class Objective:
 
 @dataclass(frozen=True)
 class ScaledPoint:
-    """f(z), ∇f (n,), c(z) ≥ 0 wanted (m,), ∂c/∂z (m, n): what a gradient backend sees."""
+    """f(z), ∇f (n,), c(z) ≥ 0 wanted (m,), ∂c/∂z (m, n), and h(z) = 0 wanted (k,) with ∂h/∂z
+    (k, n) (none for the gait problem itself): what a gradient backend sees."""
 
     f: float
     grad: np.ndarray
     c: np.ndarray
     jac: np.ndarray
+    ceq: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    ceq_jac: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
 
 @dataclass(frozen=True)

@@ -84,11 +84,14 @@ class Ipopt(OptimizerBackend):
             point = objective.scaled(z)
             if point is None:
                 raise InvalidStepError
-            return point.f, point.grad, point.c, point.jac
+            if not point.ceq.size:
+                return point.f, point.grad, point.c, point.jac
+            return (point.f, point.grad, np.concatenate([point.c, point.ceq]),
+                    np.vstack([point.jac, point.ceq_jac]))
 
         first = objective.scaled(z0)
         assert first is not None, "the starts are valid steps"
-        m = first.c.size
+        m, k = first.c.size, first.ceq.size
         feas = feasibility_tol(objective, z0)
         options = {
             **IPOPT_OPTIONS,
@@ -99,7 +102,7 @@ class Ipopt(OptimizerBackend):
             "acceptable_dual_inf_tol": KKT_TOL,
         }
         res = ipopt_minimize_joint(
-            evaluate, z0, zbounds, np.zeros(m), np.full(m, np.inf),
+            evaluate, z0, zbounds, np.zeros(m + k), np.r_[np.full(m, np.inf), np.zeros(k)],
             tol=self.search_tol if search else self.tol,
             max_iter=max_iterations, recoverable_errors=(InvalidStepError,),
             feas_tol=feas, ipopt_options=options,

@@ -14,7 +14,10 @@ Two strategies, by the backend:
   :data:`SEARCH_SAMPLES` samples; the end points are compared (how many reach the best to
   0.1 %); the most promising are polished on the problem's own grid, in order, until one is a
   verified optimum (at most :data:`MAX_CANDIDATES`), and the lowest feasible polished point is
-  the result.  "Optimal" then means: feasible on the
+  the result.  If none is a verified optimum and the best lands (nearly) without impulse, it is
+  polished once more on the apex of the impact constraints, I = 0
+  (:mod:`rollingknee.optim.landing`), with the full problem's KKT conditions checked there.
+  "Optimal" then means: feasible on the
   fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
   stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
   not a failure when first-order optimality holds, and a success without it is not a success);
@@ -26,8 +29,10 @@ Two strategies, by the backend:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,6 +44,7 @@ from ..gait.evaluation import GaitEvaluation
 from ..gait.problem import GaitProblem
 from . import DEFAULT_OPTIMIZER, get_backend
 from .backend import MARGIN, Objective
+from .landing import FACES, FacesObjective, ZeroImpulseObjective, descent_faces, landing_vanishes
 from .result import OptimizationResult
 
 __all__ = ["DEFAULT_STARTS", "KKT_TOL", "SEARCH_SAMPLES", "SEARCH_SPREAD", "optimize_gait",
@@ -166,11 +172,19 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
             end = backend.run(obj, z0, zbounds, max_iterations, max_evaluations, search=True)
             total_iter += end.iterations
             ends.append((obj(end.x), end.x))
+        polish = functools.partial(_polish, problem, backend, p_init, scale, zbounds,
+                                   max_iterations=max_iterations,
+                                   max_evaluations=max_evaluations, objectives=objectives,
+                                   bar=bar)
         for _, z in sorted(ends, key=lambda e: _search_rank(e[0]))[:MAX_CANDIDATES]:
-            result, iters = _polish(problem, backend, p_init, scale, zbounds, z,
-                                    max_iterations, max_evaluations, objectives, bar)
+            result, iters = polish(z)
             total_iter += iters
             polished.append(result)
+            if not result.optimal and landing_vanishes(result.evaluation):
+                landing, iters = _landing_polish(polish, zbounds, result, p_init, scale)
+                total_iter += iters
+                polished.extend(landing)
+                result = min(landing, key=_Polished.rank)
             if result.optimal:
                 break
     except KeyboardInterrupt:
@@ -243,8 +257,33 @@ class _Polished:
 MAX_POLISHES = 4
 
 
+def _landing_polish(polish, zbounds, stalled, p_init, scale):
+    """A polish that stalled near the landing without impulse, resumed as
+    :mod:`rollingknee.optim.landing` says: on the apex I = 0, then, if the full problem
+    descends from there, with the faces its descent keeps at zero held as equalities.
+    Returns (the polished points, iterations of all)."""
+    z = (stalled.evaluation.params - p_init) / scale
+    apex, iterations = polish(z, objective=ZeroImpulseObjective)
+    results = [_labelled(apex, "on the landing without impulse, I = 0")]
+    if apex.optimal or not apex.evaluation.ok:
+        return results, iterations
+    z = (apex.evaluation.params - p_init) / scale
+    objective = ZeroImpulseObjective(apex.evaluation.problem, p_init, scale)
+    held = descent_faces(objective, z, zbounds)
+    if held:
+        edge, iters = polish(z, objective=functools.partial(FacesObjective, held=held))
+        iterations += iters
+        names = ", ".join(FACES[i] for i in held)
+        results.append(_labelled(edge, f"on the impulse cone's faces {names} = 0"))
+    return results, iterations
+
+
+def _labelled(result: _Polished, where: str) -> _Polished:
+    return dataclasses.replace(result, message=f"{result.message} (polished {where})")
+
+
 def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_evaluations,
-            objectives, bar):
+            objectives, bar, objective: Callable[..., Objective] = Objective):
     """Polish z on the problem's grid.  A point can hold every constraint on the samples and
     dip below one between them (a swing foot grazing the ground): then the blocks that fail the
     fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
@@ -255,7 +294,7 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
     margins = np.full(CONSTRAINT_TOL.size, MARGIN)
     iterations = 0
     for _ in range(MAX_POLISHES):
-        obj = Objective(problem, p_init, scale, progress=bar.update_from if bar else None,
+        obj = objective(problem, p_init, scale, progress=bar.update_from if bar else None,
                         margins=margins.copy())
         objectives.append(obj)
         run = backend.run(obj, z, zbounds, max_iterations, max_evaluations)
@@ -263,7 +302,8 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         ev = obj(run.x)
         fine = _fine_min(problem, ev)
         last = _Polished(ev, run.kkt_residual, run.message, fine)
-        if not ev.ok or last.optimal:
+        # near the landing without impulse a restart stalls again: the landing polish takes over
+        if not ev.ok or last.optimal or (objective is Objective and landing_vanishes(ev)):
             break
         failing = fine < -CONSTRAINT_TOL
         dip = np.zeros_like(fine)  # how far below the samples it goes (empty blocks: +inf)

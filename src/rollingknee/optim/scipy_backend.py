@@ -97,17 +97,22 @@ class Slsqp(OptimizerBackend):
             max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from scipy.optimize import minimize
 
-        n, m = z0.size, sum(objective.problem.constraint_sizes())
+        n, m, k = z0.size, objective.inequality_count, objective.equality_count
         # an invalid step (the IGM cannot reach it): a high value, every constraint violated
-        invalid = ScaledPoint(IGM_ERROR, np.zeros(n), np.full(m, -1.0), np.zeros((m, n)))
+        invalid = ScaledPoint(IGM_ERROR, np.zeros(n), np.full(m, -1.0), np.zeros((m, n)),
+                              np.full(k, 1.0), np.zeros((k, n)))
 
         def point(z: np.ndarray) -> ScaledPoint:
             return objective.scaled(z) or invalid
 
+        constraints = [{"type": "ineq", "fun": lambda z: point(z).c,
+                        "jac": lambda z: point(z).jac}]
+        if k:
+            constraints.append({"type": "eq", "fun": lambda z: point(z).ceq,
+                                "jac": lambda z: point(z).ceq_jac})
         res = minimize(
             lambda z: point(z).f, z0, jac=lambda z: point(z).grad, method="SLSQP",
-            bounds=zbounds, constraints=[{"type": "ineq", "fun": lambda z: point(z).c,
-                                          "jac": lambda z: point(z).jac}],
+            bounds=zbounds, constraints=constraints,
             options={"maxiter": max_iterations,
                      "ftol": self.search_ftol if search else self.ftol},
         )

@@ -1,0 +1,212 @@
+"""The landing without impulse: the corner where the impact constraints meet.
+
+The impact's constraints are functions of its impulse I = (I_F1x, I_F1z, I_Cy) at the landing
+sole: Ψ8 = I_F1z ≥ 0, Ψ11 = μ I_F1z − |I_F1x| ≥ 0, and Ψ9 = the least of the leaving heel's and
+toe's upward speeds after the impact ≥ 0, both linear in I (the leaving foot is at rest before
+it: v⁺ = v⁻ + M⁻¹ Jᵀ I).  As five smooth inequalities, the *faces* (:data:`FACES`), they cut
+out a polyhedral cone in impulse space, and a gait whose swing foot arrives at rest sits at its
+apex I = 0, where all five are active at once.  Such gaits are optimal or nearly so for some
+robots (the heavy human model at 0.2 and 0.5 m/s, whose long feet make every landing impulse
+costly; the heel and toe faces are there nearly opposite, the cone a thin wedge), and SQP and
+interior-point methods stall near the apex: its active gradients are linearly dependent, Ψ9 and
+Ψ11 are kinked there, and the runs end with KKT residuals of 10-100.
+
+The way out is to identify which faces are active at the optimum, then solve a smooth problem:
+
+1. :class:`ZeroImpulseObjective`: the problem on the apex, the three equalities I = 0 in place of
+   Ψ8, Ψ9 and Ψ11 (they then hold with equality);
+2. at its solution, :func:`descent_faces`: the steepest descent of the full problem linearized
+   there (the faces as separate smooth constraints; a linear program).  No descent: the apex is
+   the optimum.  Else the faces the descent keeps at zero are the active ones;
+3. :class:`FacesObjective`: those faces held at zero as equalities, the others as inequalities.
+
+Each result is judged by the *full* problem's KKT conditions with the five faces as smooth
+constraints (non-negative multipliers, :mod:`rollingknee.optim.kkt`; at a point where no face's
+kink is active they are the conditions of Ψ8, Ψ9 and Ψ11 themselves), so a landing polish is
+reported optimal only with the full problem's evidence.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..gait.constraints import CONSTRAINT_NAMES
+from ..gait.derivatives import IMPACT_TERMS
+from ..gait.evaluation import GaitEvaluation
+from .backend import Objective, ScaledPoint
+
+__all__ = ["APEX_BLOCKS", "FACES", "VANISHING_IMPULSE", "FacesObjective", "ZeroImpulseObjective",
+           "descent_faces", "landing_vanishes"]
+
+#: The constraint blocks the faces replace: Ψ8, Ψ9 and Ψ11.
+APEX_BLOCKS = ("impact_normal_impulse_Ns", "lift_off_velocity_mps", "impact_friction_margin_Ns")
+#: The five smooth faces of the impulse cone, each ≥ 0, with its scale [unit] (m: the robot's
+#: mass in kg, for the impulses).
+FACES = ("I_F1z / m", "heel lift-off [m/s]", "toe lift-off [m/s]", "(μ I_F1z − I_F1x) / m",
+         "(μ I_F1z + I_F1x) / m")
+#: A landing "vanishes" when its normal impulse is below this fraction of m·v (the impulse that
+#: would stop the whole robot): the end points that stall near the apex have 1e-5 to 1e-3.
+VANISHING_IMPULSE = 1e-2
+#: A face the linearized descent keeps within this of zero (relative to its rate's size) is
+#: held at zero.
+HELD_TOL = 1e-8
+
+_TERM = {name: i for i, name in enumerate(IMPACT_TERMS)}
+
+
+def landing_vanishes(ev: GaitEvaluation) -> bool:
+    """The step's landing normal impulse is below :data:`VANISHING_IMPULSE` × m·v [N·s] (and its
+    exact derivatives are known)."""
+    if not ev.ok or ev.impact is None or ev.impact_terms is None:
+        return False
+    biped = ev.problem.biped
+    return float(ev.impact.impulse[1]) <= VANISHING_IMPULSE * biped.total_mass_kg * max(
+        ev.problem.speed_mps, 0.2)
+
+
+def _face_matrix(mu: float, m: float) -> np.ndarray:
+    """(5 faces, 5 impact terms): the faces as linear functions of derivatives.IMPACT_TERMS."""
+    iz, ix = _TERM["impulse_z_Ns"], _TERM["impulse_x_Ns"]
+    rows = np.zeros((len(FACES), len(IMPACT_TERMS)))
+    rows[0, iz] = 1.0 / m
+    rows[1, _TERM["heel_lift_off_mps"]] = 1.0
+    rows[2, _TERM["toe_lift_off_mps"]] = 1.0
+    rows[3, iz], rows[3, ix] = mu / m, -1.0 / m
+    rows[4, iz], rows[4, ix] = mu / m, 1.0 / m
+    return rows
+
+
+class FacesObjective(Objective):
+    """The gait problem with Ψ8, Ψ9 and Ψ11 as the five smooth :data:`FACES`: those in
+    ``held`` = 0 as equalities, the others ≥ 0; exact derivatives only.
+
+    The faces get no margin (the other blocks keep theirs): each is one value at the impact,
+    with no grid to dip below between samples, and on the thin wedge a margin of a few µm/s on
+    the toe face alone forces an impulse far from the optimum (measured: 107.5 J/m instead of
+    88.9 on the human model).
+
+    Its :meth:`kkt_residual` is the full problem's, every face an inequality.
+    """
+
+    def __init__(self, *args, held: tuple[int, ...] = (), **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        #: indices into :data:`FACES` of the faces held at zero
+        self.held = tuple(sorted(held))
+
+    @property
+    def inequality_count(self) -> int:
+        sizes = self.problem.constraint_sizes()
+        kept = sum(n for name, n in zip(CONSTRAINT_NAMES, sizes) if name not in APEX_BLOCKS)
+        return kept + len(FACES) - len(self.held)
+
+    @property
+    def equality_count(self) -> int:
+        return len(self.held)
+
+    def faces(self, ev: GaitEvaluation) -> tuple[np.ndarray, np.ndarray]:
+        """The faces' values (5,) and their Jacobian w.r.t. z (5, n) at a valid step."""
+        if ev.impact_terms is None or ev.impact_terms_jac is None:
+            raise ValueError("the impact's faces need the exact derivatives")
+        params = self.problem.biped.params
+        rows = _face_matrix(params.friction_coefficient, self.problem.biped.total_mass_kg)
+        return rows @ ev.impact_terms, (rows @ ev.impact_terms_jac) * self.scale
+
+    def _kept(self, ev: GaitEvaluation, full: ScaledPoint) -> tuple[np.ndarray, np.ndarray]:
+        keep = np.concatenate([np.full(b.values.size, b.name not in APEX_BLOCKS)
+                               for b in ev.constraints])
+        return full.c[keep], full.jac[keep]
+
+    def _equalities(self, ev: GaitEvaluation) -> tuple[np.ndarray, np.ndarray]:
+        values, jac = self.faces(ev)
+        held = list(self.held)
+        return values[held], jac[held]
+
+    def _point(self, ev: GaitEvaluation) -> ScaledPoint:
+        full = super()._point(ev)
+        c, jac = self._kept(ev, full)
+        values, face_jac = self.faces(ev)
+        free = [i for i in range(len(FACES)) if i not in self.held]
+        ceq, ceq_jac = self._equalities(ev)
+        return ScaledPoint(full.f, full.grad, np.concatenate([c, values[free]]),
+                           np.vstack([jac, face_jac[free]]), ceq, ceq_jac)
+
+    def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
+        """The full problem at z: the kept constraints and the five faces as inequalities
+        (without margins), no equalities; None if the step is invalid."""
+        ev = self(z, derivatives=True)
+        if not ev.ok:
+            return None
+        full = Objective._point(self, ev)
+        c, jac = self._kept(ev, full)
+        values, face_jac = self.faces(ev)
+        return ScaledPoint(full.f, full.grad, np.concatenate([c, values]),
+                           np.vstack([jac, face_jac]))
+
+    def kkt_residual(self, z: np.ndarray, zbounds: np.ndarray) -> float | None:
+        """First-order optimality of the full problem at z (:meth:`full_problem`)."""
+        from .kkt import box_kkt_residual
+
+        point = self.full_problem(z)
+        return None if point is None else box_kkt_residual(point.grad, point.c, point.jac,
+                                                           np.asarray(z), zbounds)
+
+
+class ZeroImpulseObjective(FacesObjective):
+    """The problem on the apex: h(z) = (I_F1x / m, I_F1z / m, I_Cy / (m·Lp)) = 0, Lp the foot's
+    length; the faces are then all zero, none is an inequality."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, held=tuple(range(len(FACES))), **kwargs)
+
+    @property
+    def equality_count(self) -> int:
+        return 3
+
+    def _equalities(self, ev: GaitEvaluation) -> tuple[np.ndarray, np.ndarray]:
+        if ev.impact_terms is None or ev.impact_terms_jac is None:
+            raise ValueError("the landing without impulse needs the exact derivatives")
+        biped = self.problem.biped
+        m = biped.total_mass_kg
+        rows = [_TERM["impulse_x_Ns"], _TERM["impulse_z_Ns"], _TERM["impulse_moment_Nms"]]
+        s = np.array([m, m, m * biped.params.foot.length_m])[:, None]
+        return ev.impact_terms[rows] / s[:, 0], ev.impact_terms_jac[rows] * self.scale / s
+
+
+def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.ndarray,
+                  active_tol: float = 1e-6) -> tuple[int, ...] | None:
+    """At a solution z of the problem on the apex, the faces of the cone's extreme ray along
+    which the criterion falls fastest; None if it falls along none (the apex is then the full
+    problem's optimum, to first order).
+
+    The multipliers λ of h = 0 come from the sub-problem's KKT conditions (least squares, the
+    active inequalities' multipliers ≥ 0).  At the apex every impact term is linear in the
+    impulse, so the faces are F h ≥ 0 with F from the terms' Jacobians (least squares on the
+    impulse's, exact there); the cone is pointed (every nonzero h in it has I_F1z > 0), so its
+    extreme rays are the vertices of its section I_F1z / m = 1, and the steepest is the
+    solution of min λ·d over that section (SciPy's HiGHS linear program)."""
+    from scipy.optimize import linprog, nnls
+
+    point = objective.scaled(z)
+    ev = objective(z, derivatives=True)
+    if point is None or ev.impact_terms_jac is None:
+        return None
+    active = point.c <= active_tol
+    at_lo, at_hi = z - zbounds[:, 0] <= active_tol, zbounds[:, 1] - z <= active_tol
+    eye = np.eye(z.size)
+    fixed = np.vstack([point.jac[active], eye[at_lo], -eye[at_hi]])  # multipliers >= 0
+    k = point.ceq.size
+    coef, _ = nnls(np.hstack([fixed.T, point.ceq_jac.T, -point.ceq_jac.T]), point.grad,
+                   maxiter=50 * (fixed.shape[0] + 2 * k) + 100)
+    lam = coef[fixed.shape[0]:fixed.shape[0] + k] - coef[fixed.shape[0] + k:]
+    # each impact term's Jacobian as a combination of h's: the terms as linear functions of h
+    terms_jac = ev.impact_terms_jac * objective.scale
+    T = np.linalg.lstsq(point.ceq_jac.T, terms_jac.T, rcond=None)[0].T  # (5 terms, 3)
+    params = objective.problem.biped.params
+    F = _face_matrix(params.friction_coefficient, objective.problem.biped.total_mass_kg) @ T
+    res = linprog(lam, A_ub=-F, b_ub=np.zeros(len(FACES)), A_eq=np.eye(3)[[1]], b_eq=[1.0],
+                  bounds=[(None, None)] * 3, method="highs")
+    if res.status != 0 or res.fun >= -1e-9 * float(np.abs(lam).sum()):
+        return None
+    rates = F @ res.x
+    size = np.abs(F).sum(axis=1) * float(np.abs(res.x).max())
+    return tuple(int(i) for i in np.flatnonzero(np.abs(rates) <= HELD_TOL * size))

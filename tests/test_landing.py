@@ -1,0 +1,132 @@
+"""The landing without impulse (rollingknee.optim.landing): the heavy human model's optima sit at
+the corner of the impact constraints, where the plain polish stalls.
+
+The checks do not trust the landing module's own measure: two backends reach the same point, the
+point is feasible with its impulse in the friction cone and its faces as the module claims,
+nearby feasible points found by an independent method (perturb, re-solve on the faces, compare)
+are not lower, and the descent LP's verdict is reproduced by evaluating the criterion along a
+path off the apex.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rollingknee.gait import GaitProblem
+from rollingknee.optim import optimize_gait
+from rollingknee.optim.kkt import box_kkt_residual
+from rollingknee.optim.landing import (
+    FACES,
+    VANISHING_IMPULSE,
+    FacesObjective,
+    ZeroImpulseObjective,
+    descent_faces,
+    landing_vanishes,
+)
+from rollingknee.robot.biped import Biped
+from rollingknee.robot.params import load_robot
+from rollingknee.robot.reduce import write_reduced
+
+
+@pytest.fixture(scope="module")
+def human_problem(tmp_path_factory) -> GaitProblem:
+    path = write_reduced("human", tmp_path_factory.mktemp("human") / "human.toml")
+    return GaitProblem(Biped.from_params(load_robot(str(path)), knee="revolute"), speed_mps=0.5)
+
+
+@pytest.fixture(scope="module")
+def human_optima(human_problem):
+    return {name: optimize_gait(human_problem, optimizer=name) for name in ("slsqp", "ipopt")}
+
+
+def _z(problem, p):
+    p0, s = problem.initial_parameters(), problem.parameter_scales()
+    zb = (problem.parameter_bounds() - p0[:, None]) / s[:, None]
+    return p0, s, (p - p0) / s, zb
+
+
+def test_human_optimum_is_verified_and_both_backends_agree(human_optima):
+    a, b = human_optima["slsqp"], human_optima["ipopt"]
+    for r in (a, b):
+        assert r.converged and r.feasible and r.kkt_residual <= 1e-2
+        assert "polished on the impulse cone's faces" in r.message
+    assert a.evaluation.criterion == pytest.approx(b.evaluation.criterion, rel=1e-6)
+    np.testing.assert_allclose(a.evaluation.impact.impulse, b.evaluation.impact.impulse,
+                               atol=1e-6)
+
+
+def test_human_optimum_lands_on_the_cone_edge(human_optima):
+    """A small impulse (the heights' margins at the last samples leave the foot a mm/s of
+    landing speed) in the friction cone, on its edge μ I_z = −I_x, the heel just lifting off."""
+    ev = human_optima["slsqp"].evaluation
+    ix, iz, _ = ev.impact.impulse
+    mu = ev.problem.biped.params.friction_coefficient
+    assert landing_vanishes(ev) and 0 < iz < 0.01
+    assert mu * iz + ix == pytest.approx(0.0, abs=1e-9)  # the edge: |I_x| = μ I_z
+    assert ev.impact.lift_off_velocity_mps == pytest.approx(0.0, abs=1e-9)
+    assert ev.is_feasible()
+
+
+def test_no_nearby_feasible_point_is_lower(human_problem, human_optima):
+    """Perturbed starts re-polished on the full problem's faces (all as inequalities) end no
+    lower than the optimum (an independent search around it, not its KKT measure), to 1e-4:
+    a KKT residual within KKT_TOL leaves the criterion a few 1e-5 above the exact optimum
+    (measured: 2.2e-5)."""
+    from rollingknee.optim import get_backend
+
+    best = human_optima["slsqp"].evaluation
+    p0, s, z, zb = _z(human_problem, best.params)
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        obj = FacesObjective(human_problem, p0, s)
+        run = get_backend("slsqp").run(obj, z + rng.normal(0, 0.02, z.size), zb, 300, 40000)
+        ev = obj(run.x)
+        if ev.is_feasible():
+            assert ev.criterion >= best.criterion * (1 - 1e-4)
+
+
+def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_optima):
+    """On the apex the faces' KKT residual is large and the LP names two faces; the optimum
+    found on them is lower than the apex: the LP's descent is real."""
+    from rollingknee.optim import get_backend
+
+    p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)
+    apex = ZeroImpulseObjective(human_problem, p0, s)
+    run = get_backend("slsqp").run(apex, z, zb, 300, 40000)
+    ev = apex(run.x)
+    assert np.abs(ev.impact.impulse).max() < 1e-9
+    assert apex.kkt_residual(run.x, zb) > 1.0
+    held = descent_faces(apex, run.x, zb)
+    assert held is not None and len(held) == 2
+    assert ev.criterion > human_optima["slsqp"].evaluation.criterion
+    assert set(held) == {FACES.index("heel lift-off [m/s]"),
+                         FACES.index("(μ I_F1z + I_F1x) / m")}
+
+
+def test_faces_kkt_is_the_generic_measure(human_problem, human_optima):
+    """FacesObjective.kkt_residual is box_kkt_residual on the kept blocks plus the faces,
+    the faces assembled here from the evaluation's impact terms by hand."""
+    best = human_optima["slsqp"].evaluation
+    p0, s, z, zb = _z(human_problem, best.params)
+    obj = FacesObjective(human_problem, p0, s)
+    ev = obj(z, derivatives=True)
+    mu, m = human_problem.biped.params.friction_coefficient, human_problem.biped.total_mass_kg
+    iz, heel, toe, ix, _ = ev.impact_terms
+    J = ev.impact_terms_jac * s
+    faces = np.array([iz / m, heel, toe, (mu * iz - ix) / m, (mu * iz + ix) / m])
+    faces_jac = np.vstack([J[0] / m, J[1], J[2], (mu * J[0] - J[3]) / m, (mu * J[0] + J[3]) / m])
+    full = obj.full_problem(z)
+    n_kept = full.c.size - 5
+    np.testing.assert_allclose(full.c[n_kept:], faces, atol=1e-15)
+    np.testing.assert_allclose(full.jac[n_kept:], faces_jac, rtol=1e-12, atol=1e-12)
+    assert obj.kkt_residual(z, zb) == box_kkt_residual(full.grad, full.c, full.jac, z, zb)
+
+
+def test_hydroid_landings_do_not_vanish(optimized):
+    """HYDROïD's optima land with an impulse of newton-seconds: the landing polish is never
+    tried there."""
+    ev = optimized.evaluation
+    mv = ev.problem.biped.total_mass_kg * ev.problem.speed_mps
+    assert ev.impact.impulse[1] > 10 * VANISHING_IMPULSE * mv
+    assert "polished on" not in optimized.message

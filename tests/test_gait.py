@@ -26,7 +26,7 @@ from rollingknee.gait import (
 
 def test_seventeen_parameters():
     assert len(PARAM_NAMES) == 17 and len(set(PARAM_NAMES)) == 17
-    assert len(CONSTRAINT_NAMES) == 14
+    assert len(CONSTRAINT_NAMES) == 15
 
 
 @pytest.mark.parametrize("frac", [0.3, 0.5, 0.72])
@@ -133,6 +133,10 @@ def test_constraints_are_the_paper_definitions(optimized):
         min(heel[mid], toe[mid]) - pr.min_clearance_m,
         np.inf, np.inf,  # no actuator limits in HYDROïD's file: Ψ13-14 are empty
     ]
+    # Ψ15: the impulse's centre of pressure (ImpactResult's, a test of test_impact checks it
+    # by momenta) between the landing heel and toe, times I_F1z
+    cop = ev.impact.impulse_center_x - ev.impact.sole_x
+    expected.append(min(cop + f.heel_m, f.toe_m - cop) * ev.impact.impulse[1])
     np.testing.assert_allclose(ev.constraints_min, expected, rtol=1e-9, atol=1e-12)
 
 

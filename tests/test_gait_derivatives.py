@@ -163,7 +163,9 @@ def test_impact_jacobian_is_finite_differences(cases):
         scale = c.problem.parameter_scales()
         for i, name in enumerate(IMPACT_TERMS):  # I_F1z, heel and toe lift-off, I_F1x, I_Cy
             assert rel_err(c.tv.impact_jac[i] * scale, c.fd["lift"][i]) <= RTOL, name
-        for i in range(3):  # against evaluate's (Ψ8, Ψ9 = min of heel and toe, Ψ11)
+        # against evaluate's (Ψ8, Ψ9 = min of heel and toe, Ψ11, Ψ15 heel and toe)
+        assert c.tv.impact_constraints_jac.shape == (5, 17)
+        for i in range(5):
             assert rel_err(c.tv.impact_constraints_jac[i] * scale, c.fd["impact"][i]) <= RTOL
 
 
@@ -433,5 +435,5 @@ def test_no_limits_no_values(rolling):
     problem = GaitProblem(rolling, 0.5, n_samples=41)
     ev = problem.evaluate(problem.initial_parameters(), derivatives=True)
     assert ev.motor_torque_jac is None
-    for block in ev.constraints[12:]:
+    for block in ev.constraints[12:14]:  # Ψ13, Ψ14
         assert block.values.size == 0 and block.satisfied() and block.minimum == np.inf

@@ -115,3 +115,44 @@ def test_swap_legs(biped, random_support_state, rng):
                 np.testing.assert_allclose(vb.vector, va.vector, atol=1e-12)
         np.testing.assert_allclose(kinetic_energy_bodies(biped, q1, v1),
                                    kinetic_energy_bodies(biped, s.q, s.v), rtol=1e-12)
+
+
+def _gait_impacts(biped, rng, n=6):
+    """Impacts closing valid steps (the swing foot lands flat) near the initial step."""
+    from rollingknee.gait import GaitProblem
+
+    out = []
+    while len(out) < n:
+        problem = GaitProblem(biped, float(rng.uniform(0.3, 1.0)), n_samples=21)
+        p = problem.initial_parameters() + problem.parameter_scales() * rng.normal(0, 0.3, 17)
+        ev = problem.evaluate(p)
+        if ev.ok:
+            out.append((problem.swing, ev.impact))
+    return out
+
+
+def test_centre_of_pressure_constraint_is_the_heel_and_toe_shares(biped, rng):
+    """Ψ15 = Lp × (the toe's, the heel's) normal impulse, for an impulse split between the two
+    ends of the flat sole (its tangential part on the sole line has no moment about them).  The
+    shares come from the angular momentum change about the heel and about the toe (Pinocchio's
+    momenta), not from I_Cy: about the heel only the toe's share has a moment, −Lp n_toe, and
+    about the toe only the heel's, Lp n_heel."""
+    from rollingknee.gait.evaluation import impact_constraint_values
+
+    foot = biped.params.foot
+    for swing, res in _gait_impacts(biped, rng):
+        data = fk(biped, res.q)
+        heel = frame_xzp(biped, data, f"{swing}_heel")[:2]
+        toe = frame_xzp(biped, data, f"{swing}_toe")[:2]
+        assert toe[0] - heel[0] == pytest.approx(foot.length_m, abs=1e-9)  # lands flat
+        assert toe[1] == pytest.approx(heel[1], abs=1e-9)
+
+        def change(point, res=res):
+            return momenta(biped, res.q, res.v_plus, point)[1] - momenta(
+                biped, res.q, res.v_minus, point)[1]
+
+        n_toe, n_heel = -change(heel) / foot.length_m, change(toe) / foot.length_m
+        assert n_toe + n_heel == pytest.approx(res.impulse[1], rel=1e-9, abs=1e-9)
+        values = impact_constraint_values(biped.params, res.impulse, res.lift_off_velocity_mps)
+        np.testing.assert_allclose(values[3:], foot.length_m * np.array([n_toe, n_heel]),
+                                   rtol=1e-8, atol=1e-9)

@@ -10,6 +10,8 @@ path off the apex.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -104,6 +106,28 @@ def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_opti
                          FACES.index("(μ I_F1z + I_F1x) / m")}
 
 
+def test_apex_itself_can_be_the_optimum(human_problem):
+    """At 0.2 m/s the human model's optimum is the apex: the full problem's KKT conditions hold
+    there (so the descent LP is not consulted), and perturbed re-polishes on the faces end no
+    lower."""
+    from rollingknee.optim import get_backend
+
+    slow = dataclasses.replace(human_problem, speed_mps=0.2)
+    r = optimize_gait(slow)
+    assert r.converged and r.message.endswith("(polished on the landing without impulse, I = 0)")
+    ev = r.evaluation
+    assert np.abs(ev.impact.impulse).max() < 1e-9 and ev.is_feasible()
+    p0, s, z, zb = _z(slow, ev.params)
+    assert r.kkt_residual <= 1e-2
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        obj = FacesObjective(slow, p0, s)
+        run = get_backend("slsqp").run(obj, z + rng.normal(0, 0.02, z.size), zb, 300, 40000)
+        end = obj(run.x)
+        if end.is_feasible():
+            assert end.criterion >= ev.criterion * (1 - 1e-4)
+
+
 def test_faces_kkt_is_the_generic_measure(human_problem, human_optima):
     """FacesObjective.kkt_residual is box_kkt_residual on the kept blocks plus the faces,
     the faces assembled here from the evaluation's impact terms by hand."""
@@ -111,13 +135,16 @@ def test_faces_kkt_is_the_generic_measure(human_problem, human_optima):
     p0, s, z, zb = _z(human_problem, best.params)
     obj = FacesObjective(human_problem, p0, s)
     ev = obj(z, derivatives=True)
-    mu, m = human_problem.biped.params.friction_coefficient, human_problem.biped.total_mass_kg
-    iz, heel, toe, ix, _ = ev.impact_terms
+    params, m = human_problem.biped.params, human_problem.biped.total_mass_kg
+    mu, lp, Lp = params.friction_coefficient, params.foot.heel_m, params.foot.length_m
+    iz, heel, toe, ix, icy = ev.impact_terms
     J = ev.impact_terms_jac * s
-    faces = np.array([iz / m, heel, toe, (mu * iz - ix) / m, (mu * iz + ix) / m])
-    faces_jac = np.vstack([J[0] / m, J[1], J[2], (mu * J[0] - J[3]) / m, (mu * J[0] + J[3]) / m])
+    faces = np.array([iz / m, heel, toe, (mu * iz - ix) / m, (mu * iz + ix) / m,
+                      (lp * iz - icy) / (m * Lp), ((Lp - lp) * iz + icy) / (m * Lp)])
+    faces_jac = np.vstack([J[0] / m, J[1], J[2], (mu * J[0] - J[3]) / m, (mu * J[0] + J[3]) / m,
+                           (lp * J[0] - J[4]) / (m * Lp), ((Lp - lp) * J[0] + J[4]) / (m * Lp)])
     full = obj.full_problem(z)
-    n_kept = full.c.size - 5
+    n_kept = full.c.size - 7
     np.testing.assert_allclose(full.c[n_kept:], faces, atol=1e-15)
     np.testing.assert_allclose(full.jac[n_kept:], faces_jac, rtol=1e-12, atol=1e-12)
     assert obj.kkt_residual(z, zb) == box_kkt_residual(full.grad, full.c, full.jac, z, zb)

@@ -114,6 +114,20 @@ def test_other_settings_are_not_reused(speed_study):
     assert row_from_file(path, Case(0.4, r1=0.06), FAST) is None
 
 
+def test_a_file_of_another_constraint_set_is_not_reused(speed_study, tmp_path):
+    """A gait file written before Ψ15 (its constraint list one block shorter) is another
+    problem's optimum: recomputed, not reused."""
+    from rollingknee.studies.cache import row_from_file
+
+    out, _ = speed_study
+    case = Case(0.4)
+    doc = json.loads((out / "gaits" / f"{case.key}.json").read_text())
+    doc["constraint_names"] = doc["constraint_names"][:-1]
+    old = tmp_path / f"{case.key}.json"
+    old.write_text(json.dumps(doc))
+    assert row_from_file(old, case, FAST) is None
+
+
 def test_killed_study_resumes_without_loss(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "rollingknee", "study", "speed", "--speeds", "0.3,0.5,0.7",

@@ -55,7 +55,7 @@ def test_constraint_blocks_of_a_step(rolling):
     path, imp = ev.path_constraints, ev.impact_constraints  # Ψ6-7 over interior samples
     legacy = [path[i].min() for i in range(5)] + [path[i, 1:-1].min() for i in (5, 6)]
     # cones, mid-step clearance, no actuator limits
-    newer = [path[7].min(), imp[2], min(path[5, 20], path[6, 20]), np.inf, np.inf]
+    newer = [path[7].min(), imp[2], min(path[5, 20], path[6, 20]), np.inf, np.inf, imp[3:].min()]
     np.testing.assert_array_equal(ev.constraints_min, legacy + list(imp[:2]) + newer)
     assert ev.is_feasible() == all(c.satisfied() for c in blocks)
 

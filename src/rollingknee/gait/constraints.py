@@ -19,6 +19,13 @@ heights at mid-step (the middle sample, t = T/2 for an odd sample count) minus t
 Ψ13 = limit − |Γm| and Ψ14 = limit − |θ̇| at every sample, for each joint whose actuator has a
 ``torque_limit_Nm`` or ``speed_limit_radps`` in the robot file (default none: the blocks are
 empty, and an empty block is satisfied).
+
+Ψ15, a third impact condition the paper leaves implicit: the landing impulse's centre of
+pressure x_I = x_sole − I_Cy / I_F1z lies on the sole, heel ≤ x_I ≤ toe, i.e. the impulse is a
+sum of non-negative normal impulses over the flat sole (else the foot would land on its heel or
+toe, not flat, and the impact map would not hold).  Multiplied by I_F1z, so that it stays
+smooth as the impulse vanishes: (lp I_F1z − I_Cy, (Lp − lp) I_F1z + I_Cy) ≥ 0 [N·m·s], lp the
+ankle-to-heel length and Lp the foot's.
 """
 
 from __future__ import annotations
@@ -33,7 +40,8 @@ __all__ = ["CONSTRAINT_NAMES", "CONSTRAINT_SPECS", "CONSTRAINT_TOL", "Constraint
 @dataclass(frozen=True)
 class ConstraintSpec:
     """What a constraint is: name (with its unit suffix), unit, tolerance [unit], and the size
-    that makes it O(1) for a solver (``scale``: "weight", "foot", "mass" or a number [unit])."""
+    that makes it O(1) for a solver (``scale``: "weight", "foot", "mass", "mass_foot" or a
+    number [unit])."""
 
     name: str
     unit: str
@@ -42,7 +50,7 @@ class ConstraintSpec:
     meaning: str
 
 
-#: Ψ1..Ψ12.  Tolerances: 1 mN of normal force, 1 µm for the ZMP margins and foot heights, 1 µrad
+#: Ψ1..Ψ15.  Tolerances: 1 mN of normal force, 1 µm for the ZMP margins and foot heights, 1 µrad
 #: for knee flexion, 1 µN·s, 1 µm/s — finer than any physical meaning, coarser than the solvers'
 #: own accuracy.
 CONSTRAINT_SPECS: tuple[ConstraintSpec, ...] = (
@@ -64,6 +72,9 @@ CONSTRAINT_SPECS: tuple[ConstraintSpec, ...] = (
                    "Ψ13 = torque limit - |Γm| of each limited joint"),
     ConstraintSpec("joint_speed_margin_radps", "rad/s", 1e-6, 1.0,
                    "Ψ14 = speed limit - |θ̇| of each limited joint"),
+    ConstraintSpec("impact_cop_margin_Nms", "N·m·s", 1e-6, "mass_foot",
+                   "Ψ15 = (lp I_F1z - I_Cy, (Lp - lp) I_F1z + I_Cy): the impulse's centre of "
+                   "pressure on the sole"),
 )
 CONSTRAINT_NAMES = tuple(s.name for s in CONSTRAINT_SPECS)
 CONSTRAINT_TOL = np.array([s.tolerance for s in CONSTRAINT_SPECS])

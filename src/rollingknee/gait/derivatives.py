@@ -69,7 +69,7 @@ from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .bezier import BezierStep
 from .cubic_spline import TwoPieceSpline
-from .evaluation import N_PATH, trapezoid, unit_grid
+from .evaluation import N_PATH, impact_constraint_values, trapezoid, unit_grid
 from .polynomial import UnitPieces, piece_index, variation_ends
 from .problem import DRY_FRICTION_RULES
 
@@ -132,19 +132,21 @@ class GaitDerivatives:
 
     @property
     def impact_constraints(self) -> np.ndarray:
-        """(Ψ8, Ψ9, Ψ11) = (I_F1z, min of heel and toe vz, μ I_F1z − |I_F1x|), as
-        ``GaitEvaluation.impact_constraints``."""
-        mu = self.problem.biped.params.friction_coefficient
-        return np.array([self.impact[0], min(self.impact[1], self.impact[2]),
-                         mu * self.impact[0] - abs(self.impact[3])])
+        """(Ψ8, Ψ9, Ψ11, Ψ15 heel, Ψ15 toe), as ``GaitEvaluation.impact_constraints``
+        (:func:`~rollingknee.gait.evaluation.impact_constraint_values`)."""
+        iz, heel, toe, ix, icy = self.impact
+        return impact_constraint_values(self.problem.biped.params, np.array([ix, iz, icy]),
+                                        min(heel, toe))
 
     @property
     def impact_constraints_jac(self) -> np.ndarray:
-        """(3, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
+        """(5, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
         corner = 1 if self.impact[1] <= self.impact[2] else 2
-        mu = self.problem.biped.params.friction_coefficient
-        cone = mu * self.impact_jac[0] - np.sign(self.impact[3]) * self.impact_jac[3]
-        return np.vstack([self.impact_jac[[0, corner]], cone])
+        params = self.problem.biped.params
+        lp, Lp = params.foot.heel_m, params.foot.length_m
+        J = self.impact_jac
+        cone = params.friction_coefficient * J[0] - np.sign(self.impact[3]) * J[3]
+        return np.vstack([J[[0, corner]], cone, lp * J[0] - J[4], (Lp - lp) * J[0] + J[4]])
 
 
 def evaluate_derivatives(

@@ -38,13 +38,14 @@ from .constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS, CONSTRAINT_TOL, Con
 from .trajectory import StepMotion
 
 if TYPE_CHECKING:
+    from ..robot.params import RobotParams
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes",
-           "evaluate", "mid_step_index", "trapezoid", "unit_grid"]
+           "evaluate", "impact_constraint_values", "mid_step_index", "trapezoid", "unit_grid"]
 
 N_PATH = 8  #: rows of path_constraints: Ψ1..Ψ7, then Ψ10 (the friction cone), on the samples
-N_IMPACT = 3  #: impact_constraints: Ψ8, Ψ9, Ψ11
+N_IMPACT = 5  #: impact_constraints: Ψ8, Ψ9, Ψ11 and Ψ15's two values
 PENALTY_K = 1e6
 IGM_ERROR = 1e6
 
@@ -60,7 +61,8 @@ def constraint_sizes(n_samples: int, torque_limited: int = 0,
     with that many joints under a torque and a speed limit (:meth:`GaitProblem.constraint_sizes`
     counts them)."""
     n = n_samples
-    return (n, n, n, n, n, n - 2, n - 2, 1, 1, n, 1, 2, n * torque_limited, n * speed_limited)
+    return (n, n, n, n, n, n - 2, n - 2, 1, 1, n, 1, 2, n * torque_limited, n * speed_limited,
+            2)
 
 
 def mid_step_index(n_samples: int) -> int:
@@ -89,13 +91,13 @@ class GaitEvaluation:
     swing_toe_z: np.ndarray = field(default_factory=lambda: np.zeros(0))
     #: Ψ1..Ψ7 and Ψ10 on the samples (8, N), in their units
     path_constraints: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
-    #: (Ψ8, Ψ9, Ψ11) of the impact
+    #: (Ψ8, Ψ9, Ψ11, Ψ15 heel, Ψ15 toe) of the impact (impact_constraint_values)
     impact_constraints: np.ndarray = field(default_factory=lambda: np.zeros(N_IMPACT))
     criterion: float = math.inf
     penalized: float = math.inf
     criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
     path_jac: np.ndarray | None = None  #: d(path_constraints)/dp on the samples (8, N, n)
-    impact_jac: np.ndarray | None = None  #: d(Ψ8, Ψ9, Ψ11)/dp (3, n)
+    impact_jac: np.ndarray | None = None  #: d(impact_constraints)/dp (5, n)
     #: the impact's smooth terms (derivatives.IMPACT_TERMS: I_F1z, heel and toe lift-off
     #: speeds, I_F1x, I_Cy) [N·s, m/s, m/s, N·s, N·m·s] and their Jacobian (5, n), where the
     #: exact derivatives are computed: Ψ8, Ψ9 and Ψ11 are functions of them
@@ -145,14 +147,15 @@ class GaitEvaluation:
 
     @cached_property
     def constraints(self) -> tuple[Constraint, ...]:
-        """Ψ1..Ψ12 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok),
+        """Ψ1..Ψ15 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok),
         in :data:`~rollingknee.gait.constraints.CONSTRAINT_SPECS` order; Ψ6-7 over the interior
         samples only (the swing foot touches the ground at t = 0 and T by construction)."""
         if not self.ok:
             return ()
         biped = self.problem.biped
         sizes = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
-                 "mass": biped.total_mass_kg}
+                 "mass": biped.total_mass_kg,
+                 "mass_foot": biped.total_mass_kg * biped.params.foot.length_m}
         path, imp, pj, ij = self.path_constraints, self.impact_constraints, None, None
         if self.path_jac is not None and self.impact_jac is not None:
             pj, ij = self.path_jac, self.impact_jac
@@ -160,8 +163,8 @@ class GaitEvaluation:
         def on_path(i: int, cols: slice = slice(None)):
             return path[i, cols], None if pj is None else pj[i, cols]
 
-        def at_impact(k: int):
-            return imp[k:k + 1], None if ij is None else ij[k:k + 1]
+        def at_impact(k: int, n: int = 1):
+            return imp[k:k + n], None if ij is None else ij[k:k + n]
 
         mid, feet = mid_step_index(path.shape[1]), [5, 6]
         clearance = (path[feet, mid] - self.problem.min_clearance_m,
@@ -174,7 +177,8 @@ class GaitEvaluation:
                  clearance,
                  _limit_margin(torque_limit, lambda: self.motor_torque, self.motor_torque_jac,
                                n_jac),
-                 _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac, n_jac)]
+                 _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac, n_jac),
+                 at_impact(3, 2)]
         blocks = []
         for spec, (vals, jac) in zip(CONSTRAINT_SPECS, parts):
             size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
@@ -272,9 +276,8 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
         path, heel_z, toe_z = _path_values(problem, th, dyn)
     except (UnreachableError, np.linalg.LinAlgError) as exc:
         return GaitEvaluation(problem, p, ok=False, error=str(exc), penalized=IGM_ERROR)
-    mu = biped.params.friction_coefficient
-    impact_c = np.array([impact.impulse[1], impact.lift_off_velocity_mps,
-                         mu * impact.impulse[1] - abs(impact.impulse[0])])
+    impact_c = impact_constraint_values(biped.params, impact.impulse,
+                                        impact.lift_off_velocity_mps)
     d = family.step_length_m(p)
     kj, cs, fv = problem.loss_coefficients
     if problem.dry_friction_rule == "sampled":  # the paper's: the trapezoid of |θ̇| too
@@ -289,6 +292,16 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
         path_constraints=path, impact_constraints=impact_c, criterion=criterion,
         penalized=_penalized(criterion, path, impact_c, t, d), motion=m,
     )
+
+
+def impact_constraint_values(params: RobotParams, impulse: np.ndarray,
+                             lift_off_mps: float) -> np.ndarray:
+    """(Ψ8, Ψ9, Ψ11, Ψ15 heel, Ψ15 toe) of an impact of ``impulse`` (I_F1x, I_F1z [N·s],
+    I_Cy [N·m·s]) whose leaving foot lifts off at ``lift_off_mps`` (heel and toe's least)."""
+    ix, iz, icy = impulse
+    lp, Lp = params.foot.heel_m, params.foot.length_m
+    return np.array([iz, lift_off_mps, params.friction_coefficient * iz - abs(ix),
+                     lp * iz - icy, (Lp - lp) * iz + icy])
 
 
 def _penalized(criterion: float, path: np.ndarray, impact_c: np.ndarray, t: np.ndarray,

@@ -1,11 +1,12 @@
 """The landing without impulse: the corner where the impact constraints meet.
 
 The impact's constraints are functions of its impulse I = (I_F1x, I_F1z, I_Cy) at the landing
-sole: Ψ8 = I_F1z ≥ 0, Ψ11 = μ I_F1z − |I_F1x| ≥ 0, and Ψ9 = the least of the leaving heel's and
-toe's upward speeds after the impact ≥ 0, both linear in I (the leaving foot is at rest before
-it: v⁺ = v⁻ + M⁻¹ Jᵀ I).  As five smooth inequalities, the *faces* (:data:`FACES`), they cut
-out a polyhedral cone in impulse space, and a gait whose swing foot arrives at rest sits at its
-apex I = 0, where all five are active at once.  Such gaits are optimal or nearly so for some
+sole: Ψ8 = I_F1z ≥ 0, Ψ11 = μ I_F1z − |I_F1x| ≥ 0, Ψ15 = the impulse's centre of pressure on the
+sole (two linear inequalities), and Ψ9 = the least of the leaving heel's and toe's upward speeds
+after the impact ≥ 0, both linear in I (the leaving foot is at rest before it: v⁺ = v⁻ +
+M⁻¹ Jᵀ I).  As seven smooth inequalities, the *faces* (:data:`FACES`), they cut out a
+polyhedral cone in impulse space, and a gait whose swing foot arrives at rest sits at its apex
+I = 0, where all seven are active at once.  Such gaits are optimal or nearly so for some
 robots (the heavy human model at 0.2 and 0.5 m/s, whose long feet make every landing impulse
 costly; the heel and toe faces are there nearly opposite, the cone a thin wedge), and SQP and
 interior-point methods stall near the apex: its active gradients are linearly dependent, Ψ9 and
@@ -14,16 +15,16 @@ interior-point methods stall near the apex: its active gradients are linearly de
 The way out is to identify which faces are active at the optimum, then solve a smooth problem:
 
 1. :class:`ZeroImpulseObjective`: the problem on the apex, the three equalities I = 0 in place of
-   Ψ8, Ψ9 and Ψ11 (they then hold with equality);
+   Ψ8, Ψ9, Ψ11 and Ψ15 (they then hold with equality);
 2. at its solution, :func:`descent_faces`: the steepest descent of the full problem linearized
    there (the faces as separate smooth constraints; a linear program).  No descent: the apex is
    the optimum.  Else the faces the descent keeps at zero are the active ones;
 3. :class:`FacesObjective`: those faces held at zero as equalities, the others as inequalities.
 
-Each result is judged by the *full* problem's KKT conditions with the five faces as smooth
+Each result is judged by the *full* problem's KKT conditions with the seven faces as smooth
 constraints (non-negative multipliers, :mod:`rollingknee.optim.kkt`; at a point where no face's
-kink is active they are the conditions of Ψ8, Ψ9 and Ψ11 themselves), so a landing polish is
-reported optimal only with the full problem's evidence.
+kink is active they are the conditions of Ψ8, Ψ9, Ψ11 and Ψ15 themselves), so a landing polish
+is reported optimal only with the full problem's evidence.
 """
 
 from __future__ import annotations
@@ -38,12 +39,13 @@ from .backend import Objective, ScaledPoint
 __all__ = ["APEX_BLOCKS", "FACES", "VANISHING_IMPULSE", "FacesObjective", "ZeroImpulseObjective",
            "descent_faces", "landing_vanishes"]
 
-#: The constraint blocks the faces replace: Ψ8, Ψ9 and Ψ11.
-APEX_BLOCKS = ("impact_normal_impulse_Ns", "lift_off_velocity_mps", "impact_friction_margin_Ns")
-#: The five smooth faces of the impulse cone, each ≥ 0, with its scale [unit] (m: the robot's
-#: mass in kg, for the impulses).
+#: The constraint blocks the faces replace: Ψ8, Ψ9, Ψ11 and Ψ15.
+APEX_BLOCKS = ("impact_normal_impulse_Ns", "lift_off_velocity_mps", "impact_friction_margin_Ns",
+               "impact_cop_margin_Nms")
+#: The seven smooth faces of the impulse cone, each ≥ 0, with its scale (m: the robot's mass
+#: [kg]; lp, Lp: the foot's ankle-to-heel and whole lengths [m]).
 FACES = ("I_F1z / m", "heel lift-off [m/s]", "toe lift-off [m/s]", "(μ I_F1z − I_F1x) / m",
-         "(μ I_F1z + I_F1x) / m")
+         "(μ I_F1z + I_F1x) / m", "(lp I_F1z − I_Cy) / (m Lp)", "((Lp − lp) I_F1z + I_Cy) / (m Lp)")
 #: A landing "vanishes" when its normal impulse is below this fraction of m·v (the impulse that
 #: would stop the whole robot): the end points that stall near the apex have 1e-5 to 1e-3.
 VANISHING_IMPULSE = 1e-2
@@ -64,20 +66,24 @@ def landing_vanishes(ev: GaitEvaluation) -> bool:
         ev.problem.speed_mps, 0.2)
 
 
-def _face_matrix(mu: float, m: float) -> np.ndarray:
-    """(5 faces, 5 impact terms): the faces as linear functions of derivatives.IMPACT_TERMS."""
-    iz, ix = _TERM["impulse_z_Ns"], _TERM["impulse_x_Ns"]
+def _face_matrix(problem) -> np.ndarray:
+    """(7 faces, 5 impact terms): the faces as linear functions of derivatives.IMPACT_TERMS."""
+    params, m = problem.biped.params, problem.biped.total_mass_kg
+    mu, lp, Lp = params.friction_coefficient, params.foot.heel_m, params.foot.length_m
+    iz, ix, icy = _TERM["impulse_z_Ns"], _TERM["impulse_x_Ns"], _TERM["impulse_moment_Nms"]
     rows = np.zeros((len(FACES), len(IMPACT_TERMS)))
     rows[0, iz] = 1.0 / m
     rows[1, _TERM["heel_lift_off_mps"]] = 1.0
     rows[2, _TERM["toe_lift_off_mps"]] = 1.0
     rows[3, iz], rows[3, ix] = mu / m, -1.0 / m
     rows[4, iz], rows[4, ix] = mu / m, 1.0 / m
+    rows[5, iz], rows[5, icy] = lp / (m * Lp), -1.0 / (m * Lp)
+    rows[6, iz], rows[6, icy] = (Lp - lp) / (m * Lp), 1.0 / (m * Lp)
     return rows
 
 
 class FacesObjective(Objective):
-    """The gait problem with Ψ8, Ψ9 and Ψ11 as the five smooth :data:`FACES`: those in
+    """The gait problem with Ψ8, Ψ9, Ψ11 and Ψ15 as the seven smooth :data:`FACES`: those in
     ``held`` = 0 as equalities, the others ≥ 0; exact derivatives only.
 
     The faces get no margin (the other blocks keep theirs): each is one value at the impact,
@@ -104,11 +110,10 @@ class FacesObjective(Objective):
         return len(self.held)
 
     def faces(self, ev: GaitEvaluation) -> tuple[np.ndarray, np.ndarray]:
-        """The faces' values (5,) and their Jacobian w.r.t. z (5, n) at a valid step."""
+        """The faces' values (7,) and their Jacobian w.r.t. z (7, n) at a valid step."""
         if ev.impact_terms is None or ev.impact_terms_jac is None:
             raise ValueError("the impact's faces need the exact derivatives")
-        params = self.problem.biped.params
-        rows = _face_matrix(params.friction_coefficient, self.problem.biped.total_mass_kg)
+        rows = _face_matrix(self.problem)
         return rows @ ev.impact_terms, (rows @ ev.impact_terms_jac) * self.scale
 
     def _kept(self, ev: GaitEvaluation, full: ScaledPoint) -> tuple[np.ndarray, np.ndarray]:
@@ -131,7 +136,7 @@ class FacesObjective(Objective):
                            np.vstack([jac, face_jac[free]]), ceq, ceq_jac)
 
     def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
-        """The full problem at z: the kept constraints and the five faces as inequalities
+        """The full problem at z: the kept constraints and the seven faces as inequalities
         (without margins), no equalities; None if the step is invalid."""
         ev = self(z, derivatives=True)
         if not ev.ok:
@@ -201,8 +206,7 @@ def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.nd
     # each impact term's Jacobian as a combination of h's: the terms as linear functions of h
     terms_jac = ev.impact_terms_jac * objective.scale
     T = np.linalg.lstsq(point.ceq_jac.T, terms_jac.T, rcond=None)[0].T  # (5 terms, 3)
-    params = objective.problem.biped.params
-    F = _face_matrix(params.friction_coefficient, objective.problem.biped.total_mass_kg) @ T
+    F = _face_matrix(objective.problem) @ T
     res = linprog(lam, A_ub=-F, b_ub=np.zeros(len(FACES)), A_eq=np.eye(3)[[1]], b_eq=[1.0],
                   bounds=[(None, None)] * 3, method="highs")
     if res.status != 0 or res.fun >= -1e-9 * float(np.abs(lam).sum()):

@@ -1,9 +1,9 @@
 """Reuse of finished cases: a case's gait file is its result, trusted only if it matches.
 
-A file is reused when it is valid, not interrupted, of this package version, and of the same
-case and settings (optimizer, seed, starts, samples, dry-friction rule, trajectory family; for a
-pass-2 file, the same warm starts); anything else — absent, corrupt, foreign, other settings —
-is recomputed and replaced atomically, never trusted.
+A file is reused when it is valid, not interrupted, of this package version, of the same
+constraint set, and of the same case and settings (optimizer, seed, starts, samples, dry-friction
+rule, trajectory family; for a pass-2 file, the same warm starts); anything else — absent,
+corrupt, foreign, other settings — is recomputed and replaced atomically, never trusted.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import GaitFileError
+from ..gait.constraints import CONSTRAINT_NAMES
 from ..gait.evaluation import trapezoid
 from ..gait.file import GaitFile, file_knee, load_gait
 from .cases import Case, StudySettings
@@ -91,6 +92,8 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or file_knee(d) != case.profile or d["dry_friction"] != case.dry_friction
         or not math.isclose(d["speed"], case.speed)
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)
+        # another constraint set is another problem (a file from before Ψ15, say)
+        or d.get("constraint_names") != list(CONSTRAINT_NAMES)
         or not _same_losses(d, case, settings)  # last: the dearest check
     )
 

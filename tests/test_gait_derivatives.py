@@ -28,13 +28,13 @@ from rollingknee.gait import (
     initial_parameters,
 )
 from rollingknee.gait.derivatives import (
-    IMPACT_TERMS,
     GaitDerivatives,
     _foot_chains,
     _full_data,
     _rnea_derivatives,
     evaluate_derivatives,
 )
+from rollingknee.gait.evaluation import IMPACT_TERMS
 
 VARIANTS = ("rolling", "rolling_asym", "revolute")
 SIDES = ("right", "left")

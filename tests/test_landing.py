@@ -80,12 +80,15 @@ def test_no_nearby_feasible_point_is_lower(human_problem, human_optima):
     best = human_optima["slsqp"].evaluation
     p0, s, z, zb = _z(human_problem, best.params)
     rng = np.random.default_rng(3)
+    feasible = 0
     for _ in range(3):
         obj = FacesObjective(human_problem, p0, s)
         run = get_backend("slsqp").run(obj, z + rng.normal(0, 0.02, z.size), zb, 300, 40000)
         ev = obj(run.x)
         if ev.is_feasible():
+            feasible += 1
             assert ev.criterion >= best.criterion * (1 - 1e-4)
+    assert feasible >= 1  # the search compared something
 
 
 def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_optima):
@@ -120,12 +123,29 @@ def test_apex_itself_can_be_the_optimum(human_problem):
     p0, s, z, zb = _z(slow, ev.params)
     assert r.kkt_residual <= 1e-2
     rng = np.random.default_rng(5)
-    for _ in range(2):
+    feasible = 0
+    for _ in range(4):  # close by: from farther, SLSQP on all the faces stalls at the apex
         obj = FacesObjective(slow, p0, s)
-        run = get_backend("slsqp").run(obj, z + rng.normal(0, 0.02, z.size), zb, 300, 40000)
+        run = get_backend("slsqp").run(obj, z + rng.normal(0, 5e-4, z.size), zb, 300, 40000)
         end = obj(run.x)
         if end.is_feasible():
+            feasible += 1
             assert end.criterion >= ev.criterion * (1 - 1e-4)
+    assert feasible >= 1
+
+
+def test_descent_faces_refuses_a_point_off_the_apex(human_problem, human_optima):
+    """At the optimum on the cone's edge the impulse (2 mN·s) is above Ψ8's tolerance: z solves
+    no apex problem, no faces are named."""
+    p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)
+    assert descent_faces(ZeroImpulseObjective(human_problem, p0, s), z, zb) is None
+
+
+def test_faces_need_the_exact_derivatives(human_problem):
+    p0, s = human_problem.initial_parameters(), human_problem.parameter_scales()
+    obj = FacesObjective(human_problem, p0, s)
+    with pytest.raises(ValueError, match="exact derivatives"):
+        obj.faces(human_problem.evaluate(p0))  # no derivatives: no impact terms
 
 
 def test_faces_kkt_is_the_generic_measure(human_problem, human_optima):

@@ -20,6 +20,11 @@ from rollingknee.robot.reduce import write_reduced
 from rollingknee.studies import StudySettings, run_study
 
 
+def _c(row) -> str:
+    """A criterion [J/m], marked † unless its case is a verified optimum."""
+    return f"{row['criterion']:.3f}" + ("" if row["optimal"] else " †")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--speed", type=float, default=0.5)
@@ -28,9 +33,10 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     out = Path(args.out)
     lines = [
-        f"| robot | mass [kg] | l1, l2 [m] | default r1 = r2 [m] | best r1, r2 [m] | C revolute "
-        f"[J/m] | C default radii [J/m] (gain) | C best radii [J/m] (gain) | feasible |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| robot | mass [kg] | l1, l2 [m] | default r1 = r2 [m] | best r1, r2 [m] | C revolute "
+        "[J/m] | C default radii [J/m] (gain) | C best radii [J/m] (gain) | feasible | "
+        "verified optimal |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name in args.robots.split(","):
         if name == "hydroid":
@@ -51,11 +57,16 @@ def main(argv=None) -> int:
             return 100 * (rev["criterion"] - r["criterion"]) / rev["criterion"]
 
         n_ok = sum(r["feasible"] for r in radii + knee)
+        files = {r["gait_file"]: r["optimal"] for r in radii + knee}  # a case once
         lines.append(
             f"| {p.name} | {p.total_mass_kg:.2f} | {p.tibia_length_m:.3f}, "
             f"{p.thigh_length_m:.3f} | {p.r1_m:g} | {best['r1']:g}, {best['r2']:g} | "
-            f"{rev['criterion']:.3f} | {default['criterion']:.3f} ({gain(default):+.1f} %) | "
-            f"{best['criterion']:.3f} ({gain(best):+.1f} %) | {n_ok}/{len(radii) + len(knee)} |")
+            f"{_c(rev)} | {_c(default)} ({gain(default):+.1f} %) | "
+            f"{_c(best)} ({gain(best):+.1f} %) | {n_ok}/{len(radii) + len(knee)} | "
+            f"{sum(files.values())}/{len(files)} |")
+    lines.append("")
+    lines.append("† not a verified optimum.  The feasible column counts table rows (the "
+                 "reference case appears in both studies), the last one distinct gait files.")
     text = "\n".join(lines) + "\n"
     print(text)
     atomic_write_text(out / "robots.md", text)

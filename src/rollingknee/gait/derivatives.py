@@ -69,19 +69,22 @@ from ..errors import ParameterError, UnreachableError
 from ..robot.biped import Biped
 from .bezier import BezierStep
 from .cubic_spline import TwoPieceSpline
-from .evaluation import N_PATH, impact_constraint_values, trapezoid, unit_grid
+from .evaluation import (
+    IMPACT_TERMS,
+    N_PATH,
+    impact_constraint_values,
+    impact_faces_matrix,
+    trapezoid,
+    unit_grid,
+)
 from .polynomial import UnitPieces, piece_index, variation_ends
 from .problem import DRY_FRICTION_RULES
 
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["DRY_FRICTION_RULES", "IMPACT_TERMS", "GaitDerivatives", "evaluate_derivatives"]
+__all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
 
-#: What :attr:`GaitDerivatives.impact` holds, in order: the landing sole's impulse (normal,
-#: tangential, moment) and the leaving foot's heel and toe upward speeds right after the impact.
-IMPACT_TERMS = ("impulse_z_Ns", "heel_lift_off_mps", "toe_lift_off_mps", "impulse_x_Ns",
-                "impulse_moment_Nms")
 
 NP = 17  #: number of parameters of the two-piece families
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
@@ -110,7 +113,7 @@ class GaitDerivatives:
     #: dΨ/dp (8, N, 17) on the samples
     path_jac: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0, NP)))
     #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s], I_F1x [N·s], I_Cy [N·m·s]) of
-    #: the impact (:data:`IMPACT_TERMS`)
+    #: the impact (``evaluation.IMPACT_TERMS``)
     impact: np.ndarray = field(default_factory=lambda: np.zeros(len(IMPACT_TERMS)))
     #: d(impact)/dp
     impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((len(IMPACT_TERMS), NP)))
@@ -140,13 +143,14 @@ class GaitDerivatives:
 
     @property
     def impact_constraints_jac(self) -> np.ndarray:
-        """(5, 17): Ψ9's row is that of the lower corner (the heel's on a tie)."""
+        """(5, 17), the rows of :func:`~rollingknee.gait.evaluation.impact_faces_matrix`'s
+        faces: Ψ9's that of the lower corner (the heel's on a tie), Ψ11's the active side of
+        |I_F1x| (their mean, μ dI_F1z, at I_F1x = 0)."""
         corner = 1 if self.impact[1] <= self.impact[2] else 2
-        params = self.problem.biped.params
-        lp, Lp = params.foot.heel_m, params.foot.length_m
-        J = self.impact_jac
-        cone = params.friction_coefficient * J[0] - np.sign(self.impact[3]) * J[3]
-        return np.vstack([J[[0, corner]], cone, lp * J[0] - J[4], (Lp - lp) * J[0] + J[4]])
+        faces = impact_faces_matrix(self.problem.biped.params) @ self.impact_jac
+        sign = np.sign(self.impact[3])
+        cone = faces[3] if sign > 0 else faces[4] if sign < 0 else 0.5 * (faces[3] + faces[4])
+        return np.vstack([faces[[0, corner]], cone, faces[5:7]])
 
 
 def evaluate_derivatives(

@@ -41,9 +41,15 @@ if TYPE_CHECKING:
     from ..robot.params import RobotParams
     from .problem import GaitProblem
 
-__all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "PENALTY_K", "GaitEvaluation", "constraint_sizes",
-           "evaluate", "impact_constraint_values", "mid_step_index", "trapezoid", "unit_grid"]
+__all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS", "PENALTY_K", "GaitEvaluation",
+           "constraint_sizes", "evaluate", "impact_constraint_values", "impact_faces_matrix",
+           "mid_step_index", "trapezoid", "unit_grid"]
 
+#: The impact's smooth terms, in the order of :attr:`GaitEvaluation.impact_terms`: the landing
+#: sole's normal impulse, the leaving foot's heel and toe upward speeds right after the impact,
+#: the tangential impulse and the impulsive moment.
+IMPACT_TERMS = ("impulse_z_Ns", "heel_lift_off_mps", "toe_lift_off_mps", "impulse_x_Ns",
+                "impulse_moment_Nms")
 N_PATH = 8  #: rows of path_constraints: Ψ1..Ψ7, then Ψ10 (the friction cone), on the samples
 N_IMPACT = 5  #: impact_constraints: Ψ8, Ψ9, Ψ11 and Ψ15's two values
 PENALTY_K = 1e6
@@ -98,7 +104,7 @@ class GaitEvaluation:
     criterion_grad: np.ndarray | None = None  #: dC/dp [J/m per unit of each parameter]
     path_jac: np.ndarray | None = None  #: d(path_constraints)/dp on the samples (8, N, n)
     impact_jac: np.ndarray | None = None  #: d(impact_constraints)/dp (5, n)
-    #: the impact's smooth terms (derivatives.IMPACT_TERMS: I_F1z, heel and toe lift-off
+    #: the impact's smooth terms (IMPACT_TERMS: I_F1z, heel and toe lift-off
     #: speeds, I_F1x, I_Cy) [N·s, m/s, m/s, N·s, N·m·s] and their Jacobian (5, n), where the
     #: exact derivatives are computed: Ψ8, Ψ9 and Ψ11 are functions of them
     impact_terms: np.ndarray | None = None
@@ -294,10 +300,30 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
     )
 
 
+def impact_faces_matrix(params: RobotParams) -> np.ndarray:
+    """(7, 5): the impact constraints' seven smooth *faces* as linear forms on the
+    :data:`IMPACT_TERMS` — I_F1z [N·s]; heel and toe lift-off [m/s]; μ I_F1z ∓ I_F1x [N·s];
+    lp I_F1z − I_Cy and (Lp − lp) I_F1z + I_Cy [N·m·s] (lp the ankle-to-heel length, Lp the
+    foot's).  Ψ8 is the first, Ψ9 the least of the next two, Ψ11 the least of the next two,
+    Ψ15 the last two (:func:`impact_constraint_values`)."""
+    t = {name: i for i, name in enumerate(IMPACT_TERMS)}
+    iz, ix, icy = t["impulse_z_Ns"], t["impulse_x_Ns"], t["impulse_moment_Nms"]
+    mu, lp, Lp = params.friction_coefficient, params.foot.heel_m, params.foot.length_m
+    rows = np.zeros((7, len(IMPACT_TERMS)))
+    rows[0, iz] = 1.0
+    rows[1, t["heel_lift_off_mps"]] = rows[2, t["toe_lift_off_mps"]] = 1.0
+    rows[3, iz], rows[3, ix] = mu, -1.0
+    rows[4, iz], rows[4, ix] = mu, 1.0
+    rows[5, iz], rows[5, icy] = lp, -1.0
+    rows[6, iz], rows[6, icy] = Lp - lp, 1.0
+    return rows
+
+
 def impact_constraint_values(params: RobotParams, impulse: np.ndarray,
                              lift_off_mps: float) -> np.ndarray:
     """(Ψ8, Ψ9, Ψ11, Ψ15 heel, Ψ15 toe) of an impact of ``impulse`` (I_F1x, I_F1z [N·s],
-    I_Cy [N·m·s]) whose leaving foot lifts off at ``lift_off_mps`` (heel and toe's least)."""
+    I_Cy [N·m·s]) whose leaving foot lifts off at ``lift_off_mps`` (heel and toe's least):
+    :func:`impact_faces_matrix`'s forms with their minima taken."""
     ix, iz, icy = impulse
     lp, Lp = params.foot.heel_m, params.foot.length_m
     return np.array([iz, lift_off_mps, params.friction_coefficient * iz - abs(ix),

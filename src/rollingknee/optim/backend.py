@@ -91,6 +91,17 @@ class Objective:
         self._last_scaled = (key, point)
         return point
 
+    def feasibility_tolerance(self, ev: GaitEvaluation) -> float:
+        """The largest violation of the scaled constraints (:meth:`scaled`) that keeps every
+        constraint within its bound on the samples: each block aims ``margin`` tolerances
+        inside its bound, so c ≥ −margin × tolerance / scale is enough; the least of these
+        over the non-empty blocks of ``ev``."""
+        margins = self.margins
+        if margins is None:
+            margins = np.full(len(ev.constraints), MARGIN)
+        return float(min(m * c.tolerance / c.scale
+                         for c, m in zip(ev.constraints, margins) if c.values.size))
+
     @property
     def inequality_count(self) -> int:
         """Rows of :attr:`ScaledPoint.c`."""

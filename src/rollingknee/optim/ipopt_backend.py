@@ -18,9 +18,10 @@ What makes it converge on this problem (17 variables, ~250 inequalities on the s
   at the iteration limit;
 * the polish, which starts at a search end point (near optimal), begins with a small barrier
   parameter (:data:`POLISH_OPTIONS`), a warm start that about halves its iterations;
-* the feasibility tolerances are the constraints' own (:func:`feasibility_tol`), so that
-  IPOPT's success, acceptable level included, means feasible on the samples (IPOPT's defaults,
-  1e-4 and 1e-2 in the scaled units, are 4500 and 450000 tolerances of the impact impulse).
+* the feasibility tolerances are the constraints' own
+  (:meth:`~rollingknee.optim.backend.Objective.feasibility_tolerance`), so that IPOPT's
+  success, acceptable level included, means feasible on the samples (IPOPT's defaults, 1e-4 and
+  1e-2 in the scaled units, are 4500 and 450000 tolerances of the impact impulse).
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ from typing import Any, ClassVar
 import numpy as np
 
 from ..errors import InvalidStepError
-from .backend import MARGIN, BackendRun, Objective, OptimizerBackend
+from .backend import BackendRun, Objective, OptimizerBackend
 
-__all__ = ["IPOPT_OPTIONS", "POLISH_OPTIONS", "Ipopt", "feasibility_tol"]
+__all__ = ["IPOPT_OPTIONS", "POLISH_OPTIONS", "Ipopt"]
 
 #: Options of every run beyond the adapter's.  The L-BFGS memory: with 6 pairs (IPOPT's default)
 #: or 17, 11 of the 12 search runs of seed 0 at 0.2, 0.5 and 1 m/s end at the iteration limit
@@ -51,19 +52,6 @@ IPOPT_OPTIONS: dict[str, Any] = {
 #: mu_init 1e-7 to 1e-4 at 0.2, 0.5 and 1 m/s, ended at the iteration limit; none from 100).
 POLISH_OPTIONS: dict[str, Any] = {"mu_strategy": "monotone", "mu_init": 1e-6,
                                   "limited_memory_init_val": 100.0}
-
-
-def feasibility_tol(objective: Objective, z: np.ndarray) -> float:
-    """The largest violation of the scaled constraints c ≥ 0 (:meth:`Objective.scaled`) that
-    keeps every constraint within its bound on the samples: each block aims ``margin``
-    tolerances inside its bound, so c ≥ −margin × tolerance / scale is enough; the least of
-    these over the non-empty blocks of the step at z."""
-    ev = objective(z)
-    margins = objective.margins
-    if margins is None:
-        margins = np.full(len(ev.constraints), MARGIN)
-    return float(min(m * c.tolerance / c.scale
-                     for c, m in zip(ev.constraints, margins) if c.values.size))
 
 
 class Ipopt(OptimizerBackend):
@@ -92,7 +80,7 @@ class Ipopt(OptimizerBackend):
         first = objective.scaled(z0)
         assert first is not None, "the starts are valid steps"
         m, k = first.c.size, first.ceq.size
-        feas = feasibility_tol(objective, z0)
+        feas = objective.feasibility_tolerance(objective(z0))
         options = {
             **IPOPT_OPTIONS,
             **({} if search else POLISH_OPTIONS),

@@ -11,7 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["box_kkt_residual", "kkt_residual"]
+__all__ = ["KKT_TOL", "box_kkt_residual", "kkt_residual"]
+
+#: A gradient backend's result counts as converged only if its KKT residual (in the scaled
+#: units the backend sees: criterion / max(v, 0.2) per unit of each parameter's typical size)
+#: is at most this (:mod:`rollingknee.optim.multistart`).
+KKT_TOL = 1e-2
 
 
 def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,

@@ -31,10 +31,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..gait.constraints import CONSTRAINT_NAMES
-from ..gait.derivatives import IMPACT_TERMS
-from ..gait.evaluation import GaitEvaluation
+from ..gait.constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS
+from ..gait.evaluation import IMPACT_TERMS, GaitEvaluation, impact_faces_matrix
+from ..gait.problem import GaitProblem
 from .backend import Objective, ScaledPoint
+from .kkt import KKT_TOL
 
 __all__ = ["APEX_BLOCKS", "FACES", "VANISHING_IMPULSE", "FacesObjective", "ZeroImpulseObjective",
            "descent_faces", "landing_vanishes"]
@@ -46,19 +47,25 @@ APEX_BLOCKS = ("impact_normal_impulse_Ns", "lift_off_velocity_mps", "impact_fric
 #: [kg]; lp, Lp: the foot's ankle-to-heel and whole lengths [m]).
 FACES = ("I_F1z / m", "heel lift-off [m/s]", "toe lift-off [m/s]", "(μ I_F1z − I_F1x) / m",
          "(μ I_F1z + I_F1x) / m", "(lp I_F1z − I_Cy) / (m Lp)", "((Lp − lp) I_F1z + I_Cy) / (m Lp)")
-#: A landing "vanishes" when its normal impulse is below this fraction of m·v (the impulse that
-#: would stop the whole robot): the end points that stall near the apex have 1e-5 to 1e-3.
+#: A landing "vanishes" when its normal impulse is below this fraction of m·max(v, 0.2 m/s)
+#: (about the impulse that would stop the whole robot): the end points that stall near the apex
+#: have 1e-5 to 1e-3.
 VANISHING_IMPULSE = 1e-2
 #: A face the linearized descent keeps within this of zero (relative to its rate's size) is
 #: held at zero.
 HELD_TOL = 1e-8
+#: At the apex the impact terms' Jacobians are combinations of the impulse's to this (relative;
+#: measured 1e-15; a quarter off at a non-zero impulse).
+LINEAR_TOL = 1e-6
 
 _TERM = {name: i for i, name in enumerate(IMPACT_TERMS)}
+#: The impulse counts as zero below Ψ8's tolerance [N·s].
+_IMPULSE_TOL = {c.name: c.tolerance for c in CONSTRAINT_SPECS}["impact_normal_impulse_Ns"]
 
 
 def landing_vanishes(ev: GaitEvaluation) -> bool:
-    """The step's landing normal impulse is below :data:`VANISHING_IMPULSE` × m·v [N·s] (and its
-    exact derivatives are known)."""
+    """The step's landing normal impulse is below :data:`VANISHING_IMPULSE` × m·max(v, 0.2 m/s)
+    [N·s] (and its exact derivatives are known)."""
     if not ev.ok or ev.impact is None or ev.impact_terms is None:
         return False
     biped = ev.problem.biped
@@ -66,20 +73,13 @@ def landing_vanishes(ev: GaitEvaluation) -> bool:
         ev.problem.speed_mps, 0.2)
 
 
-def _face_matrix(problem) -> np.ndarray:
-    """(7 faces, 5 impact terms): the faces as linear functions of derivatives.IMPACT_TERMS."""
-    params, m = problem.biped.params, problem.biped.total_mass_kg
-    mu, lp, Lp = params.friction_coefficient, params.foot.heel_m, params.foot.length_m
-    iz, ix, icy = _TERM["impulse_z_Ns"], _TERM["impulse_x_Ns"], _TERM["impulse_moment_Nms"]
-    rows = np.zeros((len(FACES), len(IMPACT_TERMS)))
-    rows[0, iz] = 1.0 / m
-    rows[1, _TERM["heel_lift_off_mps"]] = 1.0
-    rows[2, _TERM["toe_lift_off_mps"]] = 1.0
-    rows[3, iz], rows[3, ix] = mu / m, -1.0 / m
-    rows[4, iz], rows[4, ix] = mu / m, 1.0 / m
-    rows[5, iz], rows[5, icy] = lp / (m * Lp), -1.0 / (m * Lp)
-    rows[6, iz], rows[6, icy] = (Lp - lp) / (m * Lp), 1.0 / (m * Lp)
-    return rows
+def _face_matrix(problem: GaitProblem) -> np.ndarray:
+    """(7 faces, 5 impact terms): :func:`~rollingknee.gait.evaluation.impact_faces_matrix`,
+    each face divided by its scale (:data:`FACES`)."""
+    m = problem.biped.total_mass_kg
+    scales = np.array([m, 1.0, 1.0, m, m, m * problem.biped.params.foot.length_m,
+                       m * problem.biped.params.foot.length_m])
+    return impact_faces_matrix(problem.biped.params) / scales[:, None]
 
 
 class FacesObjective(Objective):
@@ -116,6 +116,16 @@ class FacesObjective(Objective):
         rows = _face_matrix(self.problem)
         return rows @ ev.impact_terms, (rows @ ev.impact_terms_jac) * self.scale
 
+    def feasibility_tolerance(self, ev: GaitEvaluation) -> float:
+        """As the plain problem's over the kept blocks, and at most each face's tolerance (its
+        block's, in the face's scale): the faces have no margin to spend."""
+        kept = Objective.feasibility_tolerance(self, ev)
+        m, Lp = self.problem.biped.total_mass_kg, self.problem.biped.params.foot.length_m
+        tol = {c.name: c.tolerance for c in ev.constraints}
+        normal, lift, cone, cop = APEX_BLOCKS
+        faces = [tol[normal] / m, tol[lift], tol[cone] / m, tol[cop] / (m * Lp)]
+        return min(kept, *faces)
+
     def _kept(self, ev: GaitEvaluation, full: ScaledPoint) -> tuple[np.ndarray, np.ndarray]:
         keep = np.concatenate([np.full(b.values.size, b.name not in APEX_BLOCKS)
                                for b in ev.constraints])
@@ -136,8 +146,8 @@ class FacesObjective(Objective):
                            np.vstack([jac, face_jac[free]]), ceq, ceq_jac)
 
     def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
-        """The full problem at z: the kept constraints and the seven faces as inequalities
-        (without margins), no equalities; None if the step is invalid."""
+        """The full problem at z: the kept constraints (with their margins) and the seven faces
+        as inequalities (without), no equalities; None if the step is invalid."""
         ev = self(z, derivatives=True)
         if not ev.ok:
             return None
@@ -180,8 +190,10 @@ class ZeroImpulseObjective(FacesObjective):
 def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.ndarray,
                   active_tol: float = 1e-6) -> tuple[int, ...] | None:
     """At a solution z of the problem on the apex, the faces of the cone's extreme ray along
-    which the criterion falls fastest; None if it falls along none (the apex is then the full
-    problem's optimum, to first order).
+    which the criterion falls fastest (per unit of I_F1z / m); None if it falls along none
+    (the apex is then the full problem's optimum, to first order) or if z is no solution of the
+    apex problem (its multipliers do not fit the gradient to :data:`KKT_TOL`, or the impulse
+    does not vanish there).
 
     The multipliers λ of h = 0 come from the sub-problem's KKT conditions (least squares, the
     active inequalities' multipliers ≥ 0).  At the apex every impact term is linear in the
@@ -195,17 +207,23 @@ def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.nd
     ev = objective(z, derivatives=True)
     if point is None or ev.impact_terms_jac is None:
         return None
+    if np.abs(point.ceq).max() * objective.problem.biped.total_mass_kg > _IMPULSE_TOL:
+        return None  # not at the apex: the impulse does not vanish
     active = point.c <= active_tol
     at_lo, at_hi = z - zbounds[:, 0] <= active_tol, zbounds[:, 1] - z <= active_tol
     eye = np.eye(z.size)
     fixed = np.vstack([point.jac[active], eye[at_lo], -eye[at_hi]])  # multipliers >= 0
     k = point.ceq.size
-    coef, _ = nnls(np.hstack([fixed.T, point.ceq_jac.T, -point.ceq_jac.T]), point.grad,
-                   maxiter=50 * (fixed.shape[0] + 2 * k) + 100)
+    basis = np.hstack([fixed.T, point.ceq_jac.T, -point.ceq_jac.T])
+    coef, _ = nnls(basis, point.grad, maxiter=50 * basis.shape[1] + 100)
+    if np.abs(point.grad - basis @ coef).max() > KKT_TOL:
+        return None  # z is not a solution of the apex problem: no multipliers to read
     lam = coef[fixed.shape[0]:fixed.shape[0] + k] - coef[fixed.shape[0] + k:]
     # each impact term's Jacobian as a combination of h's: the terms as linear functions of h
     terms_jac = ev.impact_terms_jac * objective.scale
     T = np.linalg.lstsq(point.ceq_jac.T, terms_jac.T, rcond=None)[0].T  # (5 terms, 3)
+    if np.abs(T @ point.ceq_jac - terms_jac).max() > LINEAR_TOL * np.abs(terms_jac).max():
+        return None  # not at the apex: the terms are not linear in the impulse there
     F = _face_matrix(objective.problem) @ T
     res = linprog(lam, A_ub=-F, b_ub=np.zeros(len(FACES)), A_eq=np.eye(3)[[1]], b_eq=[1.0],
                   bounds=[(None, None)] * 3, method="highs")
@@ -213,4 +231,5 @@ def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.nd
         return None
     rates = F @ res.x
     size = np.abs(F).sum(axis=1) * float(np.abs(res.x).max())
-    return tuple(int(i) for i in np.flatnonzero(np.abs(rates) <= HELD_TOL * size))
+    held = tuple(int(i) for i in np.flatnonzero(np.abs(rates) <= HELD_TOL * size))
+    return held or None

@@ -14,10 +14,10 @@ Two strategies, by the backend:
   :data:`SEARCH_SAMPLES` samples; the end points are compared (how many reach the best to
   0.1 %); the most promising are polished on the problem's own grid, in order, until one is a
   verified optimum (at most :data:`MAX_CANDIDATES`), and the lowest feasible polished point is
-  the result.  If none is a verified optimum and the best lands (nearly) without impulse, it is
-  polished once more on the apex of the impact constraints, I = 0
-  (:mod:`rollingknee.optim.landing`), with the full problem's KKT conditions checked there.
-  "Optimal" then means: feasible on the
+  the result.  A polish that stops short of a verified optimum with a (nearly) vanishing
+  landing impulse is resumed by the landing polish (:mod:`rollingknee.optim.landing`: on the
+  apex of the impact constraints I = 0, then on the faces a descent from it names), judged by
+  the full problem's KKT conditions.  "Optimal" then means: feasible on the
   fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
   stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
   not a failure when first-order optimality holds, and a success without it is not a success);
@@ -44,16 +44,13 @@ from ..gait.evaluation import GaitEvaluation
 from ..gait.problem import GaitProblem
 from . import DEFAULT_OPTIMIZER, get_backend
 from .backend import MARGIN, Objective
+from .kkt import KKT_TOL
 from .landing import FACES, FacesObjective, ZeroImpulseObjective, descent_faces, landing_vanishes
 from .result import OptimizationResult
 
 __all__ = ["DEFAULT_STARTS", "KKT_TOL", "SEARCH_SAMPLES", "SEARCH_SPREAD", "optimize_gait",
            "parameter_bounds"]
 
-#: A gradient backend's result counts as converged only if its KKT residual
-#: (:mod:`rollingknee.optim.kkt`, in the scaled units the backend sees: criterion / max(v, 0.2)
-#: per unit of each parameter's typical size) is at most this.
-KKT_TOL = 1e-2
 #: Starts of a default optimization: the initial step, its two characteristic variants (junction
 #: early and late) and one seeded Sobol point.
 DEFAULT_STARTS = 4
@@ -181,7 +178,8 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
             total_iter += iters
             polished.append(result)
             if not result.optimal and landing_vanishes(result.evaluation):
-                landing, iters = _landing_polish(polish, zbounds, result, p_init, scale)
+                landing, iters = _landing_polish(polish, zbounds, result, p_init, scale,
+                                                 objectives)
                 total_iter += iters
                 polished.extend(landing)
                 result = min(landing, key=_Polished.rank)
@@ -257,19 +255,20 @@ class _Polished:
 MAX_POLISHES = 4
 
 
-def _landing_polish(polish, zbounds, stalled, p_init, scale):
+def _landing_polish(polish, zbounds, stalled, p_init, scale, objectives):
     """A polish that stalled near the landing without impulse, resumed as
     :mod:`rollingknee.optim.landing` says: on the apex I = 0, then, if the full problem
     descends from there, with the faces its descent keeps at zero held as equalities.
-    Returns (the polished points, iterations of all)."""
+    Returns (the polished points, iterations of all).  (The restarts of a polish stop at a
+    vanishing landing, margins unwidened: the apex polish starts again from the default ones.)"""
     z = (stalled.evaluation.params - p_init) / scale
     apex, iterations = polish(z, objective=ZeroImpulseObjective)
     results = [_labelled(apex, "on the landing without impulse, I = 0")]
     if apex.optimal or not apex.evaluation.ok:
         return results, iterations
     z = (apex.evaluation.params - p_init) / scale
-    objective = ZeroImpulseObjective(apex.evaluation.problem, p_init, scale)
-    held = descent_faces(objective, z, zbounds)
+    # the apex polish's last objective (its margins, its evaluation count)
+    held = descent_faces(objectives[-1], z, zbounds)
     if held:
         edge, iters = polish(z, objective=functools.partial(FacesObjective, held=held))
         iterations += iters

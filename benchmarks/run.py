@@ -16,6 +16,8 @@
    (through the general path) against the circles', interleaved; their default optimize.
 2c. trajectory families (issue 13): one default optimization per larger family at 0.5 m/s, and
    its value + derivatives evaluation against the default family's (same run).
+2d. the human model (example-robot-data, reduced): both knees at 0.2, 0.5 and 1.0 m/s, whose
+   optima land without impulse (the landing polish, issue 10's regression).
 3. simulate: 10 steps of the default optimal gait with the tracking controller, simulated time
    per wall-clock time, beside one criterion evaluation.
 4. studies: a small study with 1 and with 2 worker processes, ``study all`` at its default
@@ -109,6 +111,29 @@ def bench_profiles(params, repeat: int) -> dict:
         r = optimize_gait(problems[spec], seed=0)
         out["knees"][spec] = {"ms": ms[spec], "ratio": ms[spec] / base, "result": r}
     return out
+
+
+def bench_human() -> dict:
+    """The example-robot-data human reduced to the planar model (75 kg, long feet): its optima
+    land without impulse, where the landing polish takes over (rollingknee.optim.landing);
+    the revolute knee and the file's circles at 0.2, 0.5 and 1.0 m/s, default settings."""
+    from rollingknee.robot.reduce import write_reduced
+
+    with tempfile.TemporaryDirectory() as tmp:
+        params = load_robot(str(write_reduced("human", Path(tmp) / "human.toml")))
+    return {(knee, v): optimize_gait(GaitProblem(Biped.from_params(params, knee=knee), v))
+            for knee in ("revolute", None) for v in (0.2, 0.5, 1.0)}
+
+
+def _human_lines(results: dict) -> list[str]:
+    lines = []
+    for (knee, v), r in results.items():
+        where = r.message.split("(polished ")[-1].rstrip(")") if "(polished " in r.message \
+            else "the plain polish"
+        lines.append(f"| optimize human model, {knee or 'circles r1 = r2 = 0.066 m'}, {v:g} m/s "
+                     f"(default; {where}) | **{r.wall_time_s:.1f} s**, {_result_cell(r, '.1e')} "
+                     "| optimal |")
+    return lines
 
 
 def _profile_lines(prof: dict) -> list[str]:
@@ -397,6 +422,7 @@ def main(argv=None) -> int:
     der = bench_derivatives(best.problem, best.params, repeat=5)
     prof = bench_profiles(load_robot(), repeat=3 if args.quick else 5)
     fams = bench_families(biped)
+    human = bench_human()
     sim = bench_simulation(opt[METHODS[0].label][0], args.quick)
     seeds = {} if args.quick else bench_seeds(biped)
     studies = None if args.skip_studies else bench_studies(args.quick)
@@ -423,6 +449,7 @@ def main(argv=None) -> int:
         *_optimize_lines(opt),
         *_profile_lines(prof),
         *_family_lines(fams),
+        *_human_lines(human),
         *_simulation_lines(sim),
         *_seed_lines(seeds),
         *(_study_lines(studies) if studies else []),

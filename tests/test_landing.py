@@ -4,8 +4,7 @@ the corner of the impact constraints, where the plain polish stalls.
 The checks do not trust the landing module's own measure: two backends reach the same point, the
 point is feasible with its impulse in the friction cone and its faces as the module claims,
 nearby feasible points found by an independent method (perturb, re-solve on the faces, compare)
-are not lower, and the descent LP's verdict is reproduced by evaluating the criterion along a
-path off the apex.
+are not lower, and the descending ray is real (the apex costs more than the optimum on it).
 """
 
 from __future__ import annotations
@@ -23,7 +22,7 @@ from rollingknee.optim.landing import (
     VANISHING_IMPULSE,
     FacesObjective,
     ZeroImpulseObjective,
-    descent_faces,
+    descent_rays,
     landing_vanishes,
 )
 from rollingknee.robot.biped import Biped
@@ -92,8 +91,8 @@ def test_no_nearby_feasible_point_is_lower(human_problem, human_optima):
 
 
 def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_optima):
-    """On the apex the faces' KKT residual is large and the LP names two faces; the optimum
-    found on them is lower than the apex: the LP's descent is real."""
+    """On the apex the faces' KKT residual is large and the steepest descending ray is that of
+    two faces; the optimum found on them is lower than the apex: the descent is real."""
     from rollingknee.optim import get_backend
 
     p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)
@@ -102,16 +101,16 @@ def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_opti
     ev = apex(run.x)
     assert np.abs(ev.impact.impulse).max() < 1e-9
     assert apex.kkt_residual(run.x, zb) > 1.0
-    held = descent_faces(apex, run.x, zb)
-    assert held is not None and len(held) == 2
+    rays = descent_rays(apex, run.x, zb)
+    assert rays and all(len(pair) == 2 for pair in rays)
     assert ev.criterion > human_optima["slsqp"].evaluation.criterion
-    assert set(held) == {FACES.index("heel lift-off [m/s]"),
-                         FACES.index("(μ I_F1z + I_F1x) / m")}
+    assert set(rays[0]) == {FACES.index("heel lift-off [m/s]"),
+                            FACES.index("(μ I_F1z + I_F1x) / m")}
 
 
 def test_apex_itself_can_be_the_optimum(human_problem):
     """At 0.2 m/s the human model's optimum is the apex: the full problem's KKT conditions hold
-    there (so the descent LP is not consulted), and perturbed re-polishes on the faces end no
+    there (so no descending ray is sought), and perturbed re-polishes on the faces end no
     lower."""
     from rollingknee.optim import get_backend
 
@@ -138,7 +137,17 @@ def test_descent_faces_refuses_a_point_off_the_apex(human_problem, human_optima)
     """At the optimum on the cone's edge the impulse (2 mN·s) is above Ψ8's tolerance: z solves
     no apex problem, no faces are named."""
     p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)
-    assert descent_faces(ZeroImpulseObjective(human_problem, p0, s), z, zb) is None
+    assert descent_rays(ZeroImpulseObjective(human_problem, p0, s), z, zb) == []
+
+
+def teststeepest_rays_of_a_known_cone():
+    """The cone |x| ≤ z, |y| ≤ z (four faces) cut at z = 1 is a square with vertices (±1, 1, ±1);
+    with λ = (−1, 0, −2) the slopes are −3, −1, 1, 3: two rays descend, steepest first."""
+    from rollingknee.optim.landing import steepest_rays
+
+    F = np.array([[1.0, 1, 0], [-1, 1, 0], [0, 1, 1], [0, 1, -1]])
+    rays = steepest_rays(F, np.array([-1.0, 0.0, -2.0]))
+    assert rays == [(1, 3), (0, 3)]  # (1, 1, 1): x = z and y = z; then (−1, 1, 1)
 
 
 def test_faces_need_the_exact_derivatives(human_problem):

@@ -16,10 +16,12 @@ The way out is to identify which faces are active at the optimum, then solve a s
 
 1. :class:`ZeroImpulseObjective`: the problem on the apex, the three equalities I = 0 in place of
    Ψ8, Ψ9, Ψ11 and Ψ15 (they then hold with equality);
-2. at its solution, :func:`descent_faces`: the steepest descent of the full problem linearized
-   there (the faces as separate smooth constraints; a linear program).  No descent: the apex is
-   the optimum.  Else the faces the descent keeps at zero are the active ones;
-3. :class:`FacesObjective`: those faces held at zero as equalities, the others as inequalities.
+2. at its solution, :func:`descent_rays`: the cone's extreme rays along which the full problem,
+   linearized there, descends, steepest first.  None: the apex is the optimum;
+3. :class:`FacesObjective`: the two faces of a ray held at zero as equalities, the others as
+   inequalities; the next ray if that is no verified optimum (the steepest first step need not
+   lead to the optimum: at 1 m/s the human model's steepest ray, heel and toe lift-off, stays at
+   the apex, the next one leaves it).
 
 Each result is judged by the *full* problem's KKT conditions with the seven faces as smooth
 constraints (non-negative multipliers, :mod:`rollingknee.optim.kkt`; at a point where no face's
@@ -28,6 +30,8 @@ is reported optimal only with the full problem's evidence.
 """
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 
@@ -38,7 +42,7 @@ from .backend import Objective, ScaledPoint
 from .kkt import KKT_TOL
 
 __all__ = ["APEX_BLOCKS", "FACES", "VANISHING_IMPULSE", "FacesObjective", "ZeroImpulseObjective",
-           "descent_faces", "landing_vanishes"]
+           "descent_rays", "landing_vanishes", "steepest_rays"]
 
 #: The constraint blocks the faces replace: Ψ8, Ψ9, Ψ11 and Ψ15.
 APEX_BLOCKS = ("impact_normal_impulse_Ns", "lift_off_velocity_mps", "impact_friction_margin_Ns",
@@ -51,8 +55,7 @@ FACES = ("I_F1z / m", "heel lift-off [m/s]", "toe lift-off [m/s]", "(μ I_F1z �
 #: (about the impulse that would stop the whole robot): the end points that stall near the apex
 #: have 1e-5 to 1e-3.
 VANISHING_IMPULSE = 1e-2
-#: A face the linearized descent keeps within this of zero (relative to its rate's size) is
-#: held at zero.
+#: A vertex of the cone's section counts as inside every face down to this (relative).
 HELD_TOL = 1e-8
 #: At the apex the impact terms' Jacobians are combinations of the impulse's to this (relative;
 #: measured 1e-15; a quarter off at a non-zero impulse).
@@ -187,28 +190,28 @@ class ZeroImpulseObjective(FacesObjective):
         return ev.impact_terms[rows] / s[:, 0], ev.impact_terms_jac[rows] * self.scale / s
 
 
-def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.ndarray,
-                  active_tol: float = 1e-6) -> tuple[int, ...] | None:
-    """At a solution z of the problem on the apex, the faces of the cone's extreme ray along
-    which the criterion falls fastest (per unit of I_F1z / m); None if it falls along none
-    (the apex is then the full problem's optimum, to first order) or if z is no solution of the
-    apex problem (its multipliers do not fit the gradient to :data:`KKT_TOL`, or the impulse
-    does not vanish there).
+def descent_rays(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.ndarray,
+                 active_tol: float = 1e-6) -> list[tuple[int, int]]:
+    """At a solution z of the problem on the apex, the cone's extreme rays along which the
+    criterion falls, steepest first (per unit of I_F1z / m), each as the pair of faces (indices
+    into :data:`FACES`) that vanish along it; empty if it falls along none (the apex is then the
+    full problem's optimum, to first order) or if z is no solution of the apex problem (the
+    impulse above Ψ8's tolerance, multipliers that do not fit the gradient to KKT_TOL).
 
     The multipliers λ of h = 0 come from the sub-problem's KKT conditions (least squares, the
     active inequalities' multipliers ≥ 0).  At the apex every impact term is linear in the
     impulse, so the faces are F h ≥ 0 with F from the terms' Jacobians (least squares on the
     impulse's, exact there); the cone is pointed (every nonzero h in it has I_F1z > 0), so its
-    extreme rays are the vertices of its section I_F1z / m = 1, and the steepest is the
-    solution of min λ·d over that section (SciPy's HiGHS linear program)."""
-    from scipy.optimize import linprog, nnls
+    extreme rays are the vertices of its section I_F1z / m = 1: the points where two faces
+    vanish and none is negative, each of slope λ·d."""
+    from scipy.optimize import nnls
 
     point = objective.scaled(z)
     ev = objective(z, derivatives=True)
     if point is None or ev.impact_terms_jac is None:
-        return None
+        return []
     if np.abs(point.ceq).max() * objective.problem.biped.total_mass_kg > _IMPULSE_TOL:
-        return None  # not at the apex: the impulse does not vanish
+        return []  # not at the apex: the impulse does not vanish
     active = point.c <= active_tol
     at_lo, at_hi = z - zbounds[:, 0] <= active_tol, zbounds[:, 1] - z <= active_tol
     eye = np.eye(z.size)
@@ -217,19 +220,29 @@ def descent_faces(objective: ZeroImpulseObjective, z: np.ndarray, zbounds: np.nd
     basis = np.hstack([fixed.T, point.ceq_jac.T, -point.ceq_jac.T])
     coef, _ = nnls(basis, point.grad, maxiter=50 * basis.shape[1] + 100)
     if np.abs(point.grad - basis @ coef).max() > KKT_TOL:
-        return None  # z is not a solution of the apex problem: no multipliers to read
+        return []  # z is not a solution of the apex problem: no multipliers to read
     lam = coef[fixed.shape[0]:fixed.shape[0] + k] - coef[fixed.shape[0] + k:]
     # each impact term's Jacobian as a combination of h's: the terms as linear functions of h
     terms_jac = ev.impact_terms_jac * objective.scale
     T = np.linalg.lstsq(point.ceq_jac.T, terms_jac.T, rcond=None)[0].T  # (5 terms, 3)
     if np.abs(T @ point.ceq_jac - terms_jac).max() > LINEAR_TOL * np.abs(terms_jac).max():
-        return None  # not at the apex: the terms are not linear in the impulse there
-    F = _face_matrix(objective.problem) @ T
-    res = linprog(lam, A_ub=-F, b_ub=np.zeros(len(FACES)), A_eq=np.eye(3)[[1]], b_eq=[1.0],
-                  bounds=[(None, None)] * 3, method="highs")
-    if res.status != 0 or res.fun >= -1e-9 * float(np.abs(lam).sum()):
-        return None
-    rates = F @ res.x
-    size = np.abs(F).sum(axis=1) * float(np.abs(res.x).max())
-    held = tuple(int(i) for i in np.flatnonzero(np.abs(rates) <= HELD_TOL * size))
-    return held or None
+        return []  # not at the apex: the terms are not linear in the impulse there
+    return steepest_rays(_face_matrix(objective.problem) @ T, lam)
+
+
+def steepest_rays(F: np.ndarray, lam: np.ndarray) -> list[tuple[int, int]]:
+    """The vertices of {d : F d ≥ 0, d₁ = 1} (d = (I_F1x, I_F1z, I_Cy) scaled, F (faces, 3))
+    with λ·d < 0, by λ·d, as their pairs of vanishing faces (one pair per vertex)."""
+    found: dict[tuple[float, ...], tuple[float, tuple[int, int]]] = {}
+    for i, j in itertools.combinations(range(F.shape[0]), 2):
+        A = F[[i, j]][:, [0, 2]]
+        if abs(np.linalg.det(A)) <= 1e-12 * np.abs(A).max() ** 2:
+            continue  # parallel on the section: no vertex
+        d = np.empty(3)
+        d[[0, 2]] = np.linalg.solve(A, -F[[i, j], 1])
+        d[1] = 1.0
+        if np.all(F @ d >= -HELD_TOL * np.abs(F).sum(axis=1) * np.abs(d).max()):
+            slope = float(lam @ d)
+            if slope < -1e-9 * float(np.abs(lam).sum()):
+                found.setdefault(tuple(np.round(d, 9)), (slope, (i, j)))
+    return [pair for _, pair in sorted(found.values())]

@@ -16,7 +16,8 @@ Two strategies, by the backend:
   verified optimum (at most :data:`MAX_CANDIDATES`), and the lowest feasible polished point is
   the result.  A polish that stops short of a verified optimum with a (nearly) vanishing
   landing impulse is resumed by the landing polish (:mod:`rollingknee.optim.landing`: on the
-  apex of the impact constraints I = 0, then on the faces a descent from it names), judged by
+  apex of the impact constraints I = 0, then on the faces of the rays that descend from it),
+  judged by
   the full problem's KKT conditions.  "Optimal" then means: feasible on the
   fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
   stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
@@ -45,7 +46,7 @@ from ..gait.problem import GaitProblem
 from . import DEFAULT_OPTIMIZER, get_backend
 from .backend import MARGIN, Objective
 from .kkt import KKT_TOL
-from .landing import FACES, FacesObjective, ZeroImpulseObjective, descent_faces, landing_vanishes
+from .landing import FACES, FacesObjective, ZeroImpulseObjective, descent_rays, landing_vanishes
 from .result import OptimizationResult
 
 __all__ = ["DEFAULT_STARTS", "KKT_TOL", "SEARCH_SAMPLES", "SEARCH_SPREAD", "optimize_gait",
@@ -268,13 +269,18 @@ def _landing_polish(polish, zbounds, stalled, p_init, scale, objectives):
         return results, iterations
     z = (apex.evaluation.params - p_init) / scale
     # the apex polish's last objective (its margins, its evaluation count)
-    held = descent_faces(objectives[-1], z, zbounds)
-    if held:
+    for held in descent_rays(objectives[-1], z, zbounds)[:MAX_RAYS]:
         edge, iters = polish(z, objective=functools.partial(FacesObjective, held=held))
         iterations += iters
         names = ", ".join(FACES[i] for i in held)
         results.append(_labelled(edge, f"on the impulse cone's faces {names} = 0"))
+        if edge.optimal:
+            break
     return results, iterations
+
+
+#: Extreme rays of the impulse cone tried at most by a landing polish, steepest first.
+MAX_RAYS = 3
 
 
 def _labelled(result: _Polished, where: str) -> _Polished:

@@ -133,7 +133,7 @@ def test_apex_itself_can_be_the_optimum(human_problem):
     assert feasible >= 1
 
 
-def test_descent_faces_refuses_a_point_off_the_apex(human_problem, human_optima):
+def test_descent_rays_refuse_a_point_off_the_apex(human_problem, human_optima):
     """At the optimum on the cone's edge the impulse (2 mN·s) is above Ψ8's tolerance: z solves
     no apex problem, no faces are named."""
     p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)

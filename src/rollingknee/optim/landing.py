@@ -7,7 +7,7 @@ after the impact ≥ 0, both linear in I (the leaving foot is at rest before it:
 M⁻¹ Jᵀ I).  As seven smooth inequalities, the *faces* (:data:`FACES`), they cut out a
 polyhedral cone in impulse space, and a gait whose swing foot arrives at rest sits at its apex
 I = 0, where all seven are active at once.  Such gaits are optimal or nearly so for some
-robots (the heavy human model at 0.2 and 0.5 m/s, whose long feet make every landing impulse
+robots (the heavy human model at 0.2 to 1 m/s, whose long feet make every landing impulse
 costly; the heel and toe faces are there nearly opposite, the cone a thin wedge), and SQP and
 interior-point methods stall near the apex: its active gradients are linearly dependent, Ψ9 and
 Ψ11 are kinked there, and the runs end with KKT residuals of 10-100.
@@ -21,7 +21,7 @@ The way out is to identify which faces are active at the optimum, then solve a s
 3. :class:`FacesObjective`: the two faces of a ray held at zero as equalities, the others as
    inequalities; the next ray if that is no verified optimum (the steepest first step need not
    lead to the optimum: at 1 m/s the human model's steepest ray, heel and toe lift-off, stays at
-   the apex, the next one leaves it).
+   the apex; the third, toe lift-off and μ I_F1z + I_F1x, reaches it).
 
 Each result is judged by the *full* problem's KKT conditions with the seven faces as smooth
 constraints (non-negative multipliers, :mod:`rollingknee.optim.kkt`; at a point where no face's

@@ -85,7 +85,6 @@ if TYPE_CHECKING:
 
 __all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
 
-
 NP = 17  #: number of parameters of the two-piece families
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
 

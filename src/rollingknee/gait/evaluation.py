@@ -106,7 +106,7 @@ class GaitEvaluation:
     impact_jac: np.ndarray | None = None  #: d(impact_constraints)/dp (5, n)
     #: the impact's smooth terms (IMPACT_TERMS: I_F1z, heel and toe lift-off
     #: speeds, I_F1x, I_Cy) [N·s, m/s, m/s, N·s, N·m·s] and their Jacobian (5, n), where the
-    #: exact derivatives are computed: Ψ8, Ψ9 and Ψ11 are functions of them
+    #: exact derivatives are computed: Ψ8, Ψ9, Ψ11 and Ψ15 are functions of them
     impact_terms: np.ndarray | None = None
     impact_terms_jac: np.ndarray | None = None
     #: dΓm/dp and dθ̇/dp (N, 6, n), only where the robot has actuator limits (Ψ13-14)

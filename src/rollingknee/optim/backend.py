@@ -87,7 +87,7 @@ class Objective:
         if self._last_scaled[0] == key:
             return self._last_scaled[1]
         ev = self(z, derivatives=True)
-        point = self._point(ev) if ev.ok else None
+        point = self.scaled_point(ev) if ev.ok else None
         self._last_scaled = (key, point)
         return point
 
@@ -112,8 +112,8 @@ class Objective:
         """Rows of :attr:`ScaledPoint.ceq` (none: the gait problem has inequalities only)."""
         return 0
 
-    def _point(self, ev: GaitEvaluation) -> ScaledPoint:
-        """The scaled problem at a valid step with exact derivatives."""
+    def scaled_point(self, ev: GaitEvaluation) -> ScaledPoint:
+        """The scaled problem (:meth:`scaled`) at a valid step with exact derivatives ``ev``."""
         assert ev.criterion_grad is not None
         fs = self.criterion_scale
         jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]

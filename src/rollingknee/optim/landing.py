@@ -139,8 +139,8 @@ class FacesObjective(Objective):
         held = list(self.held)
         return values[held], jac[held]
 
-    def _point(self, ev: GaitEvaluation) -> ScaledPoint:
-        full = super()._point(ev)
+    def scaled_point(self, ev: GaitEvaluation) -> ScaledPoint:
+        full = super().scaled_point(ev)
         c, jac = self._kept(ev, full)
         values, face_jac = self.faces(ev)
         free = [i for i in range(len(FACES)) if i not in self.held]
@@ -154,7 +154,7 @@ class FacesObjective(Objective):
         ev = self(z, derivatives=True)
         if not ev.ok:
             return None
-        full = Objective._point(self, ev)
+        full = Objective.scaled_point(self, ev)
         c, jac = self._kept(ev, full)
         values, face_jac = self.faces(ev)
         return ScaledPoint(full.f, full.grad, np.concatenate([c, values]),

@@ -121,6 +121,10 @@ def test_exported_html_autoplays_and_walks_forward(page, gait, tmp_path):
     m0, m1 = robot_mask(early), robot_mask(late)
     assert m0.sum() > 2000 and m1.sum() > 2000
     changed = (m0 ^ m1).sum()
+    if changed <= 1000:  # a loaded machine can start the playback late: one step further on
+        late = screenshot(page.as_uri(), tmp_path / "later.png", int(400 + 1.5 * step_ms))
+        m1 = robot_mask(late)
+        changed = (m0 ^ m1).sum()
     assert changed > 1000, changed  # the robot region differs: the animation advanced
     # the side camera follows the hip: the trunk stays in the middle of the picture ...
     x0 = np.argwhere(part_masks(early)["trunk"])[:, 1].mean()

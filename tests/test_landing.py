@@ -16,7 +16,6 @@ import pytest
 
 from rollingknee.gait import GaitProblem
 from rollingknee.optim import optimize_gait
-from rollingknee.optim.kkt import box_kkt_residual
 from rollingknee.optim.landing import (
     FACES,
     VANISHING_IMPULSE,
@@ -157,26 +156,28 @@ def test_faces_need_the_exact_derivatives(human_problem):
         obj.faces(human_problem.evaluate(p0))  # no derivatives: no impact terms
 
 
-def test_faces_kkt_is_the_generic_measure(human_problem, human_optima):
-    """FacesObjective.kkt_residual is box_kkt_residual on the kept blocks plus the faces,
-    the faces assembled here from the evaluation's impact terms by hand."""
+def test_faces_are_the_impact_constraints_and_differentiate_right(human_problem, human_optima):
+    """The faces against two independent computations: their minima are the value path's Ψ8,
+    Ψ9, Ψ11 and Ψ15 (evaluate without derivatives, from the ImpactResult), and their Jacobian is
+    central differences of their values."""
     best = human_optima["slsqp"].evaluation
-    p0, s, z, zb = _z(human_problem, best.params)
+    p0, s, z, _ = _z(human_problem, best.params)
     obj = FacesObjective(human_problem, p0, s)
-    ev = obj(z, derivatives=True)
-    params, m = human_problem.biped.params, human_problem.biped.total_mass_kg
-    mu, lp, Lp = params.friction_coefficient, params.foot.heel_m, params.foot.length_m
-    iz, heel, toe, ix, icy = ev.impact_terms
-    J = ev.impact_terms_jac * s
-    faces = np.array([iz / m, heel, toe, (mu * iz - ix) / m, (mu * iz + ix) / m,
-                      (lp * iz - icy) / (m * Lp), ((Lp - lp) * iz + icy) / (m * Lp)])
-    faces_jac = np.vstack([J[0] / m, J[1], J[2], (mu * J[0] - J[3]) / m, (mu * J[0] + J[3]) / m,
-                           (lp * J[0] - J[4]) / (m * Lp), ((Lp - lp) * J[0] + J[4]) / (m * Lp)])
-    full = obj.full_problem(z)
-    n_kept = full.c.size - 7
-    np.testing.assert_allclose(full.c[n_kept:], faces, atol=1e-15)
-    np.testing.assert_allclose(full.jac[n_kept:], faces_jac, rtol=1e-12, atol=1e-12)
-    assert obj.kkt_residual(z, zb) == box_kkt_residual(full.grad, full.c, full.jac, z, zb)
+    faces, jac = obj.faces(obj(z, derivatives=True))
+    m, Lp = human_problem.biped.total_mass_kg, human_problem.biped.params.foot.length_m
+    psi = human_problem.evaluate(best.params).impact_constraints  # Ψ8, Ψ9, Ψ11, Ψ15 ×2
+    np.testing.assert_allclose([faces[0] * m, min(faces[1], faces[2]),
+                                min(faces[3], faces[4]) * m, *(faces[5:] * m * Lp)], psi,
+                               rtol=1e-9, atol=1e-12)
+    h, cols, fd = 1e-5, [], []
+    for k, e in enumerate(np.eye(z.size)):
+        ends = [obj(z + sgn * h * e, derivatives=True) for sgn in (1, -1)]
+        if all(end.ok for end in ends):  # the junction sits on its bound, the domain's edge
+            cols.append(k)
+            fd.append((obj.faces(ends[0])[0] - obj.faces(ends[1])[0]) / (2 * h))
+    assert len(cols) >= z.size - 1
+    fd_jac = np.column_stack(fd)
+    assert np.linalg.norm(jac[:, cols] - fd_jac) <= 1e-5 * np.linalg.norm(fd_jac)
 
 
 def test_hydroid_landings_do_not_vanish(optimized):

@@ -121,12 +121,17 @@ class Objective:
         return ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
                            scaled_constraints(ev, self.margins), jac)
 
+    def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
+        """The problem whose optimality :meth:`kkt_residual` measures, inequalities only: the
+        gait problem itself, :meth:`scaled` (a sub-problem's objective gives the whole one)."""
+        return self.scaled(z)
+
     def kkt_residual(self, z: np.ndarray, zbounds: np.ndarray) -> float | None:
-        """First-order optimality of the scaled problem at z, box bounds included
+        """First-order optimality of :meth:`full_problem` at z, box bounds included
         (:func:`~rollingknee.optim.kkt.box_kkt_residual`); None if the step is invalid."""
         from .kkt import box_kkt_residual
 
-        point = self.scaled(z)
+        point = self.full_problem(z)
         return None if point is None else box_kkt_residual(point.grad, point.c, point.jac,
                                                            np.asarray(z), zbounds)
 

@@ -76,13 +76,23 @@ def landing_vanishes(ev: GaitEvaluation) -> bool:
         ev.problem.speed_mps, 0.2)
 
 
+#: The constraint block each face belongs to (its tolerance is the face's).
+FACE_BLOCKS = (APEX_BLOCKS[0], APEX_BLOCKS[1], APEX_BLOCKS[1], APEX_BLOCKS[2], APEX_BLOCKS[2],
+               APEX_BLOCKS[3], APEX_BLOCKS[3])
+
+
+def _face_scales(problem: GaitProblem) -> np.ndarray:
+    """Each face's scale (:data:`FACES`): m [kg] for the impulses, 1 for the speeds [m/s], m·Lp
+    [kg·m] for the moments."""
+    m = problem.biped.total_mass_kg
+    mL = m * problem.biped.params.foot.length_m
+    return np.array([m, 1.0, 1.0, m, m, mL, mL])
+
+
 def _face_matrix(problem: GaitProblem) -> np.ndarray:
     """(7 faces, 5 impact terms): :func:`~rollingknee.gait.evaluation.impact_faces_matrix`,
-    each face divided by its scale (:data:`FACES`)."""
-    m = problem.biped.total_mass_kg
-    scales = np.array([m, 1.0, 1.0, m, m, m * problem.biped.params.foot.length_m,
-                       m * problem.biped.params.foot.length_m])
-    return impact_faces_matrix(problem.biped.params) / scales[:, None]
+    each face divided by its scale."""
+    return impact_faces_matrix(problem.biped.params) / _face_scales(problem)[:, None]
 
 
 class FacesObjective(Objective):
@@ -94,7 +104,8 @@ class FacesObjective(Objective):
     the toe face alone forces an impulse far from the optimum (measured: 107.5 J/m instead of
     88.9 on the human model).
 
-    Its :meth:`kkt_residual` is the full problem's, every face an inequality.
+    Its :meth:`full_problem`, whose optimality :meth:`kkt_residual` measures, is the whole
+    gait problem, every face an inequality.
     """
 
     def __init__(self, *args, held: tuple[int, ...] = (), **kwargs) -> None:
@@ -122,12 +133,9 @@ class FacesObjective(Objective):
     def feasibility_tolerance(self, ev: GaitEvaluation) -> float:
         """As the plain problem's over the kept blocks, and at most each face's tolerance (its
         block's, in the face's scale): the faces have no margin to spend."""
-        kept = Objective.feasibility_tolerance(self, ev)
-        m, Lp = self.problem.biped.total_mass_kg, self.problem.biped.params.foot.length_m
         tol = {c.name: c.tolerance for c in ev.constraints}
-        normal, lift, cone, cop = APEX_BLOCKS
-        faces = [tol[normal] / m, tol[lift], tol[cone] / m, tol[cop] / (m * Lp)]
-        return min(kept, *faces)
+        faces = np.array([tol[block] for block in FACE_BLOCKS]) / _face_scales(self.problem)
+        return min(Objective.feasibility_tolerance(self, ev), float(faces.min()))
 
     def _kept(self, ev: GaitEvaluation, full: ScaledPoint) -> tuple[np.ndarray, np.ndarray]:
         keep = np.concatenate([np.full(b.values.size, b.name not in APEX_BLOCKS)
@@ -159,14 +167,6 @@ class FacesObjective(Objective):
         values, face_jac = self.faces(ev)
         return ScaledPoint(full.f, full.grad, np.concatenate([c, values]),
                            np.vstack([jac, face_jac]))
-
-    def kkt_residual(self, z: np.ndarray, zbounds: np.ndarray) -> float | None:
-        """First-order optimality of the full problem at z (:meth:`full_problem`)."""
-        from .kkt import box_kkt_residual
-
-        point = self.full_problem(z)
-        return None if point is None else box_kkt_residual(point.grad, point.c, point.jac,
-                                                           np.asarray(z), zbounds)
 
 
 class ZeroImpulseObjective(FacesObjective):

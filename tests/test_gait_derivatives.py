@@ -135,6 +135,8 @@ def test_values_are_those_of_evaluate(cases):
         exact = c.problem.evaluate(c.params, derivatives=True)  # what the optimizers see
         np.testing.assert_array_equal(exact.impact_terms, c.tv.impact)
         np.testing.assert_array_equal(exact.impact_terms_jac, c.tv.impact_jac)
+        for mine, ref in zip((exact.q, exact.v, exact.a), (ev.q, ev.v, ev.a)):  # mimic model's
+            np.testing.assert_allclose(mine, ref, rtol=1e-12, atol=1e-12)
         # the two rules differ only in the dry-friction term
         assert c.tv.criterion - c.tv.dry_friction_term == pytest.approx(
             c.sampled.criterion - c.sampled.dry_friction_term, rel=1e-12

@@ -131,6 +131,8 @@ class GaitDerivatives:
     theta_dot_jac: np.ndarray | None = None
     #: computes ∫₀ᵀ |θ̇ᵢ| dt (6,) [rad] exactly, on request
     total_variation_of: Callable[[], np.ndarray] | None = field(default=None, repr=False)
+    #: the mimic model's Pinocchio (q, v, a) (3, N, 9), as ``kinematics.pinocchio_state``
+    pinocchio_state: np.ndarray = field(default_factory=lambda: np.zeros((3, 0, 9)))
 
     @property
     def impact_constraints(self) -> np.ndarray:
@@ -187,7 +189,7 @@ def evaluate_derivatives(
     path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
     criterion, grad, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
     torque_jac = speed_jac = None
-    if not all(np.isinf(x).all() for x in problem.biped.params.limits()):
+    if problem.biped.params.has_actuator_limits:
         speed_jac = smp.X[:, 6:12]
         fv = problem.loss_coefficients[2]
         dtorque = _torque_jacobian(problem.biped, problem.stance, smp, dyn)
@@ -216,6 +218,7 @@ def evaluate_derivatives(
         total_variation_of=(lambda: tv) if tv is not None else (lambda: smp.variation()[0]),
         motor_torque_jac=torque_jac,
         theta_dot_jac=speed_jac,
+        pinocchio_state=_reduced_state(problem.biped, smp.state),
     )
 
 
@@ -283,6 +286,36 @@ def _foot_chains(biped: Biped, stance: str) -> tuple[kin.Chain, kin.Chain, kin.C
     return chain(swing), heel, toe
 
 
+@lru_cache(maxsize=128)
+def _foot_hessian_terms(biped: Biped, stance: str) -> tuple[np.ndarray, ...]:
+    """The three :func:`_foot_chains` side by side: their terms' coefficients (K, 9), phases
+    and lengths (K,), the outer products c_kᵀ c_k (K, 81) and which chain each term is in
+    (3, K)."""
+    chains = _foot_chains(biped, stance)
+    C = np.vstack([c.coeffs for c in chains])
+    member = np.zeros((3, C.shape[0]))
+    start = 0
+    for i, c in enumerate(chains):
+        member[i, start : start + c.lengths.size] = 1.0
+        start += c.lengths.size
+    outer = np.einsum("ka,kb->kab", C, C).reshape(C.shape[0], -1)
+    phases = np.concatenate([c.phases for c in chains])
+    lengths = np.concatenate([c.lengths for c in chains])
+    return C, phases, lengths, outer, member
+
+
+def _foot_hessians(biped: Biped, stance: str, q: np.ndarray) -> np.ndarray:
+    """``Chain.hessian`` of the three :func:`_foot_chains` at q (3, 2, 9, 9) [m/rad²] in one
+    product: d²(L u(c·q + φ))/dq² = L (−sin, cos)(c·q + φ) cᵀc per term."""
+    C, phases, lengths, outer, member = _foot_hessian_terms(biped, stance)
+    a = C @ q + phases
+    w = np.empty((2, a.size))
+    w[0], w[1] = -np.sin(a), np.cos(a)
+    w *= lengths
+    n = C.shape[1]
+    return ((member[:, None, :] * w[None]).reshape(6, -1) @ outer).reshape(3, 2, n, n)
+
+
 def _mass_product_dq(biped: Biped, q: np.ndarray, x: np.ndarray) -> np.ndarray:
     """∂(M(q) x)/∂q (9, 9) for a fixed x: rnea(q, 0, x) = M(q) x + g(q), less gravity's."""
     full, _, G, offset = biped.full_model
@@ -304,7 +337,7 @@ def _impact_derivatives(
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
     M, J = mats.mass, mats.jacobians
     # d(J x)/dq: the Hessian of the point's (x, z); ωy is linear in q
-    H = np.stack([c.hessian(q) for c in _foot_chains(biped, leaving)])
+    H = _foot_hessians(biped, leaving, q)
     kkt = np.zeros((12, 12))
     kkt[:9, :9] = M
     kkt[:9, 9:] = -J[0].T
@@ -488,6 +521,29 @@ def _pinocchio_samples(biped: Biped, stance: str,
     state[:, _hip_columns(offset.size)] += hip
     state[:, 0 : offset.size] += offset
     return hip, hip_jac, state
+
+
+@lru_cache(maxsize=64)
+def _reduced_columns(biped: Biped) -> np.ndarray:
+    """Columns of the non-mimic model's (q, v, a) (N, 3 nv) holding the mimic model's 9
+    coordinates of each: its own joints' (a mimic joint has no coordinate of its own there)."""
+    full, model, nv = biped.full_model[0], biped.model, biped.full_model[0].nv
+    rows = np.zeros(model.nv, dtype=int)
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        if joint.shortname() != "JointModelMimic":
+            own = full.joints[full.getJointId(model.names[jid])]
+            rows[joint.idx_v : joint.idx_v + joint.nv] = np.arange(own.idx_v, own.idx_v + own.nv)
+    cols = np.concatenate([b * nv + rows for b in range(3)])
+    cols.flags.writeable = False
+    return cols
+
+
+def _reduced_state(biped: Biped, state: np.ndarray) -> np.ndarray:
+    """The mimic model's (q, v, a) (3, N, 9) from the non-mimic model's (N, 3 nv): the same
+    numbers as ``kinematics.pinocchio_state`` up to rounding, without recomputing the hip (nq = nv
+    and the offsets only on mimic joints: planar base, revolute and prismatic joints)."""
+    return state[:, _reduced_columns(biped)].reshape(state.shape[0], 3, -1).transpose(1, 0, 2)
 
 
 # -- 3b. the other families: piecewise polynomials in unit time (UnitPieces) ---------------------
@@ -674,16 +730,13 @@ def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamic
     K = _state_map(biped, stance)
     nv = dyn.D.shape[-1]
     n = smp.x.shape[0]
-    k = 3 if select is None else select.shape[0]
-    L = np.empty((n, k, 18))
-    hip_columns = np.empty((n, k, 6))
-    for b in range(3):
-        rows = dyn.D[b, :, 0:3, :] if select is None else np.einsum("kj,njm->nkm", select,
-                                                                    dyn.D[b])
-        Kb = K[b * nv : (b + 1) * nv, 6 * b : 6 * b + 6]
-        L[:, :, 6 * b : 6 * b + 6] = (rows.reshape(-1, nv) @ Kb).reshape(n, k, 6)
-        hip_columns[:, :, 2 * b : 2 * b + 2] = rows[:, :, 0:2]
-    return L + hip_columns @ smp.hip_jac
+    # the rows of the three D_b side by side (N, k, 3 nv), as the state (q, v, a) is stacked
+    rows = dyn.D[:, :, 0:3, :] if select is None else np.matmul(select, dyn.D)
+    k = rows.shape[2]
+    side = rows.transpose(1, 2, 0, 3).reshape(n, k, 3 * nv)
+    L = (side.reshape(-1, 3 * nv) @ K).reshape(n, k, 18)
+    L += np.matmul(side[:, :, _hip_columns(nv)], smp.hip_jac)
+    return L
 
 
 def _torque_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
@@ -792,11 +845,9 @@ def _torque_adjoint(
     # τ = Gᵀ τ_full: τ̄ᵀ dτ = (G τ̄)ᵀ Σ_b D_b d(q, v, a)_full
     g = tau_bar @ biped.full_model[2].T
     nv = g.shape[1]
-    y = np.empty((n, 3 * nv))
-    for b in range(3):
-        y[:, b * nv : (b + 1) * nv] = np.einsum("nij,ni->nj", dyn.D[b], g)
+    y = np.matmul(g[:, None, :], dyn.D).transpose(1, 2, 0, 3).reshape(n, 3 * nv)  # gᵀ D_b
     x_bar += y @ _state_map(biped, stance)
-    x_bar += np.einsum("nh,nhj->nj", y[:, _hip_columns(nv)], smp.hip_jac)
+    x_bar += np.matmul(y[:, None, _hip_columns(nv)], smp.hip_jac)[:, 0]
     return x_bar
 
 

@@ -358,7 +358,7 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
     assert der.impact_result is not None and der.total_variation_of is not None
     x, t = der.motion, der.t
     th, dth, ddth = x[:, 0:6], x[:, 6:12], x[:, 12:18]
-    q, v, a = kin.pinocchio_state(problem.biped, problem.stance, th, dth, ddth)
+    q, v, a = der.pinocchio_state
     dyn = SupportDynamics(torque=der.torque, grf=der.grf, sole_xz=der.sole_xz, tau=der.tau)
     motion = StepMotion(t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
                         impact=der.impact_result, total_variation_of=der.total_variation_of)
@@ -389,7 +389,7 @@ def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> G
     if not base.ok:
         return base
     # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
-    limited = not all(np.isinf(x).all() for x in problem.biped.params.limits())
+    limited = problem.biped.params.has_actuator_limits
     h = DIFFERENCE_STEP * problem.parameter_scales()
     columns = [_difference(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
     if any(c is None for c in columns):

@@ -10,6 +10,7 @@ import json
 import math
 import sys
 from dataclasses import dataclass
+from functools import cached_property
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -167,6 +168,11 @@ class RobotParams:
         acts = self.actuators()
         return (np.array([a.torque_limit_Nm for a in acts]),
                 np.array([a.speed_limit_radps for a in acts]))
+
+    @cached_property
+    def has_actuator_limits(self) -> bool:
+        """True if any actuator has a finite torque or speed limit (Ψ13-14 are not empty)."""
+        return not all(np.isinf(x).all() for x in self.limits())
 
     def with_radii(self, r1_m: float, r2_m: float) -> RobotParams:
         """The same robot with other knee radii (validated)."""

@@ -314,7 +314,9 @@ def offsets(contact: ContactMap, what: str):
 
     def offset(phi):
         phi = np.asarray(phi, dtype=float)
-        if not np.all((phi >= lo) & (phi <= hi)):
+        # min and max, not np.all of two comparisons: this runs ~17 times per evaluation (a NaN
+        # fails both tests, as it failed the comparisons)
+        if phi.size and not (phi.min() >= lo and phi.max() <= hi):
             raise InvalidStepError(f"knee flexion outside the profiles' range [{lo:g}, {hi:g}] "
                                    "rad")
         return table(phi)

@@ -141,6 +141,14 @@ class KneeCoupling(Coupling):
             G[..., list(k.joints), k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
         return G
 
+    def position(self, q: np.ndarray) -> np.ndarray:  # the impact's frames and M: no v, a
+        q = np.asarray(q, dtype=float)
+        qF = np.empty((*q.shape[:-1], self.nq_full))
+        qF[..., self._dst] = q[..., self._src]
+        for k in self.knees:
+            qF[..., list(k.joints)] = k.joint_map.joint_derivatives(q[..., k.index])[0]
+        return qF
+
     def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
         shape = (*q.shape[:-1], self.nq_full)

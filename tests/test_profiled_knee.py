@@ -212,6 +212,38 @@ def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
                 np.testing.assert_allclose(y[k], x[k], atol=1e-5 * max(np.abs(x[k]).max(), 1e-3))
     assert checked >= 2
 
+def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
+        rolling, circles_general, rng):
+    """The search's forward differences (first order, step 1e-6 of each scale) agree with the
+    exact chain rule to their truncation error (relative 1e-3 of each block's scale), and a
+    scheme that does not exist is refused naming the field."""
+    import dataclasses
+
+    mimic = GaitProblem(rolling, 0.5)
+    forward = GaitProblem(circles_general, 0.5, difference_scheme="forward")
+    assert forward.derivative_method == "forward differences"
+    checked = 0
+    for p in list(_steps(mimic, rng, 4))[1:]:
+        a, b = mimic.evaluate(p, derivatives=True), forward.evaluate(p, derivatives=True)
+        if not (a.ok and b.ok):
+            continue
+        checked += 1
+        scale = np.abs(a.criterion_grad).max()
+        np.testing.assert_allclose(b.criterion_grad, a.criterion_grad, atol=1e-3 * scale)
+        for k in range(a.path_jac.shape[0]):
+            np.testing.assert_allclose(b.path_jac[k], a.path_jac[k],
+                                       atol=1e-3 * max(np.abs(a.path_jac[k]).max(), 1e-3))
+        # first order: a central difference is closer than a forward one
+        central = dataclasses.replace(forward, difference_scheme="central").evaluate(
+            p, derivatives=True)
+        err_f = np.abs(b.criterion_grad - a.criterion_grad).max()
+        err_c = np.abs(central.criterion_grad - a.criterion_grad).max()
+        assert err_c < err_f
+    assert checked >= 2
+    with pytest.raises(ParameterError, match="difference_scheme"):
+        GaitProblem(circles_general, 0.5, difference_scheme="backward")
+
+
 
 def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     """A flat-tibia gait, optimized through the inverse dynamics of the coupled model, walks in

@@ -41,9 +41,10 @@ if TYPE_CHECKING:
     from ..robot.params import RobotParams
     from .problem import GaitProblem
 
-__all__ = ["DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS", "PENALTY_K", "GaitEvaluation",
-           "constraint_sizes", "evaluate", "impact_constraint_values", "impact_faces_matrix",
-           "mid_step_index", "trapezoid", "unit_grid"]
+__all__ = ["DIFFERENCE_STEP", "FORWARD_DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS",
+           "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate",
+           "impact_constraint_values", "impact_faces_matrix", "mid_step_index", "trapezoid",
+           "unit_grid"]
 
 #: The impact's smooth terms, in the order of :attr:`GaitEvaluation.impact_terms`: the landing
 #: sole's normal impulse, the leaving foot's heel and toe upward speeds right after the impact,
@@ -378,20 +379,31 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
 #: Central-difference step of each parameter, relative to its scale: near ε^(1/3), where the
 #: truncation error (∝ h²) and the rounding error (∝ ε/h) of a central difference balance.
 DIFFERENCE_STEP = 1e-5
+#: Forward-difference step, relative to each parameter's scale: near ε^(1/2), where a forward
+#: difference's truncation (∝ h) and rounding (∝ ε/h) errors balance.
+FORWARD_DIFFERENCE_STEP = 1e-6
 
 
 def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
-    """The step with its gradient and Jacobians by central differences (step
-    :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order, where a neighbour
-    is no step, e.g. the junction on its bound): for the problems without exact derivatives
-    (:attr:`GaitProblem.derivatives_unavailable`).  2 n more evaluations per call (n parameters)."""
+    """The step with its gradient and Jacobians by finite differences, for the problems without
+    exact derivatives (:attr:`GaitProblem.derivatives_unavailable`).  ``problem.difference_scheme``
+    "central" (step :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order,
+    where a neighbour is no step, e.g. the junction on its bound: 2 n more evaluations per call,
+    n parameters) or "forward" (step :data:`FORWARD_DIFFERENCE_STEP` × scale, backward where the
+    forward neighbour is no step: n more; the multi-start search's, whose end points are
+    polished with central differences)."""
     base = evaluate(problem, p, n)
     if not base.ok:
         return base
     # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
     limited = problem.biped.params.has_actuator_limits
-    h = DIFFERENCE_STEP * problem.parameter_scales()
-    columns = [_difference(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
+    if problem.difference_scheme == "forward":
+        h = FORWARD_DIFFERENCE_STEP * problem.parameter_scales()
+        columns = [_forward_difference(problem, p, n, i, h[i], base, limited)
+                   for i in range(p.size)]
+    else:
+        h = DIFFERENCE_STEP * problem.parameter_scales()
+        columns = [_difference(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
     if any(c is None for c in columns):
         return GaitEvaluation(problem, p, ok=False, penalized=IGM_ERROR,
                               error="no step on either side of a parameter (no derivative)")
@@ -399,6 +411,26 @@ def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> G
     torque, speed = (jacs[3], jacs[4]) if limited else (None, None)
     return dataclasses.replace(base, criterion_grad=jacs[0], path_jac=jacs[1],
                                impact_jac=jacs[2], motor_torque_jac=torque, theta_dot_jac=speed)
+
+
+def _shifted(problem: GaitProblem, p: np.ndarray, n: int, i: int, step: float,
+             limited: bool) -> tuple[Any, ...] | None:
+    """:func:`_values` at p with p_i moved by ``step``, or None where that is no step."""
+    q = p.copy()
+    q[i] += step
+    ev = evaluate(problem, q, n)
+    return _values(ev, limited) if ev.ok else None
+
+
+def _forward_difference(problem: GaitProblem, p: np.ndarray, n: int, i: int, h: float,
+                        base: GaitEvaluation, limited: bool) -> tuple[Any, ...] | None:
+    """d(:func:`_values`)/dp_i by a forward difference, else a backward one, else None."""
+    f0 = _values(base, limited)
+    for side in (1, -1):
+        f1 = _shifted(problem, p, n, i, side * h, limited)
+        if f1 is not None:
+            return tuple(side * (b - a) / h for a, b in zip(f0, f1))
+    return None
 
 
 def _values(ev: GaitEvaluation, limited: bool) -> tuple[Any, ...]:
@@ -412,10 +444,7 @@ def _difference(problem: GaitProblem, p: np.ndarray, n: int, i: int, h: float,
     """d(:func:`_values`)/dp_i: central, else one-sided from the side that is a step
     ((−3 f0 + 4 f1 − f2) / 2h), else None."""
     def at(k: int) -> tuple[Any, ...] | None:
-        q = p.copy()
-        q[i] += k * h
-        ev = evaluate(problem, q, n)
-        return _values(ev, limited) if ev.ok else None
+        return _shifted(problem, p, n, i, k * h, limited)
 
     plus, minus = at(1), at(-1)
     if plus is not None and minus is not None:

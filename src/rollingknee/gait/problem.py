@@ -15,7 +15,8 @@ from .evaluation import GaitEvaluation, constraint_sizes, evaluate
 from .joint_spline import JointSplineStep
 from .trajectory import TrajectoryFamily
 
-__all__ = ["DEFAULT_SAMPLES", "DRY_FRICTION_RULES", "GaitProblem", "max_speed_mps"]
+__all__ = ["DEFAULT_SAMPLES", "DIFFERENCE_SCHEMES", "DRY_FRICTION_RULES", "GaitProblem",
+           "max_speed_mps"]
 
 DEFAULT_SAMPLES = 201
 #: How ∫ cs |θ̇| dt is computed: exactly, cs times the total variation of θ over the step (the
@@ -23,6 +24,10 @@ DEFAULT_SAMPLES = 201
 #: optimizers want), or the paper's trapezoid of |θ̇| on the samples (kinks whenever a sample's
 #: θ̇ changes sign; that of the golden files and of the finite-difference optimizer's numbers).
 DRY_FRICTION_RULES = ("total-variation", "sampled")
+#: How ``evaluate(p, derivatives=True)`` differentiates a problem without exact derivatives:
+#: central differences (the default: second order), or forward differences (first order, half
+#: the evaluations: the multi-start search's, before its polish with central ones).
+DIFFERENCE_SCHEMES = ("central", "forward")
 
 
 def max_speed_mps(biped: Biped) -> float:
@@ -46,6 +51,8 @@ class GaitProblem:
     dry_friction_rule: str = DRY_FRICTION_RULES[0]
     #: least height of the swing heel and toe at mid-step (constraint Ψ12) [m]
     min_clearance_m: float = 0.0
+    #: finite differences where there are no exact derivatives (:data:`DIFFERENCE_SCHEMES`)
+    difference_scheme: str = DIFFERENCE_SCHEMES[0]
 
     def __post_init__(self) -> None:
         v = self.speed_mps
@@ -64,6 +71,9 @@ class GaitProblem:
         if self.dry_friction_rule not in DRY_FRICTION_RULES:
             raise ParameterError("dry_friction_rule", self.dry_friction_rule,
                                  " or ".join(DRY_FRICTION_RULES))
+        if self.difference_scheme not in DIFFERENCE_SCHEMES:
+            raise ParameterError("difference_scheme", self.difference_scheme,
+                                 " or ".join(DIFFERENCE_SCHEMES))
 
     @property
     def swing(self) -> str:
@@ -72,9 +82,12 @@ class GaitProblem:
     @property
     def derivative_method(self) -> str:
         """How ``evaluate(p, derivatives=True)`` differentiates: "exact" (the chain rule of
-        :mod:`rollingknee.gait.derivatives`) or "central differences" (where it cannot:
-        :attr:`derivatives_unavailable` says why)."""
-        return "central differences" if self.derivatives_unavailable else "exact"
+        :mod:`rollingknee.gait.derivatives`) or "central differences" / "forward differences"
+        (:attr:`difference_scheme`, where it cannot: :attr:`derivatives_unavailable` says
+        why)."""
+        if self.derivatives_unavailable:
+            return f"{self.difference_scheme} differences"
+        return "exact"
 
     @cached_property
     def derivatives_unavailable(self) -> str:

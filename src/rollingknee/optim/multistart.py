@@ -10,15 +10,15 @@ Two strategies, by the backend:
   initial step, its characteristic variants (for the two-piece splines: the junction early and
   late, the two basins of these families) and then scrambled-Sobol points of the box
   ±:data:`SEARCH_SPREAD` around it (those the IGM accepts), ``starts`` in all, are each
-  optimized on a coarse grid of
-  :data:`SEARCH_SAMPLES` samples; the end points are compared (how many reach the best to
-  0.1 %); the most promising are polished on the problem's own grid, in order, until one is a
-  verified optimum (at most :data:`MAX_CANDIDATES`), and the lowest feasible polished point is
-  the result.  A polish that stops short of a verified optimum with a (nearly) vanishing
-  landing impulse is resumed by the landing polish (:mod:`rollingknee.optim.landing`: on the
-  apex of the impact constraints I = 0, then on the faces of the rays that descend from it),
-  judged by
-  the full problem's KKT conditions.  "Optimal" then means: feasible on the
+  optimized on a coarse grid of :data:`SEARCH_SAMPLES` samples (where the problem has no
+  exact derivatives, with forward differences: half the evaluations of the polish's central
+  ones); the end points are compared (how many reach the best to 0.1 %); the most promising
+  are polished on the problem's own grid, in order, until one is a verified optimum (at most
+  :data:`MAX_CANDIDATES`), and the lowest feasible polished point is the result.  A polish
+  that stops short of a verified optimum with a (nearly) vanishing landing impulse is resumed
+  by the landing polish (:mod:`rollingknee.optim.landing`: on the apex of the impact
+  constraints I = 0, then on the faces of the rays that descend from it), judged by the full
+  problem's KKT conditions.  "Optimal" then means: feasible on the
   fine grid, KKT residual ≤ :data:`KKT_TOL`, not interrupted — whatever the backend's own
   stopping message (SLSQP's "positive directional derivative" at the limit of its precision is
   not a failure when first-order optimality holds, and a success without it is not a success);
@@ -156,7 +156,11 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
     promise until one is a verified optimum (see the module docstring)."""
     scale = problem.parameter_scales()
     zbounds = (problem.parameter_bounds() - p_init[:, None]) / scale[:, None]
-    coarse = dataclasses.replace(problem, n_samples=min(SEARCH_SAMPLES, problem.n_samples))
+    # without exact derivatives the search differentiates forward (half the evaluations); its
+    # end points are polished with the problem's own (central) differences
+    scheme = "forward" if problem.derivatives_unavailable else problem.difference_scheme
+    coarse = dataclasses.replace(problem, n_samples=min(SEARCH_SAMPLES, problem.n_samples),
+                                 difference_scheme=scheme)
     bar = _progress_bar(progress, problem, optimizer)
     t_start = time.perf_counter()
     objectives: list[Objective] = []

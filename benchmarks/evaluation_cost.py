@@ -2,7 +2,8 @@
 
     .venv/bin/python benchmarks/evaluation_cost.py [--repeat 8]
 
-Least times of interleaved batches (``run._best_time``), as ratios to the bare ``pin.rnea`` loop
+Least CPU and wall times of interleaved batches under one BLAS thread (``run._best_times``:
+the CPU time leaves out the virtual machine's steal time), as ratios to the bare ``pin.rnea`` loop
 on the step's 201 samples (issue 10's targets: value <= 2x, value + derivatives <= 6x), beside the
 floor of the derivatives: the bare ``pin.computeRNEADerivatives`` loop on the same samples of the
 non-mimic model (Pinocchio 4.1 refuses mimic models), results left in its Data.  Also the minor
@@ -16,9 +17,10 @@ import argparse
 import resource
 
 import pinocchio as pin
-from run import _best_time
+from run import _best_times
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
+from rollingknee.blas import single_thread
 from rollingknee.gait import derivatives as der
 
 
@@ -55,17 +57,20 @@ def main(argv=None) -> None:
     jobs = {"bare rnea": bare_rnea, "value": lambda: problem.evaluate(p),
             "value + derivatives": lambda: problem.evaluate(p, derivatives=True),
             "bare computeRNEADerivatives": bare_derivatives}
-    times: dict[str, list[float]] = {k: [] for k in jobs}
-    for _ in range(args.repeat):
-        for name, fn in jobs.items():
-            times[name].append(_best_time(fn, 3, 10))
-    base = min(times["bare rnea"])
-    print(f"| what ({ev.q.shape[0]} samples) | least [µs] | / bare rnea | page faults per call |")
-    print("| --- | --- | --- | --- |")
-    for name, fn in jobs.items():
-        t = min(times[name])
-        print(f"| {name} | {t * 1e6:.0f} | {t / base:.2f}x | {_faults_per_call(fn):.0f} |")
-
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in jobs}
+    with single_thread():  # as the optimizer runs
+        for _ in range(args.repeat):
+            for name, fn in jobs.items():
+                times[name].append(_best_times(fn, 3, 10))
+        faults = {name: _faults_per_call(fn) for name, fn in jobs.items()}
+    base = [min(t[i] for t in times["bare rnea"]) for i in (0, 1)]
+    print(f"| what ({ev.q.shape[0]} samples) | least CPU [µs] | / bare rnea | least wall [µs] "
+          "| / bare rnea | page faults per call |")
+    print("| --- | --- | --- | --- | --- | --- |")
+    for name in jobs:
+        wall, cpu = (min(t[i] for t in times[name]) for i in (0, 1))
+        print(f"| {name} | {cpu * 1e6:.0f} | {cpu / base[1]:.2f}x | {wall * 1e6:.0f} | "
+              f"{wall / base[0]:.2f}x | {faults[name]:.0f} |")
 
 if __name__ == "__main__":
     main()

@@ -46,44 +46,83 @@ from rollingknee.optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS
 
 
 def _best_time(fn, repeat: int, number: int) -> float:
-    """The least mean time [s] of ``repeat`` batches of ``number`` calls: on a shared, noisy
+    """The least mean wall time [s] of ``repeat`` batches of ``number`` calls: on a shared, noisy
     machine bursts of other work only add time, so the least batch is the best estimate of
     the code's own (the ratios below compare such least times, interleaved in one run)."""
-    times = []
+    return _best_times(fn, repeat, number)[0]
+
+
+def _best_times(fn, repeat: int, number: int) -> tuple[float, float]:
+    """(least mean wall time, least mean CPU time of this process) [s] of ``repeat`` batches of
+    ``number`` calls.  The CPU time leaves out what the virtual machine's host takes from it
+    (steal time): the same evaluation measured here 0.92-1.48 ms by the wall clock and
+    0.88-0.90 ms of CPU in six interleaved runs.  Call under :func:`single_thread` (as the
+    optimizer runs), so that BLAS threads do not count."""
+    walls, cpus = [], []
     was_enabled = gc.isenabled()
     gc.disable()  # as timeit does: a collection of what earlier benchmarks left is not the code's
     try:
         for _ in range(repeat):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for _ in range(number):
                 fn()
-            times.append((time.perf_counter() - t0) / number)
+            walls.append((time.perf_counter() - t0) / number)
+            cpus.append((time.process_time() - c0) / number)
     finally:
         if was_enabled:
             gc.enable()
-    return min(times)
+    return min(walls), min(cpus)
 
 
-def bench_criterion(problem: GaitProblem, params: np.ndarray, repeat: int) -> dict:
+def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> dict:
+    """One criterion evaluation, and one with the exact gradient and constraint Jacobian,
+    against the bare ``rnea`` loop on the same samples (one Data), interleaved batches under one
+    BLAS thread; least wall and least CPU times (:func:`_best_times`)."""
+    from rollingknee.blas import single_thread
+
     ev = problem.evaluate(params)
-    model = problem.biped.model
-    data = model.createData()
+    model, data = problem.biped.model, problem.biped.model.createData()
     q, v, a = ev.q, ev.v, ev.a
 
     def bare():
         for i in range(q.shape[0]):
             pin.rnea(model, data, q[i], v[i], a[i])
 
-    def criterion():
+    def value():
         problem.evaluate(params)
 
-    # interleave to share the machine's noise
-    t_rnea, t_crit = [], []
-    for _ in range(repeat):
-        t_rnea.append(_best_time(bare, 3, 20))
-        t_crit.append(_best_time(criterion, 3, 20))
-    r, c = min(t_rnea), min(t_crit)
-    return {"samples": q.shape[0], "rnea_ms": r * 1e3, "criterion_ms": c * 1e3, "ratio": c / r}
+    def derivatives():
+        problem.evaluate(params, derivatives=True)
+
+    # each against its own interleaved rnea batches, as the issue's ratios were measured: amid
+    # the derivatives' ~10 MB of arrays the value's batches run from a colder cache (~15 %
+    # slower here; benchmarks/evaluation_cost.py interleaves all of them)
+    out: dict = {"samples": q.shape[0], "wall": {}, "cpu": {}}
+    with single_thread():
+        for name, fn, number in (("value", value, 20), ("derivatives", derivatives, 10)):
+            t_rnea, t_fn = [], []
+            for _ in range(repeat):
+                t_rnea.append(_best_times(bare, 3, number))
+                t_fn.append(_best_times(fn, 3, number))
+            for clock, i in (("wall", 0), ("cpu", 1)):
+                r, f = min(t[i] for t in t_rnea), min(t[i] for t in t_fn)
+                out[clock][f"{name}_ms"], out[clock][f"{name}_rnea_ms"] = f * 1e3, r * 1e3
+                out[clock][f"{name}_ratio"] = f / r
+    return out
+
+
+def _evaluation_lines(ev: dict) -> list[str]:
+    cpu, wall = ev["cpu"], ev["wall"]
+    return [
+        f"| criterion value (default problem) / bare `rnea` on its {ev['samples']} samples, CPU "
+        f"time | {cpu['value_ms']:.3f} ms / {cpu['value_rnea_ms']:.3f} ms = "
+        f"**{cpu['value_ratio']:.2f}x** (wall clock: {wall['value_ms']:.3f} / "
+        f"{wall['value_rnea_ms']:.3f} ms = {wall['value_ratio']:.2f}x) | <= 2x |",
+        f"| value + exact gradient + constraint Jacobian / bare `rnea`, CPU time | "
+        f"{cpu['derivatives_ms']:.3f} ms / {cpu['derivatives_rnea_ms']:.3f} ms = "
+        f"**{cpu['derivatives_ratio']:.2f}x** (wall clock: {wall['derivatives_ms']:.3f} / "
+        f"{wall['derivatives_rnea_ms']:.3f} ms = {wall['derivatives_ratio']:.2f}x) | <= 6x |",
+    ]
 
 
 #: Profiled knees timed against the circles (issue 12: one evaluation <= 2x the circles').
@@ -194,26 +233,6 @@ def bench_import(repeat: int = 7) -> dict:
     api_s = _import_time("from rollingknee import Biped, GaitProblem, optimize_gait", repeat)
     return {"pinocchio_s": pin_s, "package_s": pkg_s, "api_s": api_s,
             "package_ratio": pkg_s / pin_s, "api_ratio": api_s / pin_s}
-
-
-def bench_derivatives(problem: GaitProblem, params: np.ndarray, repeat: int) -> dict:
-    """Value + exact gradient + constraint Jacobian against the bare rnea loop (same run)."""
-    model, data = problem.biped.model, problem.biped.model.createData()
-    ev = problem.evaluate(params)
-    q, v, a = ev.q, ev.v, ev.a
-
-    def bare():
-        for i in range(q.shape[0]):
-            pin.rnea(model, data, q[i], v[i], a[i])
-
-    t_rnea, t_val, t_der = [], [], []
-    for _ in range(repeat):
-        t_rnea.append(_best_time(bare, 3, 10))
-        t_val.append(_best_time(lambda: problem.evaluate(params), 3, 10))
-        t_der.append(_best_time(lambda: problem.evaluate(params, derivatives=True), 3, 10))
-    r, c, d = (min(x) for x in (t_rnea, t_val, t_der))
-    return {"rnea_ms": r * 1e3, "value_ms": c * 1e3, "derivatives_ms": d * 1e3,
-            "value_ratio": c / r, "derivatives_ratio": d / r}
 
 
 @dataclass(frozen=True)
@@ -418,8 +437,7 @@ def main(argv=None) -> int:
     biped = Biped.from_params(load_robot())
     opt = bench_optimize(biped, args.quick, repeat=1 if args.quick else 3)
     best = opt[METHODS[0].label][0].evaluation
-    crit = bench_criterion(best.problem, best.params, repeat=5)
-    der = bench_derivatives(best.problem, best.params, repeat=5)
+    evaluation = bench_evaluation(best.problem, best.params, repeat=5)
     prof = bench_profiles(load_robot(), repeat=3 if args.quick else 5)
     fams = bench_families(biped)
     human = bench_human()
@@ -440,12 +458,7 @@ def main(argv=None) -> int:
         f"| `from rollingknee import Biped, GaitProblem, optimize_gait` / `import pinocchio` | "
         f"{imp['api_s'] * 1e3:.0f} ms / {imp['pinocchio_s'] * 1e3:.0f} ms = "
         f"**{imp['api_ratio']:.2f}x** | (reported) |",
-        f"| criterion value (default problem) / bare `rnea` on its {crit['samples']} samples | "
-        f"{crit['criterion_ms']:.3f} ms / {crit['rnea_ms']:.3f} ms = **{crit['ratio']:.2f}x** "
-        "| <= 2x |",
-        f"| value + exact gradient + constraint Jacobian / bare `rnea` | "
-        f"{der['derivatives_ms']:.3f} ms / {der['rnea_ms']:.3f} ms = "
-        f"**{der['derivatives_ratio']:.2f}x** | <= 6x |",
+        *_evaluation_lines(evaluation),
         *_optimize_lines(opt),
         *_profile_lines(prof),
         *_family_lines(fams),

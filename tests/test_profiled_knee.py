@@ -14,7 +14,7 @@ import pytest
 from rollingknee import Biped, GaitProblem
 from rollingknee.dynamics import kinematics as kin
 from rollingknee.dynamics.support import single_support
-from rollingknee.errors import ParameterError
+from rollingknee.errors import InvalidStepError, ParameterError
 from rollingknee.knee.curves import Ellipse
 from rollingknee.knee.profiled import ProfiledKnee, offsets
 
@@ -111,6 +111,12 @@ def test_contact_point_offset_derivatives(flat_tibia):
         h = 1e-5
         np.testing.assert_allclose(dp, (f(phi + h)[0] - f(phi - h)[0]) / (2 * h), atol=1e-9)
         np.testing.assert_allclose(ddp, (f(phi + h)[1] - f(phi - h)[1]) / (2 * h), atol=1e-7)
+        # a flexion beyond the map, or NaN, is no step; an empty array is nothing to check
+        lo, hi = contact.phi_range_rad
+        for bad in ([lo - 1e-3, 0.5], [0.5, hi + 1e-3], [0.5, np.nan]):
+            with pytest.raises(InvalidStepError, match="outside the profiles' range"):
+                f(np.array(bad))
+        assert f(np.zeros(0))[0].shape == (0, 2)
 
 
 def test_default_transmission_is_the_papers_for_circles(rolling):

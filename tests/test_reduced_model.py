@@ -110,6 +110,8 @@ def test_knee_coupling_derivatives_match_finite_differences(rng):
     np.testing.assert_allclose(c.project(q, f), c.jacobian(q).T @ f, atol=1e-12)
     batch = np.array([q, q + 0.1])
     np.testing.assert_allclose(c.position(batch)[1], c.position(q + 0.1), atol=1e-15)
+    # its own position (no velocity, acceleration) is the lift's, bit for bit
+    np.testing.assert_array_equal(c.position(batch), c.lift(batch, 0 * batch, 0 * batch)[0])
 
 
 def test_knee_coupling_rejects_incomplete_maps():

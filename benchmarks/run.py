@@ -183,7 +183,8 @@ def _profile_lines(prof: dict) -> list[str]:
             f"| criterion value, `--knee {spec}` / circles (general path vs mimic model) | "
             f"{k['ms']:.3f} ms / {prof['circle_ms']:.3f} ms = **{k['ratio']:.2f}x** | <= 2x |")
         lines.append(
-            f"| optimize 0.5 m/s, `--knee {spec}` (default; central-difference derivatives) | "
+            f"| optimize 0.5 m/s, `--knee {spec}` (default; forward differences in the search, "
+            "central in the polish) | "
             f"**{r.wall_time_s:.1f} s**, {_result_cell(r, '.1e')} | (reported) |")
     return lines
 

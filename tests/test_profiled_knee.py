@@ -8,6 +8,8 @@ assume: the closed-form torques against Pinocchio's sole Jacobian, and work–en
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -218,13 +220,12 @@ def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
                 np.testing.assert_allclose(y[k], x[k], atol=1e-5 * max(np.abs(x[k]).max(), 1e-3))
     assert checked >= 2
 
+
 def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         rolling, circles_general, rng):
     """The search's forward differences (first order, step 1e-6 of each scale) agree with the
     exact chain rule to their truncation error (relative 1e-3 of each block's scale), and a
     scheme that does not exist is refused naming the field."""
-    import dataclasses
-
     mimic = GaitProblem(rolling, 0.5)
     forward = GaitProblem(circles_general, 0.5, difference_scheme="forward")
     assert forward.derivative_method == "forward differences"
@@ -250,19 +251,31 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         GaitProblem(circles_general, 0.5, difference_scheme="backward")
 
 
-
 def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     """A flat-tibia gait, optimized through the inverse dynamics of the coupled model, walks in
     the forward simulation (the coupled model's constrained dynamics and impacts) with the
     tracking controller: its criterion and its first impact agree with the gait file's."""
     from rollingknee import optimize_gait
+    from rollingknee.gait import evaluation
     from rollingknee.gait.file import load_gait, save_gait
     from rollingknee.sim import simulate
 
     biped = Biped.from_params(params, knee=ProfiledKnee.flat(0.05))
-    result = optimize_gait(GaitProblem(biped, 0.5, n_samples=41), seed=0, starts=1)
+    # which differences each grid took: forward in the search, central in the polish
+    schemes = set()
+    differences = evaluation._evaluate_with_differences
+
+    def spy(problem, p, n):
+        schemes.add((n, problem.difference_scheme))
+        return differences(problem, p, n)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(evaluation, "_evaluate_with_differences", spy)
+        result = optimize_gait(GaitProblem(biped, 0.5, n_samples=41), seed=0, starts=1)
+    assert schemes == {(31, "forward"), (41, "central")}
     assert result.is_optimal()
     gait = load_gait(save_gait(result, tmp_path / "flat.json"))
+    assert gait.doc["optimizer"]["derivatives"] == "central differences"
     sim = simulate(gait, steps=2)
     assert sim.walked and sim.completed_steps == 2, sim.detail
     assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)

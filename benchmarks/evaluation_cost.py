@@ -72,5 +72,6 @@ def main(argv=None) -> None:
         print(f"| {name} | {cpu * 1e6:.0f} | {cpu / base[1]:.2f}x | {wall * 1e6:.0f} | "
               f"{wall / base[0]:.2f}x | {faults[name]:.0f} |")
 
+
 if __name__ == "__main__":
     main()

@@ -55,9 +55,10 @@ def _best_time(fn, repeat: int, number: int) -> float:
 def _best_times(fn, repeat: int, number: int) -> tuple[float, float]:
     """(least mean wall time, least mean CPU time of this process) [s] of ``repeat`` batches of
     ``number`` calls.  The CPU time leaves out what the virtual machine's host takes from it
-    (steal time): the same evaluation measured here 0.92-1.48 ms by the wall clock and
-    0.88-0.90 ms of CPU in six interleaved runs.  Call under :func:`single_thread` (as the
-    optimizer runs), so that BLAS threads do not count."""
+    (steal time): one evaluation (a flat tibia's, 31 samples) measured here 0.90-1.45 ms by
+    the wall clock in seven runs and 0.88-0.90 ms of CPU in three.  Neither leaves out a slow
+    spell of the host itself (both clocks then slow together).  Call under
+    :func:`single_thread` (as the optimizer runs), so that BLAS threads do not count."""
     walls, cpus = [], []
     was_enabled = gc.isenabled()
     gc.disable()  # as timeit does: a collection of what earlier benchmarks left is not the code's

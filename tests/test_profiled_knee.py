@@ -213,12 +213,20 @@ def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
         if not (a.ok and b.ok):
             continue
         checked += 1
-        scale = np.abs(a.criterion_grad).max()
-        np.testing.assert_allclose(b.criterion_grad, a.criterion_grad, atol=1e-5 * scale)
-        for x, y in ((a.path_jac, b.path_jac), (a.impact_jac, b.impact_jac)):
-            for k in range(x.shape[0]):  # each constraint row in its own scale
-                np.testing.assert_allclose(y[k], x[k], atol=1e-5 * max(np.abs(x[k]).max(), 1e-3))
+        _assert_derivatives_agree(a, b, rel=1e-5)
     assert checked >= 2
+
+
+def _assert_derivatives_agree(exact, differenced, rel: float) -> None:
+    """The gradient and each path and impact constraint row of ``differenced`` equal
+    ``exact``'s to ``rel`` of that row's own scale."""
+    scale = np.abs(exact.criterion_grad).max()
+    np.testing.assert_allclose(differenced.criterion_grad, exact.criterion_grad,
+                               atol=rel * scale)
+    for x, y in ((exact.path_jac, differenced.path_jac),
+                 (exact.impact_jac, differenced.impact_jac)):
+        for k in range(x.shape[0]):  # each constraint row in its own scale
+            np.testing.assert_allclose(y[k], x[k], atol=rel * max(np.abs(x[k]).max(), 1e-3))
 
 
 def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
@@ -235,11 +243,7 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         if not (a.ok and b.ok):
             continue
         checked += 1
-        scale = np.abs(a.criterion_grad).max()
-        np.testing.assert_allclose(b.criterion_grad, a.criterion_grad, atol=1e-3 * scale)
-        for k in range(a.path_jac.shape[0]):
-            np.testing.assert_allclose(b.path_jac[k], a.path_jac[k],
-                                       atol=1e-3 * max(np.abs(a.path_jac[k]).max(), 1e-3))
+        _assert_derivatives_agree(a, b, rel=1e-3)
         # first order: a central difference is closer than a forward one
         central = dataclasses.replace(forward, difference_scheme="central").evaluate(
             p, derivatives=True)
@@ -256,23 +260,23 @@ def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     the forward simulation (the coupled model's constrained dynamics and impacts) with the
     tracking controller: its criterion and its first impact agree with the gait file's."""
     from rollingknee import optimize_gait
-    from rollingknee.gait import evaluation
     from rollingknee.gait.file import load_gait, save_gait
     from rollingknee.sim import simulate
 
     biped = Biped.from_params(params, knee=ProfiledKnee.flat(0.05))
     # which differences each grid took: forward in the search, central in the polish
     schemes = set()
-    differences = evaluation._evaluate_with_differences
+    evaluate = GaitProblem.evaluate
 
-    def spy(problem, p, n):
-        schemes.add((n, problem.difference_scheme))
-        return differences(problem, p, n)
+    def spy(problem, params, n_samples=None, derivatives=False):
+        if derivatives:
+            schemes.add((n_samples or problem.n_samples, problem.derivative_method))
+        return evaluate(problem, params, n_samples, derivatives)
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(evaluation, "_evaluate_with_differences", spy)
+        mp.setattr(GaitProblem, "evaluate", spy)
         result = optimize_gait(GaitProblem(biped, 0.5, n_samples=41), seed=0, starts=1)
-    assert schemes == {(31, "forward"), (41, "central")}
+    assert schemes == {(31, "forward differences"), (41, "central differences")}
     assert result.is_optimal()
     gait = load_gait(save_gait(result, tmp_path / "flat.json"))
     assert gait.doc["optimizer"]["derivatives"] == "central differences"

@@ -397,13 +397,9 @@ def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> G
         return base
     # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
     limited = problem.biped.params.has_actuator_limits
-    if problem.difference_scheme == "forward":
-        h = FORWARD_DIFFERENCE_STEP * problem.parameter_scales()
-        columns = [_forward_difference(problem, p, n, i, h[i], base, limited)
-                   for i in range(p.size)]
-    else:
-        h = DIFFERENCE_STEP * problem.parameter_scales()
-        columns = [_difference(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
+    step, column = _SCHEMES[problem.difference_scheme]
+    h = step * problem.parameter_scales()
+    columns = [column(problem, p, n, i, h[i], base, limited) for i in range(p.size)]
     if any(c is None for c in columns):
         return GaitEvaluation(problem, p, ok=False, penalized=IGM_ERROR,
                               error="no step on either side of a parameter (no derivative)")
@@ -455,3 +451,9 @@ def _difference(problem: GaitProblem, p: np.ndarray, n: int, i: int, h: float,
         if f1 is not None and f2 is not None:
             return tuple(side * (-3 * a + 4 * b - c) / (2 * h) for a, b, c in zip(f0, f1, f2))
     return None
+
+
+#: Each of :data:`~rollingknee.gait.problem.DIFFERENCE_SCHEMES`: its relative step and the
+#: column it differentiates.
+_SCHEMES = {"central": (DIFFERENCE_STEP, _difference),
+            "forward": (FORWARD_DIFFERENCE_STEP, _forward_difference)}

@@ -156,11 +156,10 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
     promise until one is a verified optimum (see the module docstring)."""
     scale = problem.parameter_scales()
     zbounds = (problem.parameter_bounds() - p_init[:, None]) / scale[:, None]
-    # without exact derivatives the search differentiates forward (half the evaluations); its
-    # end points are polished with the problem's own (central) differences
-    scheme = "forward" if problem.derivatives_unavailable else problem.difference_scheme
+    # without exact derivatives the search differentiates forward (half the evaluations; with
+    # them the scheme is unused); its end points are polished with the problem's own differences
     coarse = dataclasses.replace(problem, n_samples=min(SEARCH_SAMPLES, problem.n_samples),
-                                 difference_scheme=scheme)
+                                 difference_scheme="forward")
     bar = _progress_bar(progress, problem, optimizer)
     t_start = time.perf_counter()
     objectives: list[Objective] = []

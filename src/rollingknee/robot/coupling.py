@@ -56,10 +56,10 @@ class Coupling(ABC):
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """G(q) (..., nq_full, 9)."""
 
+    @abstractmethod
     def position(self, q: np.ndarray) -> np.ndarray:
-        """Φ(q) (..., nq_full)."""
-        zero = np.zeros(np.shape(q))
-        return self.lift(q, zero, zero)[0]
+        """Φ(q) (..., nq_full), without :meth:`lift`'s velocity and acceleration (the impact's
+        frames and mass matrix, the viewer's poses)."""
 
     def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v_F = G(q) v (..., nq_full)."""
@@ -86,7 +86,7 @@ class LinearCoupling(Coupling):
     def nq_full(self) -> int:  # type: ignore[override]
         return int(self.G.shape[0])
 
-    def position(self, q: np.ndarray) -> np.ndarray:  # the mass matrix's, once per step
+    def position(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(q, dtype=float) @ self.G.T + self.offset
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
@@ -141,7 +141,7 @@ class KneeCoupling(Coupling):
             G[..., list(k.joints), k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
         return G
 
-    def position(self, q: np.ndarray) -> np.ndarray:  # the impact's frames and M: no v, a
+    def position(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         qF = np.empty((*q.shape[:-1], self.nq_full))
         qF[..., self._dst] = q[..., self._src]

@@ -22,7 +22,7 @@ from rollingknee.gait import (
 )
 from rollingknee.gait.bezier import bernstein_to_power, elevate
 from rollingknee.gait.multi_spline import clamped_cubic_pieces
-from rollingknee.gait.polynomial import evaluate_pieces, pieces_total_variation
+from rollingknee.gait.polynomial import evaluate_pieces, pieces_total_variation, variation_ends
 
 GRID = np.linspace(0.0, 1.0, 161)
 FD_STEP = 1e-6  # in units of the parameter scales
@@ -208,6 +208,36 @@ def test_negligible_leading_coefficients_do_not_lose_roots():
     lengths = np.array([1.0])
     assert pieces_total_variation(lengths, coef) == pytest.approx(
         pieces_total_variation(lengths, ref)[0], rel=1e-12)
+
+
+def test_batched_rate_roots_are_polyroots_of_each_rate(rng):
+    """variation_ends' roots, found for all (piece, joint) pairs of a trimmed degree in one
+    stacked eigvals, are numpy's polyroots of each rate alone, to rounding (LAPACK's kernels
+    may round differently in a stacked buffer): mixed degrees, an elevated polynomial's
+    rounding top coefficient, a linear and a constant rate."""
+    from numpy.polynomial import polynomial as npoly
+
+    K, P, J = 3, 9, 6
+    coef = rng.normal(size=(K, P, J))
+    coef[0, 4:, 1] = 0.0  # a cubic among degree-8 polynomials
+    coef[1, 2:, 2] = 0.0  # θ̇ linear
+    coef[2, 1:, 3] = 0.0  # θ constant: no root
+    coef[1, :, 4] = (bernstein_to_power(P - 1) @ elevate(elevate(
+        rng.normal(size=(P - 2, 1)))))[:, 0]  # top coefficient zero up to rounding
+    lengths = np.array([0.2, 0.5, 0.3])
+    tau = variation_ends(lengths, coef)
+    for j, h in enumerate(lengths):
+        for i in range(J):
+            unit = coef[j, 1:, i] * (np.arange(1, P) * h ** np.arange(P - 1))  # in x = τ/h
+            keep = np.flatnonzero(np.abs(unit) > 1e-13 * np.abs(unit).max(initial=0.0))
+            top = keep[-1] if keep.size else 0
+            roots = npoly.polyroots(unit[: top + 1]) if top > 0 else np.zeros(0)
+            real = np.sort(roots.real[(np.abs(roots.imag) <= 1e-12) & (roots.real > 0.0)
+                                      & (roots.real < 1.0)]) * h
+            inner = tau[j, i, 1:-1]
+            np.testing.assert_allclose(inner[: real.size], real, rtol=1e-13, atol=1e-15)
+            assert np.all(inner[real.size:] == h)
+    assert np.all(tau[2, 3, 1:] == lengths[2]) and tau[1, 2, 1:-1].size == P - 2
 
 
 # -- exact derivatives -------------------------------------------------------------------------

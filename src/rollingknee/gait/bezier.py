@@ -78,6 +78,18 @@ def _pre_impact(family: TrajectoryFamily, params: np.ndarray) -> np.ndarray:
     raise ParameterError("family", family.spec, "a joint-spline or bezier family")
 
 
+@lru_cache(maxsize=16)
+def _bezier_params(degree: int) -> tuple[ParamSpec, ...]:
+    """A degree's parameters, built once: ``size`` and the checks read them on every evaluation
+    (kept off the instance, which is pickled to the workers)."""
+    free = tuple(
+        ParamSpec(f"bezier{i}_{j}_rad", "rad",
+                  f"{j.replace('_', ' ')} Bézier coefficient α{i} of degree {degree}",
+                  lambda w: 0.1, lambda w: _COEFFICIENT_BOUNDS)
+        for i in range(2, degree - 1) for j in JOINT_NAMES)
+    return (*JOINT_PARAMS[0:4], *JOINT_PARAMS[10:16], *free)
+
+
 @dataclass(frozen=True, eq=False)
 class BezierStep(TrajectoryFamily, UnitPieces):
     """Joint angles as one Bézier polynomial of degree ``degree`` per joint (module docstring)."""
@@ -109,12 +121,7 @@ class BezierStep(TrajectoryFamily, UnitPieces):
 
     @property
     def params(self) -> tuple[ParamSpec, ...]:
-        free = tuple(
-            ParamSpec(f"bezier{i}_{j}_rad", "rad",
-                      f"{j.replace('_', ' ')} Bézier coefficient α{i} of degree {self.degree}",
-                      lambda w: 0.1, lambda w: _COEFFICIENT_BOUNDS)
-            for i in range(2, self.degree - 1) for j in JOINT_NAMES)
-        return (*JOINT_PARAMS[0:4], *JOINT_PARAMS[10:16], *free)
+        return _bezier_params(self.degree)
 
     def step_length_m(self, params: np.ndarray) -> float:
         return float(params[0])

@@ -557,10 +557,11 @@ def _unit_basis(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC: np.
     D = np.diag(np.arange(1.0, P), 1)  # d/dτ on power coefficients
     coef, d_coef, shift = C[piece], dC[piece], d_breaks[piece][:, None]
     B, dB = np.empty((3, u.size, C.shape[2])), np.empty((3, u.size, C.shape[2]))
+    row = V[:, None, :]  # (N, 1, P): the per-sample products as batched matmuls (einsum is slower)
     for m in range(3):
         rate = D @ coef
-        B[m] = np.einsum("np,npy->ny", V, coef)
-        dB[m] = np.einsum("np,npy->ny", V, d_coef) - shift * np.einsum("np,npy->ny", V, rate)
+        B[m] = np.matmul(row, coef)[:, 0]
+        dB[m] = np.matmul(row, d_coef)[:, 0] - shift * np.matmul(row, rate)[:, 0]
         coef, d_coef = rate, D @ d_coef
     return B, dB
 
@@ -577,10 +578,11 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
     breaks, C, d_breaks, dC = family.unit_pieces(p)
     B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
     x, X = np.empty((n, 18)), np.empty((n, 18, p.size))
+    dY_flat = dY.reshape(dY.shape[0], -1)  # one GEMM per order (4-5x einsum's time saved)
     for m in range(3):
         rows = slice(6 * m, 6 * m + 6)
         x[:, rows] = B[m] @ Y / T**m
-        X[:, rows] = np.einsum("ny,yjq->njq", B[m], dY) / T**m
+        X[:, rows] = (B[m] @ dY_flat).reshape(n, 6, -1) / T**m
         X[:, rows, 0] -= m / d * x[:, rows]
         if family.SHAPE_INDEX is not None:
             X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m

@@ -16,6 +16,7 @@ the same motion: a larger family's optimum can be no worse.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING, ClassVar
 
 import numpy as np
@@ -66,6 +67,30 @@ def _split(family: TrajectoryFamily) -> tuple[int, int] | None:
     return None
 
 
+def _left_pieces(pieces: int) -> int:
+    """The equal pieces before the junction (the rest come after it)."""
+    return pieces // 2
+
+
+def _extra_knot_indices(pieces: int) -> list[int]:
+    """Indices (1 … pieces−1) of the interior knots other than the junction, time order."""
+    return [i for i in range(1, pieces) if i != _left_pieces(pieces)]
+
+
+@lru_cache(maxsize=16)
+def _spline_params(pieces: int) -> tuple[ParamSpec, ...]:
+    """A k-piece spline's parameters, built once: ``size`` and the checks read them on every
+    evaluation (kept off the instance, which is pickled to the workers)."""
+    L = _left_pieces(pieces)
+    extra = tuple(
+        ParamSpec(f"knot{i}_{j}_rad", "rad",
+                  f"{j.replace('_', ' ')} joint angle θ at interior knot {i} of "
+                  f"{pieces - 1} (knot {L} is the junction)",
+                  lambda w: 0.1, lambda w: _KNOT_BOUNDS)
+        for i in _extra_knot_indices(pieces) for j in JOINT_NAMES)
+    return (*JOINT_PARAMS, *extra)
+
+
 @dataclass(frozen=True, eq=False)
 class KPieceSpline(JointSplineStep, UnitPieces):
     """``pieces`` clamped C2 cubic pieces per joint (module docstring); ``pieces`` = 2 is the
@@ -101,7 +126,7 @@ class KPieceSpline(JointSplineStep, UnitPieces):
     @property
     def split(self) -> tuple[int, int]:
         """(L, R): the equal pieces before and after the junction."""
-        left = self.pieces // 2
+        left = _left_pieces(self.pieces)
         return left, self.pieces - left
 
     def unit_breaks(self, junction: float | complex) -> np.ndarray:
@@ -114,18 +139,11 @@ class KPieceSpline(JointSplineStep, UnitPieces):
     @property
     def _extra_knots(self) -> list[int]:
         """Indices (1 … pieces−1) of the interior knots other than the junction, time order."""
-        return [i for i in range(1, self.pieces) if i != self.split[0]]
+        return _extra_knot_indices(self.pieces)
 
     @property
     def params(self) -> tuple[ParamSpec, ...]:
-        L = self.split[0]
-        extra = tuple(
-            ParamSpec(f"knot{i}_{j}_rad", "rad",
-                      f"{j.replace('_', ' ')} joint angle θ at interior knot {i} of "
-                      f"{self.pieces - 1} (knot {L} is the junction)",
-                      lambda w: 0.1, lambda w: _KNOT_BOUNDS)
-            for i in self._extra_knots for j in JOINT_NAMES)
-        return (*JOINT_PARAMS, *extra)
+        return _spline_params(self.pieces)
 
     def interior_values(self, params: np.ndarray) -> np.ndarray:
         """θ at the interior knots (pieces − 1, 6) [rad], time order (the junction's is

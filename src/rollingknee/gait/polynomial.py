@@ -21,7 +21,6 @@ from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
-from numpy.polynomial import polynomial as npoly
 
 __all__ = ["UnitPieces", "evaluate_pieces", "hermite_cubic", "piece_index",
            "pieces_total_variation", "variation_ends"]
@@ -81,21 +80,33 @@ def _cubic_rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
 
 
 def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """(K, joints, P−2) the roots of θ̇ strictly inside each piece (sorted), padded with h."""
-    K, P, J = coef.shape
+    """(K, joints, P−2) the roots of θ̇ strictly inside each piece (sorted), padded with h.
+
+    ``numpy.polynomial.polynomial.polyroots`` of each (piece, joint)'s rate in x = τ/h, its
+    negligible leading coefficients dropped, batched: the rates of one trimmed degree share one
+    stacked ``eigvals`` of their companion matrices, built as ``polycompanion`` builds them
+    (the same roots to rounding; a test compares with ``polyroots``)."""
+    _, P, J = coef.shape
     out = np.repeat(h[:, None, None], J, axis=1).repeat(P - 2, axis=2)
     powers = np.arange(1, P)
-    for j in range(K):
-        unit = coef[j, 1:] * (powers * h[j] ** (powers - 1))[:, None]  # dθ/dτ in x = τ/h, ×1/h
-        for i in range(J):
-            d = unit[:, i]
-            big = np.max(np.abs(d))
-            if big == 0.0:
-                continue
-            last = int(np.flatnonzero(np.abs(d) > _NEGLIGIBLE * big)[-1])
-            if last == 0:
-                continue  # a constant rate: no root
-            r = npoly.polyroots(d[: last + 1])
+    # dθ/dτ in x = τ/h, ×1/h: (K, joints, P − 1) coefficients, lowest power first
+    unit = (coef[:, 1:] * (powers * h[:, None] ** (powers - 1))[:, :, None]).transpose(0, 2, 1)
+    mag = np.abs(unit)
+    big = mag.max(axis=2, keepdims=True)
+    kept = mag > _NEGLIGIBLE * big
+    last = np.where(kept.any(axis=2), P - 2 - np.argmax(kept[:, :, ::-1], axis=2), 0)
+    for degree in np.unique(last[last > 0]):
+        rows = np.argwhere(last == degree)  # (piece, joint) pairs of this degree
+        c = unit[rows[:, 0], rows[:, 1], : degree + 1]
+        if degree == 1:
+            roots = (-c[:, 0] / c[:, 1])[:, None].astype(complex)
+        else:
+            companion = np.zeros((len(rows), degree, degree))
+            companion.reshape(len(rows), -1)[:, degree :: degree + 1] = 1.0
+            companion[:, :, -1] -= c[:, :-1] / c[:, -1:]
+            roots = np.linalg.eigvals(companion[:, ::-1, ::-1])
+            roots.sort(axis=1)
+        for (j, i), r in zip(rows, roots):
             x = np.sort(r.real[(np.abs(r.imag) <= 1e-12) & (r.real > 0.0) & (r.real < 1.0)])
             out[j, i, : x.size] = x * h[j]
     return out

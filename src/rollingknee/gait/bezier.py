@@ -193,9 +193,9 @@ class BezierStep(TrajectoryFamily, UnitPieces):
             if rate is not None:
                 dY[row] += sign * T / M * ends_jac[rate]
                 dY[row, :, 0] += sign * T / (d * M) * ends[rate]
-        for i in range(2, M - 1):
-            first = 10 + 6 * (i - 2)
-            dY[i, :, first : first + 6] = np.eye(6)
+        # the free coefficients α_2 … α_{M−2} are parameters 10, 11, …: ones, in one assignment
+        free = np.arange(6 * (M - 3))
+        dY[2 + free // 6, free % 6, 10 + free] = 1.0
         return self._alpha(params, ends, T), dY
 
     def coefficients(self, problem: GaitProblem, params: np.ndarray):

@@ -604,7 +604,10 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
     basis = np.einsum("kjrp,kpy->kjry", V, C)
     steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)
     sign = np.sign(steps)
-    jac = np.einsum("kjr,kjry,yjq->jq", sign, np.diff(basis, axis=2), dY)
+    # Σ over pieces and intervals of sign · ∂step/∂Y, then through dY (a three-operand einsum
+    # without a contraction order is many times slower)
+    weights = np.einsum("kjr,kjry->jy", sign, np.diff(basis, axis=2))
+    jac = np.matmul(weights[:, None, :], dY.transpose(1, 0, 2))[:, 0]
     if shape is not None:
         D = np.diag(np.arange(1.0, P), 1)
         d_theta = np.einsum("kjrp,kpy,yj->kjr", V, dC, Y)

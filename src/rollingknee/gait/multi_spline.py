@@ -234,9 +234,9 @@ class KPieceSpline(JointSplineStep, UnitPieces):
         dY[0], dY[K] = ends_jac[0], ends_jac[2]
         L = self.split[0]
         dY[L] = ends_jac[1]
-        for e, i in enumerate(self._extra_knots):
-            first = len(JOINT_PARAMS) + 6 * e
-            dY[i, :, first : first + 6] = np.eye(6)
+        # the extra knots' θ are parameters 17, 18, …: ones, in one assignment
+        extra = np.arange(6 * len(self._extra_knots))
+        dY[np.repeat(self._extra_knots, 6), extra % 6, len(JOINT_PARAMS) + extra] = 1.0
         for row, end in ((K + 1, 3), (K + 2, 4)):
             dY[row] = T * ends_jac[end]
             dY[row, :, self.STEP_LENGTH_INDEX] += T / d * ends[end]

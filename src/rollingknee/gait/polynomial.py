@@ -101,14 +101,18 @@ def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
         if degree == 1:
             roots = (-c[:, 0] / c[:, 1])[:, None].astype(complex)
         else:
+            # polycompanion(c)[::-1, ::-1], written in place (contiguous: eigvals copies less):
+            # ones above the diagonal, −c[:-1]/c[-1] reversed down the first column
             companion = np.zeros((len(rows), degree, degree))
-            companion.reshape(len(rows), -1)[:, degree :: degree + 1] = 1.0
-            companion[:, :, -1] -= c[:, :-1] / c[:, -1:]
-            roots = np.linalg.eigvals(companion[:, ::-1, ::-1])
+            companion.reshape(len(rows), -1)[:, 1 :: degree + 1] = 1.0
+            companion[:, :, 0] -= (c[:, :-1] / c[:, -1:])[:, ::-1]
+            roots = np.linalg.eigvals(companion)
             roots.sort(axis=1)
-        for (j, i), r in zip(rows, roots):
-            x = np.sort(r.real[(np.abs(r.imag) <= 1e-12) & (r.real > 0.0) & (r.real < 1.0)])
-            out[j, i, : x.size] = x * h[j]
+        # the real ones strictly inside, sorted; the others last (inf), then put at h
+        inside = (np.abs(roots.imag) <= 1e-12) & (roots.real > 0.0) & (roots.real < 1.0)
+        x = np.sort(np.where(inside, roots.real, np.inf), axis=1)
+        hj = h[rows[:, 0]][:, None]
+        out[rows[:, 0], rows[:, 1], :degree] = np.where(np.isfinite(x), x * hj, hj)
     return out
 
 

@@ -50,7 +50,22 @@ def test_report_from_rows(tmp_path):
     assert "beat the cold multi-start by more than 0.1 % in 1 of 3 cases" in text  # 39.0 < 39.5
     assert "spline: 40.000 J/m (17 parameters) to 38.000 J/m (29), the last step -5.00 %" in text
     assert "the largest families differ by +1.32 %" in text  # 38.5 against 38.0
-    assert "the circles save 2.4 % over the hinge in `joint-spline` and 2.6 % in" in text
+    assert ("spline chain: the circles 0.05/0.05 save 2.4 % over the hinge in `joint-spline` "
+            "and 2.6 % in") in text
+
+
+def test_report_compares_each_circle_pair_with_the_hinge(tmp_path):
+    """The radii grid's corners run the reference's chain names: each pair of circles keeps
+    its own saving line (one used to overwrite the other)."""
+    corner = [study_row(c, speed=0.5, knee="rolling", r1=0.1, r2=0.1, feasible=True,
+                        trajectory=f, parameters=n, kkt_residual=1e-6, starts_agreeing=3)
+              for c, f, n in ((39.0, "joint-spline", 17), (37.5, "joint-spline:k=4", 29))]
+    rows = [_row(40.0, "joint-spline", 17), _row(38.0, "joint-spline:k=4", 29),
+            _row(41.0, "joint-spline", 17, knee="revolute"),
+            _row(39.0, "joint-spline:k=4", 29, knee="revolute"), *corner]
+    text = report_text("families", rows, tmp_path, ["families_convergence"])
+    assert "the circles 0.05/0.05 save 2.4 % over the hinge in `joint-spline` and 2.6 %" in text
+    assert "the circles 0.1/0.1 save 4.9 % over the hinge in `joint-spline` and 3.8 %" in text
 
 
 def test_continuation_is_never_worse_and_reused(tmp_path):

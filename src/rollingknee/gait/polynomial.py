@@ -84,8 +84,8 @@ def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
 
     ``numpy.polynomial.polynomial.polyroots`` of each (piece, joint)'s rate in x = τ/h, its
     negligible leading coefficients dropped, batched: the rates of one trimmed degree share one
-    stacked ``eigvals`` of their companion matrices, built as ``polycompanion`` builds them
-    (the same roots to rounding; a test compares with ``polyroots``)."""
+    stacked ``eigvals`` of the matrices ``polyroots`` builds (``polycompanion(c)[::-1, ::-1]``;
+    the same roots to rounding, a test compares)."""
     _, P, J = coef.shape
     out = np.repeat(h[:, None, None], J, axis=1).repeat(P - 2, axis=2)
     powers = np.arange(1, P)
@@ -107,7 +107,6 @@ def _rate_roots(coef: np.ndarray, h: np.ndarray) -> np.ndarray:
             companion.reshape(len(rows), -1)[:, 1 :: degree + 1] = 1.0
             companion[:, :, 0] -= (c[:, :-1] / c[:, -1:])[:, ::-1]
             roots = np.linalg.eigvals(companion)
-            roots.sort(axis=1)
         # the real ones strictly inside, sorted; the others last (inf), then put at h
         inside = (np.abs(roots.imag) <= 1e-12) & (roots.real > 0.0) & (roots.real < 1.0)
         x = np.sort(np.where(inside, roots.real, np.inf), axis=1)

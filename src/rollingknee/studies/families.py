@@ -148,18 +148,20 @@ def _convergence_lines(chains) -> list[str]:
 
 
 def _knee_lines(chains) -> list[str]:
+    """Each rolling knee's saving over the hinge along the same chain, at each speed (every
+    circle pair its own line: the radii grid's corners share the reference's chain names)."""
     out = []
     for v in sorted({k[0] for k in chains}):
         hinge = {n: rs for (s, k, n), rs in chains.items() if s == v and k == "hinge"}
-        rolling = {n: rs for (s, k, n), rs in chains.items()
+        rolling = {(k, n): rs for (s, k, n), rs in chains.items()
                    if s == v and k != "hinge" and n in hinge}
-        for name, rs in sorted(rolling.items()):
+        for (knee, name), rs in sorted(rolling.items()):
             first = [(r, h) for r, h in zip(rs, hinge[name]) if feasible_row(r)
                      and feasible_row(h)]
             if not first:
                 continue
             (r0, h0), (r1, h1) = first[0], first[-1]
-            out.append(f"{v:g} m/s, {name} chain: the circles save "
+            out.append(f"{v:g} m/s, {name} chain: the {knee} save "
                        f"{gain_percent(r0, h0):.1f} % over the hinge in "
                        f"`{r0.trajectory}` and {gain_percent(r1, h1):.1f} % in "
                        f"`{r1.trajectory}`.")

@@ -578,7 +578,7 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
     breaks, C, d_breaks, dC = family.unit_pieces(p)
     B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
     x, X = np.empty((n, 18)), np.empty((n, 18, p.size))
-    dY_flat = dY.reshape(dY.shape[0], -1)  # one GEMM per order (4-5x einsum's time saved)
+    dY_flat = dY.reshape(dY.shape[0], -1)  # one GEMM per order: 4-5x faster than einsum here
     for m in range(3):
         rows = slice(6 * m, 6 * m + 6)
         x[:, rows] = B[m] @ Y / T**m

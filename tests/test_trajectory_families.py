@@ -219,8 +219,9 @@ def test_batched_rate_roots_are_polyroots_of_each_rate(rng):
 
     K, P, J = 3, 9, 6
     coef = rng.normal(size=(K, P, J))
-    coef[0, 4:, 1] = 0.0  # a cubic among degree-8 polynomials
-    coef[1, 2:, 2] = 0.0  # θ̇ linear
+    coef[0, 4:, 1] = 0.0  # θ cubic: a rate of degree 2 among degree-7 ones
+    coef[1, :, 2] = 0.0
+    coef[1, 1:3, 2] = (-1.0, 2.0)  # θ̇ = 4 τ − 1: linear, its root at τ = 0.25 s
     coef[2, 1:, 3] = 0.0  # θ constant: no root
     coef[1, :, 4] = (bernstein_to_power(P - 1) @ elevate(elevate(
         rng.normal(size=(P - 2, 1)))))[:, 0]  # top coefficient zero up to rounding
@@ -237,7 +238,8 @@ def test_batched_rate_roots_are_polyroots_of_each_rate(rng):
             inner = tau[j, i, 1:-1]
             np.testing.assert_allclose(inner[: real.size], real, rtol=1e-13, atol=1e-15)
             assert np.all(inner[real.size:] == h)
-    assert np.all(tau[2, 3, 1:] == lengths[2]) and tau[1, 2, 1:-1].size == P - 2
+    assert tau[1, 2, 1] == pytest.approx(0.25, rel=1e-15) and np.all(tau[1, 2, 2:] == 0.5)
+    assert np.all(tau[2, 3, 1:] == lengths[2])
 
 
 # -- exact derivatives -------------------------------------------------------------------------

@@ -19,7 +19,7 @@ import statistics
 import time
 
 import numpy as np
-import pinocchio as pin
+from run import rnea_loop
 
 from rollingknee import Biped, GaitProblem, initial_parameters, load_robot
 from rollingknee.gait.derivatives import evaluate_derivatives
@@ -34,15 +34,8 @@ def _per_call(fn, number: int) -> float:
 
 def bench_cost(problem: GaitProblem, p: np.ndarray, repeat: int) -> None:
     ev = problem.evaluate(p)
-    model, data = problem.biped.model, problem.biped.model.createData()
-    q, v, a = ev.q, ev.v, ev.a
-
-    def bare():
-        for i in range(q.shape[0]):
-            pin.rnea(model, data, q[i], v[i], a[i])
-
     jobs = {
-        "bare rnea x201": bare,
+        "bare rnea x201": rnea_loop(ev),
         "evaluate": lambda: problem.evaluate(p),
         "derivatives (total variation)": lambda: evaluate_derivatives(problem, p),
         "derivatives (sampled)": lambda: evaluate_derivatives(
@@ -54,7 +47,7 @@ def bench_cost(problem: GaitProblem, p: np.ndarray, repeat: int) -> None:
         for name, fn in jobs.items():
             times[name].append(_per_call(fn, 5))
     base = times["bare rnea x201"]
-    print(f"\n## cost, {q.shape[0]} samples ({repeat} interleaved rounds of 5 calls)")
+    print(f"\n## cost, {ev.q.shape[0]} samples ({repeat} interleaved rounds of 5 calls)")
     print("| what | min [ms] | median [ms] | median ratio to bare rnea |")
     print("| --- | --- | --- | --- |")
     for name, ts in times.items():

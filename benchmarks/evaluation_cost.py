@@ -17,7 +17,7 @@ import argparse
 import resource
 
 import pinocchio as pin
-from run import _best_times
+from run import _best_times, rnea_loop
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
 from rollingknee.blas import single_thread
@@ -40,21 +40,16 @@ def main(argv=None) -> None:
     problem = GaitProblem(biped, 0.5)
     p = optimize_gait(problem, seed=0).evaluation.params
     ev = problem.evaluate(p)
-    model, data = biped.model, biped.model.createData()
     full = biped.full_model[0]
     full_data = full.createData()
     nv = full.nv
     state = der._samples(problem, p, der._knot_derivatives(problem, p), problem.n_samples).state
 
-    def bare_rnea():
-        for i in range(ev.q.shape[0]):
-            pin.rnea(model, data, ev.q[i], ev.v[i], ev.a[i])
-
     def bare_derivatives():
         for s in state:
             pin.computeRNEADerivatives(full, full_data, s[:nv], s[nv:2 * nv], s[2 * nv:])
 
-    jobs = {"bare rnea": bare_rnea, "value": lambda: problem.evaluate(p),
+    jobs = {"bare rnea": rnea_loop(ev), "value": lambda: problem.evaluate(p),
             "value + derivatives": lambda: problem.evaluate(p, derivatives=True),
             "bare computeRNEADerivatives": bare_derivatives}
     times: dict[str, list[tuple[float, float]]] = {k: [] for k in jobs}

@@ -41,7 +41,7 @@ import numpy as np
 import pinocchio as pin
 
 from rollingknee import Biped, GaitProblem, load_robot, optimize_gait
-from rollingknee.gait import DEFAULT_TRAJECTORY, trajectory_family
+from rollingknee.gait import DEFAULT_TRAJECTORY, GaitEvaluation, trajectory_family
 from rollingknee.optim import DEFAULT_OPTIMIZER, DEFAULT_STARTS
 
 
@@ -75,6 +75,20 @@ def _best_times(fn, repeat: int, number: int) -> tuple[float, float]:
     return min(walls), min(cpus)
 
 
+def rnea_loop(ev: GaitEvaluation):
+    """The bare baseline of the evaluation ratios: ``pin.rnea`` of the mimic model sample by
+    sample on ``ev``'s states (one Data), as a function of no arguments."""
+    model = ev.problem.biped.model
+    data = model.createData()
+    q, v, a = ev.q, ev.v, ev.a
+
+    def bare() -> None:
+        for i in range(q.shape[0]):
+            pin.rnea(model, data, q[i], v[i], a[i])
+
+    return bare
+
+
 def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> dict:
     """One criterion evaluation, and one with the exact gradient and constraint Jacobian,
     against the bare ``rnea`` loop on the same samples (one Data), interleaved batches under one
@@ -82,12 +96,7 @@ def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> d
     from rollingknee.blas import single_thread
 
     ev = problem.evaluate(params)
-    model, data = problem.biped.model, problem.biped.model.createData()
-    q, v, a = ev.q, ev.v, ev.a
-
-    def bare():
-        for i in range(q.shape[0]):
-            pin.rnea(model, data, q[i], v[i], a[i])
+    bare = rnea_loop(ev)
 
     def value():
         problem.evaluate(params)
@@ -98,7 +107,7 @@ def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> d
     # each against its own interleaved rnea batches, as the issue's ratios were measured: amid
     # the derivatives' ~10 MB of arrays the value's batches run from a colder cache (~15 %
     # slower here; benchmarks/evaluation_cost.py interleaves all of them)
-    out: dict = {"samples": q.shape[0], "wall": {}, "cpu": {}}
+    out: dict = {"samples": ev.q.shape[0], "wall": {}, "cpu": {}}
     with single_thread():
         for name, fn, number in (("value", value, 20), ("derivatives", derivatives, 10)):
             t_rnea, t_fn = [], []
@@ -114,16 +123,14 @@ def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> d
 
 def _evaluation_lines(ev: dict) -> list[str]:
     cpu, wall = ev["cpu"], ev["wall"]
-    return [
-        f"| criterion value (default problem) / bare `rnea` on its {ev['samples']} samples, CPU "
-        f"time | {cpu['value_ms']:.3f} ms / {cpu['value_rnea_ms']:.3f} ms = "
-        f"**{cpu['value_ratio']:.2f}x** (wall clock: {wall['value_ms']:.3f} / "
-        f"{wall['value_rnea_ms']:.3f} ms = {wall['value_ratio']:.2f}x) | <= 2x |",
-        f"| value + exact gradient + constraint Jacobian / bare `rnea`, CPU time | "
-        f"{cpu['derivatives_ms']:.3f} ms / {cpu['derivatives_rnea_ms']:.3f} ms = "
-        f"**{cpu['derivatives_ratio']:.2f}x** (wall clock: {wall['derivatives_ms']:.3f} / "
-        f"{wall['derivatives_rnea_ms']:.3f} ms = {wall['derivatives_ratio']:.2f}x) | <= 6x |",
-    ]
+    what = {"value": (f"criterion value (default problem) / bare `rnea` on its {ev['samples']} "
+                      "samples", "<= 2x"),
+            "derivatives": ("value + exact gradient + constraint Jacobian / bare `rnea`",
+                            "<= 6x")}
+    return [f"| {label}, CPU time | {cpu[f'{k}_ms']:.3f} ms / {cpu[f'{k}_rnea_ms']:.3f} ms = "
+            f"**{cpu[f'{k}_ratio']:.2f}x** (wall clock: {wall[f'{k}_ms']:.3f} / "
+            f"{wall[f'{k}_rnea_ms']:.3f} ms = {wall[f'{k}_ratio']:.2f}x) | {target} |"
+            for k, (label, target) in what.items()]
 
 
 #: Profiled knees timed against the circles (issue 12: one evaluation <= 2x the circles').

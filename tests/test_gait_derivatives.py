@@ -17,6 +17,7 @@ import pinocchio as pin
 import pytest
 from reference import random_theta, theta_index
 
+from rollingknee import Biped
 from rollingknee.dynamics import kinematics as kin
 from rollingknee.errors import ParameterError
 from rollingknee.gait import (
@@ -297,6 +298,20 @@ def test_foot_chains_are_pinocchio_frames(biped, stance, rng):
             )
             J = pin.getFrameJacobian(biped.model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2]]
             np.testing.assert_allclose(np.eye(2, 9) + chain.jacobian(q), J, atol=1e-12)
+        # stacked, their Hessians are each chain's (whose own test is finite differences)
+        stacked = kin.ChainStack(_foot_chains(biped, stance)).hessians(q)
+        for H, chain in zip(stacked, _foot_chains(biped, stance)):
+            np.testing.assert_allclose(H, chain.hessian(q), rtol=1e-12, atol=1e-14)
+
+
+def test_chain_stack_refuses_a_profiled_knee(params):
+    """Its product has no profiled-knee terms: a chain through one is refused, not mis-summed."""
+    from rollingknee.knee.profiled import ProfiledKnee
+
+    chain = kin.swing_chain(Biped.from_params(params, knee=ProfiledKnee.flat(0.05)), "sole")
+    assert chain.knees
+    with pytest.raises(NotImplementedError, match="profiled knee"):
+        kin.ChainStack((chain,))
 
 
 def test_reused_data_repeats_exactly(rolling_asym, rng):
@@ -397,8 +412,6 @@ def limited(params):
 
     knee = dataclasses.replace(params.knee, torque_limit_Nm=30.0)
     hip = dataclasses.replace(params.hip, speed_limit_radps=6.0)
-    from rollingknee.robot.biped import Biped
-
     return Biped.from_params(dataclasses.replace(params, knee=knee, hip=hip))
 
 

@@ -205,16 +205,23 @@ def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
     mimic, general = GaitProblem(rolling, 0.5), GaitProblem(circles_general, 0.5)
     assert (mimic.derivative_method, general.derivative_method) == ("exact",
                                                                     "central differences")
-    checked = 0
-    # not the initial step: its junction t_m = T/2 falls on a sample, where θ̈ is only one-sided
-    # differentiable in t_m (the spline is C2, not C3) and a central difference averages sides
-    for p in list(_steps(mimic, rng, 5))[1:]:
-        a, b = mimic.evaluate(p, derivatives=True), general.evaluate(p, derivatives=True)
-        if not (a.ok and b.ok):
-            continue
-        checked += 1
+    pairs = _valid_pairs(mimic, general, rng, 5)
+    for _, a, b in pairs:
         _assert_derivatives_agree(a, b, rel=1e-5)
-    assert checked >= 2
+    assert len(pairs) >= 2
+
+
+def _valid_pairs(exact, differenced, rng, n: int) -> list:
+    """(p, exact's evaluation, differenced's) with derivatives, at the valid steps among n
+    (``_steps``).  Not the initial step: its junction t_m = T/2 falls on a sample, where θ̈ is
+    only one-sided differentiable in t_m (the spline is C2, not C3) and a central difference
+    averages the sides."""
+    out = []
+    for p in list(_steps(exact, rng, n))[1:]:
+        a, b = exact.evaluate(p, derivatives=True), differenced.evaluate(p, derivatives=True)
+        if a.ok and b.ok:
+            out.append((p, a, b))
+    return out
 
 
 def _assert_derivatives_agree(exact, differenced, rel: float) -> None:
@@ -237,12 +244,8 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
     mimic = GaitProblem(rolling, 0.5)
     forward = GaitProblem(circles_general, 0.5, difference_scheme="forward")
     assert forward.derivative_method == "forward differences"
-    checked = 0
-    for p in list(_steps(mimic, rng, 4))[1:]:
-        a, b = mimic.evaluate(p, derivatives=True), forward.evaluate(p, derivatives=True)
-        if not (a.ok and b.ok):
-            continue
-        checked += 1
+    pairs = _valid_pairs(mimic, forward, rng, 4)
+    for p, a, b in pairs:
         _assert_derivatives_agree(a, b, rel=1e-3)
         # first order: a central difference is closer than a forward one
         central = dataclasses.replace(forward, difference_scheme="central").evaluate(
@@ -250,7 +253,7 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         err_f = np.abs(b.criterion_grad - a.criterion_grad).max()
         err_c = np.abs(central.criterion_grad - a.criterion_grad).max()
         assert err_c < err_f
-    assert checked >= 2
+    assert len(pairs) >= 2
     with pytest.raises(ParameterError, match="difference_scheme"):
         GaitProblem(circles_general, 0.5, difference_scheme="backward")
 

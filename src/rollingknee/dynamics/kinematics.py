@@ -34,6 +34,7 @@ __all__ = [
     "MAX_KNEE_FLEXION_RAD",
     "TASK_NAMES",
     "Chain",
+    "ChainStack",
     "KneeTerm",
     "actuation_matrix",
     "angles_from_theta",
@@ -293,6 +294,37 @@ class Chain:
         motion = (terms.reshape(-1, k) @ np.ones(k)).reshape(n, 6)
         motion[:, 0:2] += self.origin
         return motion, J.reshape(n, 6, 3 * C.shape[1])
+
+
+class ChainStack:
+    """Several :class:`Chain` s (no profiled-knee terms) side by side, for their Hessians at one
+    point in one product: d²(L u(c·θ + φ))/dθ² = L (−sin, cos)(c·θ + φ) cᵀc per term, the terms'
+    outer products cᵀc computed once (the impact's derivatives ask for three feet per call)."""
+
+    def __init__(self, chains: tuple[Chain, ...]) -> None:
+        if any(c.knees for c in chains):
+            raise NotImplementedError("stacked Hessians of a chain through a profiled knee")
+        self.coeffs = np.vstack([c.coeffs for c in chains])  # (K, n), all chains' terms
+        self.phases = np.concatenate([c.phases for c in chains])
+        self.lengths = np.concatenate([c.lengths for c in chains])
+        K = self.coeffs.shape[0]
+        self._outer = np.einsum("ka,kb->kab", self.coeffs, self.coeffs).reshape(K, -1)
+        self._member = np.zeros((len(chains), K))  # which chain each term is in
+        start = 0
+        for i, c in enumerate(chains):
+            self._member[i, start : start + c.lengths.size] = 1.0
+            start += c.lengths.size
+
+    def hessians(self, theta: np.ndarray) -> np.ndarray:
+        """Each chain's :meth:`Chain.hessian` at one θ (len(chains), 2, n, n) [m/rad²], to
+        rounding (a test compares)."""
+        a = self.coeffs @ np.asarray(theta, dtype=float).reshape(-1) + self.phases
+        w = np.empty((2, a.size))
+        w[0], w[1] = -np.sin(a), np.cos(a)
+        w *= self.lengths
+        m, n = self._member.shape[0], self.coeffs.shape[1]
+        return ((self._member[:, None, :] * w[None]).reshape(2 * m, -1)
+                @ self._outer).reshape(m, 2, n, n)
 
 
 def _term(biped: Biped, length: float, angle_row: np.ndarray, phase: float = 0.0) -> Chain:

@@ -287,33 +287,9 @@ def _foot_chains(biped: Biped, stance: str) -> tuple[kin.Chain, kin.Chain, kin.C
 
 
 @lru_cache(maxsize=128)
-def _foot_hessian_terms(biped: Biped, stance: str) -> tuple[np.ndarray, ...]:
-    """The three :func:`_foot_chains` side by side: their terms' coefficients (K, 9), phases
-    and lengths (K,), the outer products c_kᵀ c_k (K, 81) and which chain each term is in
-    (3, K)."""
-    chains = _foot_chains(biped, stance)
-    C = np.vstack([c.coeffs for c in chains])
-    member = np.zeros((3, C.shape[0]))
-    start = 0
-    for i, c in enumerate(chains):
-        member[i, start : start + c.lengths.size] = 1.0
-        start += c.lengths.size
-    outer = np.einsum("ka,kb->kab", C, C).reshape(C.shape[0], -1)
-    phases = np.concatenate([c.phases for c in chains])
-    lengths = np.concatenate([c.lengths for c in chains])
-    return C, phases, lengths, outer, member
-
-
-def _foot_hessians(biped: Biped, stance: str, q: np.ndarray) -> np.ndarray:
-    """``Chain.hessian`` of the three :func:`_foot_chains` at q (3, 2, 9, 9) [m/rad²] in one
-    product: d²(L u(c·q + φ))/dq² = L (−sin, cos)(c·q + φ) cᵀc per term."""
-    C, phases, lengths, outer, member = _foot_hessian_terms(biped, stance)
-    a = C @ q + phases
-    w = np.empty((2, a.size))
-    w[0], w[1] = -np.sin(a), np.cos(a)
-    w *= lengths
-    n = C.shape[1]
-    return ((member[:, None, :] * w[None]).reshape(6, -1) @ outer).reshape(3, 2, n, n)
+def _foot_stack(biped: Biped, stance: str) -> kin.ChainStack:
+    """The three :func:`_foot_chains` stacked, for their Hessians in one product."""
+    return kin.ChainStack(_foot_chains(biped, stance))
 
 
 def _mass_product_dq(biped: Biped, q: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -337,7 +313,7 @@ def _impact_derivatives(
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
     M, J = mats.mass, mats.jacobians
     # d(J x)/dq: the Hessian of the point's (x, z); ωy is linear in q
-    H = _foot_hessians(biped, leaving, q)
+    H = _foot_stack(biped, leaving).hessians(q)
     kkt = np.zeros((12, 12))
     kkt[:9, :9] = M
     kkt[:9, 9:] = -J[0].T

@@ -9,8 +9,16 @@ import pytest
 
 from rollingknee.errors import ParameterError
 from rollingknee.gait import CONSTRAINT_TOL, GaitProblem
-from rollingknee.optim import BACKENDS, DEFAULT_OPTIMIZER, OPTIMIZERS, get_backend, optimize_gait
-from rollingknee.optim.multistart import KKT_TOL
+from rollingknee.optim import (
+    BACKENDS,
+    DEFAULT_OPTIMIZER,
+    OPTIMIZERS,
+    BackendRun,
+    OptimizerBackend,
+    get_backend,
+    optimize_gait,
+)
+from rollingknee.optim.multistart import KKT_TOL, MAX_POLISHES
 from rollingknee.robot.biped import Biped
 
 
@@ -198,3 +206,42 @@ def test_early_junction_start_reaches_its_basin(params):
     end = Slsqp().run(obj, (early - p0) / scale, zb, 300, 10**5, search=True)
     ev = obj(end.x)
     assert ev.is_feasible() and ev.criterion < 38.6
+
+
+class _StuckBackend(OptimizerBackend):
+    """Every search ends on ``end`` [scaled units] and every polish stays where it begins, short
+    of first-order optimality (KKT residual 5): SLSQP stalled on a kink.  Counts its polishes."""
+
+    name = "stuck"
+    description = "test double"
+    exact_derivatives = True
+    end: np.ndarray = np.zeros(0)
+    polishes = 0
+
+    def run(self, objective, z0, zbounds, max_iterations, max_evaluations, search=False):
+        if search:
+            return BackendRun(type(self).end.copy(), True, 1, "search", None)
+        type(self).polishes += 1
+        return BackendRun(np.asarray(z0, dtype=float).copy(), False, 1, "stalled", 5.0)
+
+
+@pytest.fixture
+def stuck_backend(monkeypatch, optimized):
+    """:class:`_StuckBackend` registered, its searches ending on the optimized gait."""
+    problem = optimized.evaluation.problem
+    p_init = problem.initial_parameters()
+    end = (optimized.evaluation.params - p_init) / problem.parameter_scales()
+    monkeypatch.setitem(BACKENDS, "stuck", _StuckBackend)
+    monkeypatch.setattr(_StuckBackend, "end", end)
+    monkeypatch.setattr(_StuckBackend, "polishes", 0)
+    return problem
+
+
+def test_a_stalled_polish_stops_and_one_end_is_polished_once(stuck_backend):
+    """Three starts that end on one point are polished once; a restart that does not lower the
+    criterion (STALL_RTOL) is the polish's last run, not the MAX_POLISHES-th; the result is the
+    point, feasible, never called optimal."""
+    res = optimize_gait(stuck_backend, optimizer="stuck", starts=3)
+    assert _StuckBackend.polishes == 2 < MAX_POLISHES
+    assert res.starts_agreeing == 3
+    assert res.evaluation.is_feasible() and not res.converged and "KKT residual 5" in res.message

@@ -14,7 +14,8 @@ Two strategies, by the backend:
   exact derivatives, with forward differences: half the evaluations of the polish's central
   ones); the end points are compared (how many reach the best to 0.1 %); the most promising
   are polished on the problem's own grid, in order, until one is a verified optimum (at most
-  :data:`MAX_CANDIDATES`), and the lowest feasible polished point is the result.  A polish
+  :data:`MAX_CANDIDATES`, each distinct end point once), and the lowest feasible polished
+  point is the result.  A polish
   that stops short of a verified optimum with a (nearly) vanishing landing impulse is resumed
   by the landing polish (:mod:`rollingknee.optim.landing`: on the apex of the impact
   constraints I = 0, then on the faces of the rays that descend from it), judged by the full
@@ -177,7 +178,7 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
                                    max_iterations=max_iterations,
                                    max_evaluations=max_evaluations, objectives=objectives,
                                    bar=bar)
-        for _, z in sorted(ends, key=lambda e: _search_rank(e[0]))[:MAX_CANDIDATES]:
+        for z in _candidates(ends):
             result, iters = polish(z)
             total_iter += iters
             polished.append(result)
@@ -218,9 +219,29 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
 
 #: Coarse end points polished at most, in order of promise, until one is a verified optimum.
 MAX_CANDIDATES = 3
+#: Two coarse end points are one (polished once) when their criteria agree to this, relative,
+#: and their scaled parameters to :data:`SAME_END_DZ`: starts that reach one optimum end within
+#: about 1e-3 of it (SLSQP's search tolerance), distinct optima differ by 1e-1 and more.
+SAME_END_RTOL = 1e-6
+SAME_END_DZ = 1e-2
 #: A coarse end point whose worst violation is within this many tolerances ranks by its
 #: criterion like a feasible one: the polish (with its margins) removes such violations.
 NEAR_FEASIBLE_TOLERANCES = 1e3
+
+
+def _candidates(ends: list[tuple[GaitEvaluation, np.ndarray]]) -> list[np.ndarray]:
+    """The z of the :data:`MAX_CANDIDATES` most promising coarse end points, an end that is the
+    same point as a more promising one (:data:`SAME_END_RTOL`, :data:`SAME_END_DZ`) left out."""
+    kept: list[tuple[GaitEvaluation, np.ndarray]] = []
+    for ev, z in sorted(ends, key=lambda e: _search_rank(e[0]))[:MAX_CANDIDATES]:
+        if not any(_same_end(ev, z, ev2, z2) for ev2, z2 in kept):
+            kept.append((ev, z))
+    return [z for _, z in kept]
+
+
+def _same_end(ev: GaitEvaluation, z: np.ndarray, ev2: GaitEvaluation, z2: np.ndarray) -> bool:
+    return (ev.ok and ev2.ok and abs(ev.criterion - ev2.criterion)
+            <= SAME_END_RTOL * abs(ev2.criterion) and float(np.max(np.abs(z - z2))) <= SAME_END_DZ)
 
 
 def _search_rank(ev: GaitEvaluation) -> tuple[int, float]:
@@ -257,6 +278,12 @@ class _Polished:
 
 #: Polishes of one point at most: the first, then one per widening of the margins or restart.
 MAX_POLISHES = 4
+#: A restart (same margins) that lowers the criterion by less than this, relative, and still
+#: stops short of first-order optimality is the last: SLSQP has stalled on a point its
+#: quasi-Newton model cannot resolve (e.g. a kink of the dry friction's total variation, where
+#: restarts move the point by 1e-5 and the criterion by 1e-10 while the KKT residual jumps
+#: between 0.2 and 100).  Further restarts then only cost time.
+STALL_RTOL = 1e-9
 
 
 def _landing_polish(polish, zbounds, stalled, p_init, scale, objectives):
@@ -296,11 +323,13 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
     dip below one between them (a swing foot grazing the ground): then the blocks that fail the
     fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
     A run that stops short of first-order optimality (SLSQP's quasi-Newton matrix gone bad, e.g.
-    with many nearly active constraints) is restarted from where it stopped.  At most
-    :data:`MAX_POLISHES` runs; returns (the last one's point with its evidence, iterations of
-    all).  The KKT residual is the backend's, measured on the same objective."""
+    with many nearly active constraints) is restarted from where it stopped, unless the restart
+    before it has stalled (:data:`STALL_RTOL`).  At most :data:`MAX_POLISHES` runs; returns (the
+    last one's point with its evidence, iterations of all).  The KKT residual is the
+    backend's, measured on the same objective."""
     margins = np.full(CONSTRAINT_TOL.size, MARGIN)
     iterations = 0
+    restart_of: float | None = None  # the criterion a restart (same margins) began from
     for _ in range(MAX_POLISHES):
         obj = objective(problem, p_init, scale, progress=bar.update_from if bar else None,
                         margins=margins.copy())
@@ -313,7 +342,10 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         # near the landing without impulse a restart stalls again: the landing polish takes over
         if not ev.ok or last.optimal or (objective is Objective and landing_vanishes(ev)):
             break
+        if restart_of is not None and ev.criterion > restart_of * (1.0 - STALL_RTOL):
+            break
         failing = fine < -CONSTRAINT_TOL
+        restart_of = None if failing.any() else ev.criterion
         dip = np.zeros_like(fine)  # how far below the samples it goes (empty blocks: +inf)
         dip[failing] = ev.constraints_min[failing] - fine[failing]
         margins = margins + np.where(failing, dip / CONSTRAINT_TOL + 1.0, 0.0)

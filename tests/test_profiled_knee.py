@@ -198,6 +198,46 @@ def test_offset_table_equals_the_contact_map(spec, params, rng):
             np.testing.assert_allclose(table[2][far], ref[2][far], atol=1e-6)
 
 
+@pytest.mark.parametrize("spec", ["flat:r2=0.05", "arcs:radii=0.02/0.04,angles=-2.8/-0.4/0.5",
+                                  "profile:femur=ellipse:a=0.06,b=0.04;tibia=ellipse:a=0.1,b=0.06"])
+def test_offset_table_at_one_flexion_is_its_arrays_floats(spec, params, rng):
+    """One flexion (Python floats) and arrays of them (numpy) give the same bits, at the knots,
+    the breakpoints and the range's ends too."""
+    from rollingknee.knee import parse_knee
+
+    contact = parse_knee(spec).contact_map(params.thigh_length_m, params.tibia_length_m)
+    for what in ("tibia", "contact"):
+        table = offsets(contact, what)
+        phi = np.concatenate([rng.uniform(table.lo, table.hi, 200), table.x[::7],
+                              np.array([*contact.phi_breaks, table.lo, table.hi])])
+        many = table(phi)
+        for k, one in enumerate(phi):
+            for a, b in zip(table(np.array(one)), many):
+                assert a.tobytes() == b[k].tobytes()
+
+
+def test_knee_chains_are_the_planar_rotations_bit_for_bit(ellipses, rng):
+    """The chains' fused rotations give :mod:`rollingknee.planar`'s floats exactly."""
+    from rollingknee.planar import quarter_turn, rotate_cs
+
+    theta = np.array([-0.2, 0.6, 0.1, 0.3, 0.5, -0.1]) + rng.uniform(-0.05, 0.05, (7, 6))
+    dtheta, ddtheta = rng.normal(size=(7, 6)), rng.normal(size=(7, 6))
+    term = kin.swing_chain(ellipses, "C1").knees[-1]
+    c, s, p, dp, ddp = term.frames(theta)
+    a, b = term.femur_row, term.flexion_row
+    da, dda, dphi, ddphi = (x[:, None] for x in (dtheta @ a, ddtheta @ a, dtheta @ b,
+                                                 ddtheta @ b))
+    vel = quarter_turn(p) * da + dp * dphi
+    acc = (quarter_turn(p) * dda - p * da**2 + 2.0 * quarter_turn(dp) * (da * dphi)
+           + ddp * dphi**2 + dp * ddphi)
+    for got, ref in zip(term.motion(theta, dtheta, ddtheta), (p, vel, acc)):
+        assert got.tobytes() == (term.sign * rotate_cs(ref, c, s)).tobytes()
+    assert term.position(theta).tobytes() == (term.sign * rotate_cs(p, c, s)).tobytes()
+    jac = term.sign * (rotate_cs(quarter_turn(p), c, s)[..., None] * a
+                       + rotate_cs(dp, c, s)[..., None] * b)
+    assert term.jacobian(theta).tobytes() == jac.tobytes()
+
+
 def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
         rolling, circles_general, rng):
     """Circles through the general path get central differences; through the mimic model, the

@@ -118,3 +118,24 @@ def test_knee_coupling_rejects_incomplete_maps():
     with pytest.raises(ValueError, match="each of the 9 coordinates"):
         KneeCoupling(13, ((0, 0),), ())
 
+
+def test_configuration_and_impact_matrices_are_the_separate_calls_bit_for_bit(params, rng):
+    """Φ and G of one pass (and the impact's M, frames from them) are the separate calls'."""
+    from rollingknee import Biped
+    from rollingknee.knee import parse_knee
+
+    flat = Biped.from_params(params, knee=parse_knee("flat:r2=0.05"))
+    for biped in (flat, *(Biped.from_params(params, knee=parse_knee(k, default_radii=(
+            0.05, 0.05))) for k in ("rolling", "ellipse:a=0.06,b=0.04"))):
+        model = biped.dynamics
+        q = biped.neutral_stance("right")
+        q[[4, 7]] = 0.2, 0.5  # flexed knees, inside every map
+        coupling = getattr(model, "coupling", None) or model.without_mimic.coupling
+        qF, G = coupling.configuration(q)
+        np.testing.assert_array_equal(qF, coupling.position(q))
+        np.testing.assert_array_equal(G, coupling.jacobian(q))
+        M, J, poses = model.mass_matrix_and_frames(q, FRAMES)
+        J_ref, poses_ref = model.frame_jacobians(q, FRAMES, poses=True)
+        np.testing.assert_array_equal(M, model.mass_matrix(q))
+        np.testing.assert_array_equal(J, J_ref)
+        np.testing.assert_array_equal(poses, poses_ref)

@@ -64,9 +64,8 @@ def impact_matrices(biped: Biped, q: np.ndarray, landing_side: str) -> ImpactMat
     q = np.asarray(q, dtype=float)
     old = other_side(landing_side)
     frames = (f"{landing_side}_sole", f"{old}_heel", f"{old}_toe")
-    dyn = biped.dynamics
-    J, poses = dyn.frame_jacobians(q, frames, poses=True)
-    return ImpactMatrices(dyn.mass_matrix(q), J, float(poses[0, 0]))
+    M, J, poses = biped.dynamics.mass_matrix_and_frames(q, frames)
+    return ImpactMatrices(M, J, float(poses[0, 0]))
 
 
 def plastic_impact(

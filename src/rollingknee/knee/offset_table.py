@@ -12,11 +12,13 @@ consistent), and its error is O(step⁶): the tests measure ≤ 1e-11 m against 
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..errors import InvalidStepError
 from ..lazy import lazy_attr
 
 if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
@@ -40,7 +42,8 @@ _SIDE_RAD = 1e-10  # one-sided derivatives at a breakpoint, this far inside each
 
 class OffsetTable:
     """``values(φ) -> (p, p', p'')`` (each (..., 2) [m, m/rad, m/rad²]) of ``sample``, a function
-    φ (N,) -> the same triple, on [lo, hi] with breakpoints ``breaks`` [rad]."""
+    φ (N,) -> the same triple, on [lo, hi] with breakpoints ``breaks`` [rad]; a flexion outside
+    [lo, hi], or NaN, is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
 
     def __init__(self, sample, lo: float, hi: float, breaks: tuple[float, ...] = (),
                  step_rad: float = TABLE_STEP_RAD) -> None:
@@ -58,33 +61,77 @@ class OffsetTable:
             coeffs.append(np.stack(pieces, axis=-1))
         self.lo, self.hi = float(lo), float(hi)
         self.x = np.concatenate([*knots, [hi]])
+        self._knots = self.x.tolist()  # for one flexion's interval, by bisect
         self.c = np.concatenate(coeffs, axis=1)  # (6 powers, intervals, 2), highest first
         self.dc = self.c[:-1] * np.arange(5, 0, -1)[:, None, None]
         self.ddc = self.dc[:-1] * np.arange(4, 0, -1)[:, None, None]
+        # the three polynomials' Horner steps aligned on their last: step k (6, 3, intervals, 2)
+        # holds p's coefficient k, p′'s k − 1 and p″'s k − 2 (zero before a polynomial starts:
+        # never read), so one gather and one product and sum per step serve all three
+        self._steps = np.zeros((6, 3, *self.c.shape[1:]))
+        self._steps[:, 0], self._steps[1:, 1], self._steps[2:, 2] = self.c, self.dc, self.ddc
         # the last few flexion arrays asked for (one evaluation asks for each knee's several
         # times, the two knees in turn): callers must not modify the returned arrays
-        self._recent: dict[bytes, Any] = {}
+        self._recent: dict[tuple[tuple[int, ...], bytes], Any] = {}
 
     def __call__(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         phi = np.asarray(phi, dtype=float)
-        key = phi.tobytes() + str(phi.shape).encode()
+        key = (phi.shape, phi.tobytes())
         hit = self._recent.get(key)
-        if hit is not None:
+        if hit is not None:  # checked when first asked for: only flexions in range are kept
             return hit
-        i = np.clip(np.searchsorted(self.x, phi, side="right") - 1, 0, self.x.size - 2)
-        t = (phi - self.x[i])[..., None]
-        out = (_horner(self.c, i, t), _horner(self.dc, i, t), _horner(self.ddc, i, t))
-        for x in out:
-            x.flags.writeable = False
+        # min and max, not np.all of two comparisons; one flexion by Python's comparisons,
+        # cheaper than two reductions (a NaN fails both tests either way)
+        one = float(phi) if phi.ndim == 0 else None
+        if one is not None:
+            inside = self.lo <= one <= self.hi
+        else:
+            inside = not phi.size or (phi.min() >= self.lo and phi.max() <= self.hi)
+        if not inside:
+            raise InvalidStepError(f"knee flexion outside the profiles' range [{self.lo:g}, "
+                                   f"{self.hi:g}] rad")
+        values = self._many(phi) if one is None else self._one(one)
+        values.flags.writeable = False
+        out = (values[0], values[1], values[2])
         if len(self._recent) >= _RECENT:
             del self._recent[next(iter(self._recent))]
         self._recent[key] = out
         return out
 
+    def _many(self, phi: np.ndarray) -> np.ndarray:
+        """(p, p′, p″) (3, ..., 2) at flexions ``phi`` in [lo, hi]."""
+        # φ ≥ lo = x[0] puts every index at 0 or above; φ = hi would take the last knot's
+        i = np.minimum(np.searchsorted(self.x, phi, side="right") - 1, self.x.size - 2)
+        return _horner(self._steps, i, (phi - self.x[i])[..., None])
 
-def _horner(c: np.ndarray, i: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Σ c[k, i] t^(K-1-k): the polynomial of each φ's interval."""
-    out = c[0][i]
-    for k in range(1, c.shape[0]):
-        out = out * t + c[k][i]
+    def _one(self, phi: float) -> np.ndarray:
+        """:meth:`_many` at one flexion in Python floats: the same IEEE products and sums in the
+        same order, without numpy's cost per call on arrays of two numbers (a fifth of the
+        time; the impact's pose and the pre-impact triangle ask for single flexions)."""
+        i = min(bisect.bisect_right(self._knots, phi) - 1, len(self._knots) - 2)
+        t = phi - self._knots[i]
+        c = self._steps[:, :, i].tolist()  # [step][polynomial][x or z]
+        out = []
+        for poly in range(3):  # p starts at step 0, p′ at 1, p″ at 2 (see _steps)
+            x, z = c[poly][poly]
+            for step in c[poly + 1:]:
+                x, z = x * t + step[poly][0], z * t + step[poly][1]
+            out.append((x, z))
+        return np.array(out)
+
+
+def _horner(steps: np.ndarray, i: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(p, p′, p″) (3, ..., 2) of each φ's interval ``i`` at t = φ − its start (..., 1), by
+    Horner's rule on the aligned ``steps`` of :class:`OffsetTable`: each polynomial gets the
+    products and sums, in the order, of its own Horner evaluation."""
+    c = np.take(steps, i, axis=2)  # (6, 3, ..., 2)
+    out = np.empty(c.shape[1:])
+    out[0] = c[0, 0] * t + c[1, 0]  # p's first step; p′ starts
+    out[1] = c[1, 1]
+    out[:2] *= t
+    out[:2] += c[2, :2]
+    out[2] = c[2, 2]  # p″ starts
+    for k in range(3, 6):
+        out *= t
+        out += c[k]
     return out

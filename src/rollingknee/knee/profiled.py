@@ -27,9 +27,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import InvalidStepError, ParameterError
+from ..errors import ParameterError
 from .contact_map import PHI_RANGE_RAD, ContactMap, RollSlide
 from .curves import Circle, Line, Points, ProfileCurve, parse_curve
+from .offset_table import OffsetTable
 from .profile import (
     MAX_KNEE_FLEXION_RAD,
     RATIO_RANGE,
@@ -304,24 +305,13 @@ def _curve_from_dict(data: dict[str, Any], name: str) -> ProfileCurve:
         raise ParameterError(f"knee_profile.{name}_points_m", exc.value, exc.valid) from None
 
 
-def offsets(contact: ContactMap, what: str):
+def offsets(contact: ContactMap, what: str) -> OffsetTable:
     """``offset(φ) -> (p, p', p'')`` (each (..., 2) [m, m/rad, m/rad²]) of the tibia end E1
-    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame, from the
-    map's :meth:`~rollingknee.knee.contact_map.ContactMap.offset_table`; a flexion outside the
-    map's range is no step (:class:`~rollingknee.errors.InvalidStepError`)."""
-    lo, hi = contact.phi_range_rad
-    table = contact.offset_table(what)
-
-    def offset(phi):
-        phi = np.asarray(phi, dtype=float)
-        # min and max, not np.all of two comparisons: this runs ~17 times per evaluation (a NaN
-        # fails both tests, as it failed the comparisons)
-        if phi.size and not (phi.min() >= lo and phi.max() <= hi):
-            raise InvalidStepError(f"knee flexion outside the profiles' range [{lo:g}, {hi:g}] "
-                                   "rad")
-        return table(phi)
-
-    return offset
+    (``what="tibia"``) or the contact point (``"contact"``) in the femur end frame: the map's
+    :meth:`~rollingknee.knee.contact_map.ContactMap.offset_table`, on the map's flexion range (a
+    flexion outside it is no step, :class:`~rollingknee.errors.InvalidStepError`).  Callers
+    must not modify the returned arrays (the table keeps them for the next identical call)."""
+    return contact.offset_table(what)
 
 
 def slide_law(value: Any, field: str = "--slide") -> float | tuple[tuple[float, float], ...]:
@@ -363,14 +353,19 @@ class PoseMap:
     def __init__(self, contact: ContactMap, ratio: float) -> None:
         self.ratio = float(ratio)
         self._offset = offsets(contact, "tibia")
+        # the pitch's constant derivatives, the same floats as dividing by n and n² every call
+        self._rate, self._ratio2 = 1.0 / self.ratio, self.ratio**2
 
     def joint_derivatives(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         theta = np.asarray(theta, dtype=float)
         n = self.ratio
         phi = theta / n
         p, dp, ddp = self._offset(phi)
-        f, df, ddf = (np.empty((*theta.shape, 3)) for _ in range(3))
+        shape = (*theta.shape, 3)
+        f, df, ddf = np.empty(shape), np.empty(shape), np.empty(shape)
         f[..., :2], f[..., 2] = p, phi
-        df[..., :2], df[..., 2] = dp / n, 1.0 / n
-        ddf[..., :2], ddf[..., 2] = ddp / n**2, 0.0
+        np.divide(dp, n, out=df[..., :2])
+        df[..., 2] = self._rate
+        np.divide(ddp, self._ratio2, out=ddf[..., :2])
+        ddf[..., 2] = 0.0
         return f, df, ddf

@@ -45,8 +45,17 @@ class CoupledModel(ReducedModel):
         return self.coupling.lift(q, v, a)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        M = pin.crba(self.model, self.data, self.coupling.position(q))
+        return self._mass_matrix_at(*self.coupling.configuration(np.asarray(q, dtype=float)))
+
+    def mass_matrix_and_frames(self, q: np.ndarray, frames: tuple[str, ...]):
+        """:meth:`ReducedModel.mass_matrix_and_frames` from one Φ(q) and G(q) (a profiled
+        knee's map evaluated once per knee, not four times)."""
+        qF, G = self.coupling.configuration(np.asarray(q, dtype=float))
+        J, poses = self.model_frame_jacobians(qF, G, frames, poses=True)
+        return self._mass_matrix_at(qF, G), J, poses
+
+    def _mass_matrix_at(self, qF: np.ndarray, G: np.ndarray) -> np.ndarray:
+        """Gᵀ M_F G at the model's configuration qF = Φ(q), G = G(q)."""
+        M = pin.crba(self.model, self.data, qF)
         M = np.where(self._upper, M, M.T)  # crba fills the upper half
-        G = self.coupling.jacobian(q)
         return G.T @ M @ G

@@ -61,6 +61,11 @@ class Coupling(ABC):
         """Φ(q) (..., nq_full), without :meth:`lift`'s velocity and acceleration (the impact's
         frames and mass matrix, the viewer's poses)."""
 
+    def configuration(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ(q), G(q)), :meth:`position` and :meth:`jacobian` together (the mass matrix and the
+        frames' Jacobians ask for both)."""
+        return self.position(q), self.jacobian(q)
+
     def velocity(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """v_F = G(q) v (..., nq_full)."""
         return self.lift(q, v, np.zeros(np.shape(v)))[1]
@@ -120,6 +125,8 @@ class KneeCoupling(Coupling):
     knees: tuple[KneeLink, ...]
     _src: np.ndarray = field(init=False, repr=False)  #: the identity's q indices
     _dst: np.ndarray = field(init=False, repr=False)  #: and their q_F indices
+    #: each knee's joints as an index of q_F's last axis (:func:`_columns`)
+    _cols: tuple[slice | list[int], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         covered = sorted([i for i, _ in self.identity] + [k.index for k in self.knees])
@@ -132,22 +139,42 @@ class KneeCoupling(Coupling):
         src, dst = zip(*self.identity)
         object.__setattr__(self, "_src", np.array(src))
         object.__setattr__(self, "_dst", np.array(dst))
+        object.__setattr__(self, "_cols", tuple(_columns(k.joints) for k in self.knees))
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
-        G = np.zeros((*q.shape[:-1], self.nq_full, 9))
-        G[..., self._dst, self._src] = 1.0
-        for k in self.knees:
-            G[..., list(k.joints), k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
+        G = self._identity_jacobian(q)
+        for k, cols in zip(self.knees, self._cols):
+            G[..., cols, k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
         return G
 
     def position(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
+        qF = self._identity_position(q)
+        for k, cols in zip(self.knees, self._cols):
+            qF[..., cols] = k.joint_map.joint_derivatives(q[..., k.index])[0]
+        return qF
+
+    def configuration(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ(q), G(q)) from one evaluation of each knee's map."""
+        q = np.asarray(q, dtype=float)
+        qF, G = self._identity_position(q), self._identity_jacobian(q)
+        for k, cols in zip(self.knees, self._cols):
+            f, df, _ = k.joint_map.joint_derivatives(q[..., k.index])
+            qF[..., cols], G[..., cols, k.index] = f, df
+        return qF, G
+
+    def _identity_position(self, q: np.ndarray) -> np.ndarray:
+        """Φ(q) with its knees' joints not yet filled (..., nq_full)."""
         qF = np.empty((*q.shape[:-1], self.nq_full))
         qF[..., self._dst] = q[..., self._src]
-        for k in self.knees:
-            qF[..., list(k.joints)] = k.joint_map.joint_derivatives(q[..., k.index])[0]
         return qF
+
+    def _identity_jacobian(self, q: np.ndarray) -> np.ndarray:
+        """G(q) with its knees' columns zero (..., nq_full, 9)."""
+        G = np.zeros((*q.shape[:-1], self.nq_full, 9))
+        G[..., self._dst, self._src] = 1.0
+        return G
 
     def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))
@@ -156,10 +183,9 @@ class KneeCoupling(Coupling):
         src, dst = self._src, self._dst
         qF[..., dst], vF[..., dst], aF[..., dst] = q[..., src], v[..., src], a[..., src]
         rates = []
-        for k in self.knees:
+        for k, cols in zip(self.knees, self._cols):
             f, df, ddf = k.joint_map.joint_derivatives(q[..., k.index])
             vk, ak = v[..., k.index, None], a[..., k.index, None]
-            cols = list(k.joints)
             qF[..., cols], vF[..., cols], aF[..., cols] = f, df * vk, df * ak + ddf * vk**2
             rates.append(df)
 
@@ -167,7 +193,18 @@ class KneeCoupling(Coupling):
             out = np.empty((*q.shape[:-1], 9))
             out[..., src] = force_full[..., dst]
             for k, df in zip(self.knees, rates):
-                out[..., k.index] = np.einsum("...i,...i->...", df, force_full[..., list(k.joints)])
+                # a copy of the joints' forces, not a view: einsum's sum over a strided view
+                # rounds differently
+                joints = force_full[..., list(k.joints)]
+                out[..., k.index] = np.einsum("...i,...i->...", df, joints)
             return out
 
         return qF, vF, aF, project
+
+
+def _columns(joints: tuple[int, ...]) -> slice | list[int]:
+    """``joints`` as an index of the last axis: a slice when they are consecutive (a view where
+    read, no copy), else the list."""
+    if list(joints) == list(range(joints[0], joints[0] + len(joints))):
+        return slice(joints[0], joints[0] + len(joints))
+    return list(joints)

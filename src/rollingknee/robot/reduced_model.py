@@ -127,11 +127,16 @@ class ReducedModel(ABC):
         """(vx, vz, ωy) rows of each frame's Jacobian (len(frames), 3, 9); with ``poses``,
         also the frames' (x, z, pitch) (len(frames), 3) from the same pass."""
         q = np.asarray(q, dtype=float)
+        return self.model_frame_jacobians(self.model_q(q), self.model_jacobian(q), frames, poses)
+
+    def model_frame_jacobians(self, q_model: np.ndarray, G: np.ndarray | None,
+                              frames: tuple[str, ...], poses: bool = False):
+        """:meth:`frame_jacobians` at the model's configuration ``q_model`` and the
+        :meth:`model_jacobian` G there (None: the model's velocity is v)."""
         ids = [self.frame_id(f) for f in frames]
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, self.model_q(q))
+        pin.computeJointJacobians(model, data, q_model)
         pin.updateFramePlacements(model, data)
-        G = self.model_jacobian(q)
         out = np.empty((len(ids), 3, 9))
         for k, fid in enumerate(ids):
             J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
@@ -139,6 +144,12 @@ class ReducedModel(ABC):
         if not poses:
             return out
         return out, np.array([pose_of(data.oMf[i]) for i in ids]).reshape(len(ids), 3)
+
+    def mass_matrix_and_frames(self, q: np.ndarray, frames: tuple[str, ...]):
+        """(M(q), frames' Jacobians, frames' poses): :meth:`frame_jacobians` with ``poses``,
+        then :meth:`mass_matrix`, at one q (9,) (the impact needs all three)."""
+        J, poses = self.frame_jacobians(q, frames, poses=True)
+        return self.mass_matrix(q), J, poses
 
     def center_of_mass(self, q: np.ndarray) -> np.ndarray:
         """(x, z) of the centre of mass [m] at q (9,)."""

@@ -238,7 +238,7 @@ def stuck_backend(monkeypatch, optimized):
 
 
 def test_a_stalled_polish_stops_and_one_end_is_polished_once(stuck_backend):
-    """Three starts that end on one point are polished once; a restart that does not lower the
+    """Three starts that end on one point are polished once; a restart that does not change the
     criterion (STALL_RTOL) is the polish's last run, not the MAX_POLISHES-th; the result is the
     point, feasible, never called optimal."""
     res = optimize_gait(stuck_backend, optimizer="stuck", starts=3)

@@ -278,12 +278,13 @@ class _Polished:
 
 #: Polishes of one point at most: the first, then one per widening of the margins or restart.
 MAX_POLISHES = 4
-#: A restart (same margins) that lowers the criterion by less than this, relative, and still
+#: A restart (same margins) that changes the criterion by less than this, relative, and still
 #: stops short of first-order optimality is the last: SLSQP has stalled on a point its
 #: quasi-Newton model cannot resolve (e.g. a kink of the dry friction's total variation, where
 #: restarts move the point by 1e-5 and the criterion by 1e-10 while the KKT residual jumps
-#: between 0.2 and 100).  Further restarts then only cost time.
-STALL_RTOL = 1e-9
+#: between 0.2 and 100).  Further restarts then only cost time.  (A restart that raises the
+#: criterion more has moved back inside the margins it was aiming at: it goes on.)
+STALL_RTOL = 1e-8
 
 
 def _landing_polish(polish, zbounds, stalled, p_init, scale, objectives):
@@ -342,7 +343,7 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         # near the landing without impulse a restart stalls again: the landing polish takes over
         if not ev.ok or last.optimal or (objective is Objective and landing_vanishes(ev)):
             break
-        if restart_of is not None and ev.criterion > restart_of * (1.0 - STALL_RTOL):
+        if restart_of is not None and abs(ev.criterion - restart_of) <= STALL_RTOL * restart_of:
             break
         failing = fine < -CONSTRAINT_TOL
         restart_of = None if failing.any() else ev.criterion

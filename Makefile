@@ -31,7 +31,7 @@ lint: setup
 bench: setup
 	$(PY) benchmarks/run.py
 
-# Regenerate the README's pictures and tables (24 min on 2 cores in the latest measurement: README, Running the studies).  Resumable (rerun after a kill: finished cases
+# Regenerate the README's pictures and tables (20 min on 2 cores in the latest measurement: README, Running the studies).  Resumable (rerun after a kill: finished cases
 # are reused); SCHEDULER=tcp://HOST:PORT runs the studies' cases on a Dask cluster.
 STUDY = $(VENV)/bin/rollingknee study --out out/studies $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 docs: setup

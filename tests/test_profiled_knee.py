@@ -216,28 +216,6 @@ def test_offset_table_at_one_flexion_is_its_arrays_floats(spec, params, rng):
                 assert a.tobytes() == b[k].tobytes()
 
 
-def test_knee_chains_are_the_planar_rotations_bit_for_bit(ellipses, rng):
-    """The chains' fused rotations give :mod:`rollingknee.planar`'s floats exactly."""
-    from rollingknee.planar import quarter_turn, rotate_cs
-
-    theta = np.array([-0.2, 0.6, 0.1, 0.3, 0.5, -0.1]) + rng.uniform(-0.05, 0.05, (7, 6))
-    dtheta, ddtheta = rng.normal(size=(7, 6)), rng.normal(size=(7, 6))
-    term = kin.swing_chain(ellipses, "C1").knees[-1]
-    c, s, p, dp, ddp = term.frames(theta)
-    a, b = term.femur_row, term.flexion_row
-    da, dda, dphi, ddphi = (x[:, None] for x in (dtheta @ a, ddtheta @ a, dtheta @ b,
-                                                 ddtheta @ b))
-    vel = quarter_turn(p) * da + dp * dphi
-    acc = (quarter_turn(p) * dda - p * da**2 + 2.0 * quarter_turn(dp) * (da * dphi)
-           + ddp * dphi**2 + dp * ddphi)
-    for got, ref in zip(term.motion(theta, dtheta, ddtheta), (p, vel, acc)):
-        assert got.tobytes() == (term.sign * rotate_cs(ref, c, s)).tobytes()
-    assert term.position(theta).tobytes() == (term.sign * rotate_cs(p, c, s)).tobytes()
-    jac = term.sign * (rotate_cs(quarter_turn(p), c, s)[..., None] * a
-                       + rotate_cs(dp, c, s)[..., None] * b)
-    assert term.jacobian(theta).tobytes() == jac.tobytes()
-
-
 def test_central_differences_of_the_general_path_equal_the_exact_derivatives(
         rolling, circles_general, rng):
     """Circles through the general path get central differences; through the mimic model, the

@@ -120,7 +120,8 @@ def test_knee_coupling_rejects_incomplete_maps():
 
 
 def test_configuration_and_impact_matrices_are_the_separate_calls_bit_for_bit(params, rng):
-    """Φ and G of one pass (and the impact's M, frames from them) are the separate calls'."""
+    """Φ and G of one pass (and the impact's M, frames from them) are the separate calls', and
+    G is the Jacobian of Φ (central differences)."""
     from rollingknee import Biped
     from rollingknee.knee import parse_knee
 
@@ -134,6 +135,10 @@ def test_configuration_and_impact_matrices_are_the_separate_calls_bit_for_bit(pa
         qF, G = coupling.configuration(q)
         np.testing.assert_array_equal(qF, coupling.position(q))
         np.testing.assert_array_equal(G, coupling.jacobian(q))
+        h = 1e-6  # and G is Φ's Jacobian: central differences of the positions
+        fd = np.stack([(coupling.position(q + h * e) - coupling.position(q - h * e)) / (2 * h)
+                       for e in np.eye(q.size)], axis=-1)
+        np.testing.assert_allclose(G, fd, atol=1e-8)
         M, J, poses = model.mass_matrix_and_frames(q, FRAMES)
         J_ref, poses_ref = model.frame_jacobians(q, FRAMES, poses=True)
         np.testing.assert_array_equal(M, model.mass_matrix(q))

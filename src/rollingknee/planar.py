@@ -12,10 +12,15 @@ import numpy as np
 __all__ = ["quarter_turn", "rotate", "rotate_cs"]
 
 
+#: (−1, 1): v[..., ::-1] times it is (−v_z, v_x), exactly (a product by ±1 only flips signs)
+_TURN = np.array([-1.0, 1.0])
+
+
 def rotate_cs(v: np.ndarray, c, s) -> np.ndarray:
-    """v rotated by the angle of cosine ``c`` and sine ``s`` (broadcast over v's leading axes)."""
-    x, z = v[..., 0], v[..., 1]
-    return np.stack([c * x - s * z, s * x + c * z], axis=-1)
+    """v rotated by the angle of cosine ``c`` and sine ``s`` (broadcast over v's leading axes):
+    (c x − s z, s x + c z), as v c + (z, x) (−s, s) — the same floats (a − b is a + (−b)
+    exactly, sums and products commute) in three array operations instead of six and a stack."""
+    return v * np.asarray(c)[..., None] + v[..., ::-1] * (np.asarray(s)[..., None] * _TURN)
 
 
 def rotate(v: np.ndarray, angle) -> np.ndarray:
@@ -24,5 +29,5 @@ def rotate(v: np.ndarray, angle) -> np.ndarray:
 
 
 def quarter_turn(v: np.ndarray) -> np.ndarray:
-    """v turned by +90° (J v)."""
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+    """v turned by +90° (J v): (−v_z, v_x)."""
+    return v[..., ::-1] * _TURN

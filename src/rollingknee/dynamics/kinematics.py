@@ -127,29 +127,6 @@ def angles_from_theta(biped: Biped, theta: np.ndarray) -> np.ndarray:
 
 
 # -- closed-form chains --------------------------------------------------------------------------
-#: v[..., ::-1] * (−1, 1) = (−v_z, v_x): a product by ±1 is exact, so the same floats as negating
-_TURN = np.array([-1.0, 1.0])
-
-
-def _turned(v: np.ndarray) -> np.ndarray:
-    """v turned by +90°: :func:`~rollingknee.planar.quarter_turn`'s floats in one product."""
-    return v[..., ::-1] * _TURN
-
-
-def _rotation(c: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The factors (cos α, (−sin α, sin α)) of :func:`_rotated`, each (..., 1 or 2), from
-    cosines ``c`` and sines ``s`` (...), built once for the several vectors a knee rotates."""
-    return c[..., None], s[..., None] * _TURN
-
-
-def _rotated(v: np.ndarray, rot: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """v rotated by ``rot`` = :func:`_rotation` (c, s): v c + (v_z, v_x) (−s, s), the floats of
-    :func:`~rollingknee.planar.rotate_cs` (c x − s z, s x + c z) in three array operations, not
-    six and a stack (a − b is a + (−b) exactly, and sums and products commute)."""
-    c, s = rot
-    return v * c + v[..., ::-1] * s
-
-
 @dataclass(frozen=True)
 class KneeTerm:
     """A profiled knee's link in a chain: ``sign`` Rot(a·θ) p(b·θ), with Rot(α) the rotation of
@@ -170,28 +147,26 @@ class KneeTerm:
 
     def position(self, theta: np.ndarray) -> np.ndarray:
         c, s, p, _, _ = self.frames(theta)
-        return self.sign * _rotated(p, _rotation(c, s))
+        return self.sign * rotate_cs(p, c, s)
 
     def motion(self, theta, dtheta, ddtheta):
         """(position, velocity, acceleration), each (..., 2)."""
         c, s, p, dp, ddp = self.frames(theta)
-        rot = _rotation(c, s)
         a, b = self.femur_row, self.flexion_row
         # the rates as columns (..., 1), to scale the (..., 2) vectors
         da, dda = (dtheta @ a)[..., None], (ddtheta @ a)[..., None]
         dphi, ddphi = (dtheta @ b)[..., None], (ddtheta @ b)[..., None]
-        turned_p = _turned(p)
+        turned_p = quarter_turn(p)
         vel = turned_p * da + dp * dphi
-        acc = (turned_p * dda - p * da**2 + 2.0 * _turned(dp) * (da * dphi) + ddp * dphi**2
+        acc = (turned_p * dda - p * da**2 + 2.0 * quarter_turn(dp) * (da * dphi) + ddp * dphi**2
                + dp * ddphi)
-        return tuple(self.sign * _rotated(x, rot) for x in (p, vel, acc))
+        return tuple(self.sign * rotate_cs(x, c, s) for x in (p, vel, acc))
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
         """d(position)/dθ (..., 2, 6)."""
         c, s, p, dp, _ = self.frames(theta)
-        rot = _rotation(c, s)
-        return self.sign * (_rotated(_turned(p), rot)[..., :, None] * self.femur_row
-                            + _rotated(dp, rot)[..., :, None] * self.flexion_row)
+        return self.sign * (rotate_cs(quarter_turn(p), c, s)[..., :, None] * self.femur_row
+                            + rotate_cs(dp, c, s)[..., :, None] * self.flexion_row)
 
     def hessian(self, theta: np.ndarray) -> np.ndarray:
         """d²(position)/dθ² (2, 6, 6) at one θ."""

@@ -137,11 +137,6 @@ class KPieceSpline(JointSplineStep, UnitPieces):
                                junction + (1.0 - junction) * np.arange(R + 1) / R])
 
     @property
-    def _extra_knots(self) -> list[int]:
-        """Indices (1 … pieces−1) of the interior knots other than the junction, time order."""
-        return _extra_knot_indices(self.pieces)
-
-    @property
     def params(self) -> tuple[ParamSpec, ...]:
         return _spline_params(self.pieces)
 
@@ -235,8 +230,9 @@ class KPieceSpline(JointSplineStep, UnitPieces):
         L = self.split[0]
         dY[L] = ends_jac[1]
         # the extra knots' θ are parameters 17, 18, …: ones, in one assignment
-        extra = np.arange(6 * len(self._extra_knots))
-        dY[np.repeat(self._extra_knots, 6), extra % 6, len(JOINT_PARAMS) + extra] = 1.0
+        knots = _extra_knot_indices(self.pieces)
+        extra = np.arange(6 * len(knots))
+        dY[np.repeat(knots, 6), extra % 6, len(JOINT_PARAMS) + extra] = 1.0
         for row, end in ((K + 1, 3), (K + 2, 4)):
             dY[row] = T * ends_jac[end]
             dY[row, :, self.STEP_LENGTH_INDEX] += T / d * ends[end]

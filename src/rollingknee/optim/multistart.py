@@ -240,6 +240,7 @@ def _candidates(ends: list[tuple[GaitEvaluation, np.ndarray]]) -> list[np.ndarra
 
 
 def _same_end(ev: GaitEvaluation, z: np.ndarray, ev2: GaitEvaluation, z2: np.ndarray) -> bool:
+    """Whether two valid coarse end points are one point (criteria and scaled parameters)."""
     return (ev.ok and ev2.ok and abs(ev.criterion - ev2.criterion)
             <= SAME_END_RTOL * abs(ev2.criterion) and float(np.max(np.abs(z - z2))) <= SAME_END_DZ)
 

@@ -114,6 +114,38 @@ def test_other_settings_are_not_reused(speed_study):
     assert row_from_file(path, Case(0.4, r1=0.06), FAST) is None
 
 
+def test_another_folders_cases_are_reused_only_for_the_same_robot(speed_study, tmp_path,
+                                                                  monkeypatch):
+    """``reuse_from``: a matching case of another output folder is copied, byte for byte, not
+    recomputed; the same case of another robot (case keys do not name the robot) is not."""
+    from rollingknee.robot.params import default_robot_path
+    from rollingknee.studies import runner
+
+    out, rows = speed_study
+    computed: list[Case] = []
+    real = runner.run_case
+    monkeypatch.setattr(runner, "run_case",
+                        lambda case, *a: computed.append(case) or real(case, *a))
+    here = tmp_path / "here"
+    again = run_study("speed", here, speeds=SPEEDS, settings=FAST, workers=1, progress=False,
+                      reuse_from=[out])["speed"]
+    assert computed == [] and _without_time(again) == _without_time(rows)
+    for p in (out / "gaits").glob("*.json"):
+        assert (here / "gaits" / p.name).read_bytes() == p.read_bytes()
+    heavier = tmp_path / "heavier.toml"  # HYDROïD with a heavier trunk: another robot
+    text = default_robot_path().read_text()
+    trunk = text.index("[trunk]")
+    mass = text.index("mass_kg", trunk)
+    line_end = text.index("\n", mass)
+    heavier.write_text(text[:mass] + "mass_kg = 20.0" + text[line_end:])
+    other = StudySettings(robot=str(heavier), starts=1, samples=61)
+    case = Case(0.4)
+    from rollingknee.studies.cache import row_from_file
+
+    assert row_from_file(out / "gaits" / f"{case.key}.json", case, other) is None
+    assert runner.reused_row(case, other, tmp_path / "foreign", [out]) is None
+
+
 def test_a_file_of_another_constraint_set_is_not_reused(speed_study, tmp_path):
     """A gait file written before Ψ15 (its constraint list one block shorter) is another
     problem's optimum: recomputed, not reused."""

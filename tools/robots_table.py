@@ -1,6 +1,7 @@
 """The README's table of other robots: best knee radii and energy gain over the revolute knee.
 
     .venv/bin/python tools/robots_table.py [--speed 0.5] [--out out/robots] [--robots ...]
+                                           [--scheduler tcp://HOST:PORT] [--reuse DIR]
 
 For HYDROïD and each example-robot-data biped: ``rollingknee reduce NAME`` (the planar parameter
 file), then ``rollingknee study knee --speeds V --robot FILE`` (the radius map at V, scaled to the
@@ -30,6 +31,10 @@ def main(argv=None) -> int:
     ap.add_argument("--speed", type=float, default=0.5)
     ap.add_argument("--out", default="out/robots")
     ap.add_argument("--robots", default="hydroid,talos_legs,bolt,human")
+    ap.add_argument("--scheduler", help="run the cases on this Dask scheduler")
+    ap.add_argument("--reuse", action="append", default=[], metavar="DIR",
+                    help="a study output folder whose matching cases are reused "
+                         "(make docs: out/studies, HYDROïD's cases)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     lines = [
@@ -45,7 +50,8 @@ def main(argv=None) -> int:
             robot = str(write_reduced(name, out / f"{name}.toml"))
         p = load_robot(robot)
         res = run_study("knee", out / name, speeds=[args.speed],
-                        settings=StudySettings(robot=robot), progress=True)
+                        settings=StudySettings(robot=robot), scheduler=args.scheduler,
+                        progress=True, reuse_from=args.reuse)
         radii = res["radii"]
         knee = res["knee"]
         rev = next(r for r in knee if r["knee"] == "revolute")

@@ -8,6 +8,7 @@ corrupt, foreign, other settings — is recomputed and replaced atomically, neve
 
 from __future__ import annotations
 
+import json
 import math
 from functools import lru_cache
 from pathlib import Path
@@ -67,6 +68,27 @@ def _case_losses(robot: str | None, dry_scale: float, joule_scale: float,
     return params.loss_coefficients(dry=dry)
 
 
+@lru_cache(maxsize=64)
+def _case_robot(robot: str | None, dry_scale: float, joule_scale: float) -> str:
+    """A case's robot document without its knee section (the knee is checked on its own), as
+    canonical JSON."""
+    from ..robot.params import load_robot
+
+    doc = load_robot(robot).with_loss_scales(dry_scale, joule_scale).to_dict()
+    return _canonical(doc)
+
+
+def _canonical(robot_doc: dict) -> str:
+    return json.dumps({k: v for k, v in robot_doc.items() if k != "knee"}, sort_keys=True)
+
+
+def _same_robot(doc: dict, case: Case, settings: StudySettings) -> bool:
+    """The file's robot is the case's (masses, lengths, feet, actuators; case keys do not name
+    the robot, so a file from another robot's folder must not pass)."""
+    return _canonical(doc["robot"]) == _case_robot(settings.robot, case.dry_scale,
+                                                   case.joule_scale)
+
+
 def _same_losses(doc: dict, case: Case, settings: StudySettings) -> bool:
     """The file's loss coefficients are the case's (its robot with its factors)."""
     kj, cs, fv = _case_losses(settings.robot, case.dry_scale, case.joule_scale,
@@ -94,7 +116,8 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)
         # another constraint set is another problem (a file from before Ψ15, say)
         or d.get("constraint_names") != list(CONSTRAINT_NAMES)
-        or not _same_losses(d, case, settings)  # last: the dearest check
+        or not _same_losses(d, case, settings)  # last: the dearest checks
+        or not _same_robot(d, case, settings)
     )
 
 

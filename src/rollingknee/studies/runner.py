@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..io import atomic_write_json
+from ..io import atomic_write_bytes, atomic_write_json
 from ..optim import get_backend
 from .cache import row_from_file
 from .cases import (
@@ -35,11 +35,11 @@ from .cases import (
     default_grids,
     gait_problem,
 )
-from .executors import execute, progress_bar
+from .executors import Task, execute, progress_bar
 from .families import family_chains
 from .table import StudyRow, best_radii, write_table
 
-__all__ = ["N_DONORS", "donors", "polish_case", "run_case", "run_cases", "run_chains",
+__all__ = ["N_DONORS", "donors", "polish_case", "reused_row", "run_case", "run_cases", "run_chains",
            "run_study", "run_warm_case"]
 
 
@@ -64,7 +64,7 @@ def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> StudyRow:
 
 def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
-              study: str | None = None) -> list[StudyRow]:
+              study: str | None = None, reuse_from: Sequence[Path] = ()) -> list[StudyRow]:
     """Run ``cases`` (reusing finished ones) and return their rows in the order given.
 
     Pass 1 optimizes every case on its own (files in ``out/gaits``, shared by the studies).
@@ -74,11 +74,13 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
     ``out/<study>/gaits``).  The optimizer is local; continuation from the neighbours' optima
     removes much of the case-to-case scatter of independent runs.  Both passes depend only on
     pass-1 results, so the numbers do not depend on the workers or on interruptions.
+    ``reuse_from``: other output folders whose pass-1 files are reused where they match
+    (:func:`reused_row`).
     """
     gaits = _gaits_dir(out / "gaits")
     unique = list(dict.fromkeys(cases))
     first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
-                      lambda c: row_from_file(gaits / f"{c.key}.json", c, settings),
+                      lambda c: reused_row(c, settings, gaits, reuse_from),
                       workers, scheduler, progress, "pass 1")
     if study is None or get_backend(settings.optimizer).exact_derivatives:
         # an exact-derivative optimizer's search-and-polish gives one answer per case: every
@@ -96,6 +98,26 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
 
 
 
+def reused_row(case: Case, settings: StudySettings, gaits: Path,
+               reuse_from: Sequence[Path] = (), warm_starts: list[str] | None = None
+               ) -> StudyRow | None:
+    """The row of ``case``'s finished file in ``gaits``, else of the first matching one in the
+    ``gaits`` folders of ``reuse_from`` (other studies' output folders), copied into ``gaits``
+    first so that the study's files are all its own; None if there is none
+    (:func:`~rollingknee.studies.cache.row_from_file` decides what matches: the case, the
+    settings, the robot)."""
+    name = f"{case.key}.json"
+    row = row_from_file(gaits / name, case, settings, warm_starts=warm_starts)
+    if row is not None:
+        return row
+    for folder in reuse_from:
+        source = Path(folder) / "gaits" / name
+        if row_from_file(source, case, settings, warm_starts=warm_starts) is not None:
+            atomic_write_bytes(gaits / name, source.read_bytes())
+            return row_from_file(gaits / name, case, settings, warm_starts=warm_starts)
+    return None
+
+
 def _gaits_dir(path: Path) -> Path:
     """A folder of gait files, created, without the temporary files a killed run left."""
     path.mkdir(parents=True, exist_ok=True)
@@ -106,32 +128,42 @@ def _gaits_dir(path: Path) -> Path:
 
 def run_chains(chains: Sequence[Sequence[Case]], settings: StudySettings, out: Path,
                workers: int | None = None, scheduler: str | None = None,
-               progress: bool = True) -> list[StudyRow]:
+               progress: bool = True, reuse_from: Sequence[Path] = ()) -> list[StudyRow]:
     """Continuation along chains of cases whose trajectory families are nested, each in the
     next: the first case of a chain runs as any case (its file shared with the other studies),
-    each later one both cold and from its predecessor's optimum (:func:`run_warm_case`).  Level
-    by level (a level waits for the one before; the chains of a level run in parallel); rows
-    in chain order."""
+    each later one both cold and from its predecessor's optimum (:func:`run_warm_case`).  A
+    case starts as soon as its predecessor is done (the chains run in parallel, none waits for
+    another's slowest case); a case's result depends on its predecessor's file only, so the
+    rows do not depend on the order.  Rows in chain order; ``reuse_from`` as for
+    :func:`run_cases`."""
     gaits = _gaits_dir(out / "gaits")
     before: dict[Case, Case | None] = {}
+    after: dict[Case, list[Case]] = {}
     for chain in chains:
         for k, case in enumerate(chain):
-            before.setdefault(case, chain[k - 1] if k else None)
-
-    def reuse(case: Case) -> StudyRow | None:
-        prev = before[case]
-        return row_from_file(gaits / f"{case.key}.json", case, settings,
-                             warm_starts=None if prev is None else [prev.key])
-
+            prev = before.setdefault(case, chain[k - 1] if k else None)
+            if k and prev == chain[k - 1] and case not in after.setdefault(prev, []):
+                after[prev].append(case)
     rows: dict[Case, StudyRow] = {}
-    depth = max((len(c) for c in chains), default=0)
-    for level in range(depth):
-        level_cases = list(dict.fromkeys(c[level] for c in chains if len(c) > level))
-        tasks = [(c, run_case, (c, settings, str(gaits))) if before[c] is None else
-                 (c, run_warm_case, (c, before[c], settings, str(gaits)))
-                 for c in level_cases if c not in rows]
-        rows.update(_run_pass(tasks, reuse, workers, scheduler, progress,
-                              f"level {level + 1}/{depth}"))
+    for case, prev in before.items():
+        row = reused_row(case, settings, gaits, reuse_from,
+                         warm_starts=None if prev is None else [prev.key])
+        if row is not None:
+            rows[case] = row
+
+    def task(case: Case) -> Task:
+        prev = before[case]
+        return ((case, run_case, (case, settings, str(gaits))) if prev is None else
+                (case, run_warm_case, (case, prev, settings, str(gaits))))
+
+    def ready(cases: Sequence[Case]) -> list[Task]:
+        """The tasks of ``cases`` whose predecessors are done, through the finished ones."""
+        return [t for c in cases
+                for t in (ready(after.get(c, [])) if c in rows else [task(c)])]
+
+    todo = ready([c for c, prev in before.items() if prev is None])
+    _collect(rows, execute(todo, workers, scheduler, then=lambda c, _: ready(after.get(c, []))),
+             len(before), progress, "chains")
     return [rows[c] for chain in chains for c in chain]
 
 
@@ -255,17 +287,22 @@ def _run_pass(tasks, reuse, workers, scheduler, progress, label) -> dict[Case, S
             todo.append(task)
         else:
             rows[task[0]] = row
-    bar = progress_bar(progress, len(tasks), len(rows), label)
+    _collect(rows, execute(todo, workers, scheduler), len(tasks), progress, label)
+    return rows
+
+
+def _collect(rows: dict[Case, StudyRow], results, total: int, progress: bool,
+             label: str) -> None:
+    """Store the (case, row) ``results`` into ``rows``, behind a progress bar over ``total``."""
+    bar = progress_bar(progress, total, len(rows), label)
     try:
-        for case, row in execute(todo, workers, scheduler):
+        for case, row in results:
             rows[case] = row
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
-    return rows
-
 
 
 def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPEEDS,
@@ -273,11 +310,14 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
               settings: StudySettings | None = None,
               workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, figures: bool = True,
-              scales: Sequence[float] | None = None) -> dict[str, list[StudyRow]]:
+              scales: Sequence[float] | None = None,
+              reuse_from: Sequence[str | Path] = ()) -> dict[str, list[StudyRow]]:
     """Run a study (or ``"all"``) into ``out``; returns the rows of each study run.
 
     ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot;
-    ``scales``: the regime study's factors on cs and kJ (default its ``REGIME_SCALES``).
+    ``scales``: the regime study's factors on cs and kJ (default its ``REGIME_SCALES``);
+    ``reuse_from``: other studies' output folders, whose finished cases are reused where they
+    match (copied into ``out/gaits``).
     """
     if study not in STUDIES:
         raise ParameterError("study", study, " or ".join(STUDIES))
@@ -292,6 +332,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
         raise ParameterError("--workers", workers, "an integer >= 1")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    others = [Path(d) for d in reuse_from if Path(d).resolve() != out.resolve()]
     order = ["speed", "radii", "knee"] if study == "all" else [study]
     if study in ("knee", "profiles", "transmission"):
         order = ["radii", study]  # they compare with the radii study's cases
@@ -302,7 +343,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
                 else None)
         if name == "families":  # continuation along nested families, level by level
             rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
-                              settings, out, workers, scheduler, progress)
+                              settings, out, workers, scheduler, progress, others)
         else:
             cases = cases_for(name, speeds, radii, flat_r1, best_radii=best,
                               reference=reference, scales=scales)
@@ -310,7 +351,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
                 cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1,
                               c.r2) for c in cases]
             rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
-                             progress=progress, study=name)
+                             progress=progress, study=name, reuse_from=others)
         results[name] = rows
         write_table(out / name / "table.csv", name, rows)
         if figures:

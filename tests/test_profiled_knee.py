@@ -276,6 +276,60 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         GaitProblem(circles_general, 0.5, difference_scheme="backward")
 
 
+def test_a_points_differences_added_later_are_those_of_one_pass(circles_general, rng):
+    """``differentiate`` (the value first, its finite differences when asked) gives the bits of
+    ``evaluate(p, derivatives=True)``, keeps a value it was given, and refuses a problem whose
+    derivatives are exact."""
+    from rollingknee.gait.evaluation import differentiate
+
+    checked = 0
+    for scheme in ("central", "forward"):
+        problem = GaitProblem(circles_general, 0.5, n_samples=31, difference_scheme=scheme)
+        for p in list(_steps(problem, rng, 3))[1:]:
+            value = problem.evaluate(p)
+            if not value.ok:
+                continue
+            checked += 1
+            later, once = differentiate(value), problem.evaluate(p, derivatives=True)
+            assert later.criterion == value.criterion and later.path_constraints is \
+                value.path_constraints
+            for name in ("criterion", "criterion_grad", "path_jac", "impact_jac",
+                         "path_constraints", "impact_constraints"):
+                assert np.asarray(getattr(later, name)).tobytes() == \
+                    np.asarray(getattr(once, name)).tobytes(), name
+            assert differentiate(later) is later
+    assert checked >= 2
+    exact = GaitProblem(Biped.from_params(circles_general.params), 0.5)
+    with pytest.raises(ValueError, match="exact derivatives"):
+        differentiate(exact.evaluate(exact.initial_parameters()))
+
+
+def test_the_optimizer_differentiates_only_where_slsqp_steps(circles_general):
+    """Where the derivatives are finite differences, a line search's trial points get their
+    values only: the optimization is the same to the bit (same point, criterion, evaluations,
+    iterations) with fewer difference passes than points."""
+    from rollingknee import optimize_gait
+    from rollingknee.optim import backend
+
+    problem = GaitProblem(circles_general, 0.5, n_samples=31)
+    passes = []
+    differentiate = backend.differentiate
+
+    def counted(ev):
+        passes.append(ev)
+        return differentiate(ev)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(backend, "differentiate", counted)
+        lazy = optimize_gait(problem, seed=0, starts=1, max_iterations=40)
+        mp.setattr(backend.Objective, "lazy_derivatives", property(lambda self: False))
+        eager = optimize_gait(problem, seed=0, starts=1, max_iterations=40)
+    assert lazy.evaluation.params.tobytes() == eager.evaluation.params.tobytes()
+    assert (lazy.evaluation.criterion, lazy.evaluations, lazy.iterations) == \
+        (eager.evaluation.criterion, eager.evaluations, eager.iterations)
+    assert 0 < len(passes) < lazy.evaluations
+
+
 def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     """A flat-tibia gait, optimized through the inverse dynamics of the coupled model, walks in
     the forward simulation (the coupled model's constrained dynamics and impacts) with the
@@ -285,17 +339,25 @@ def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):
     from rollingknee.sim import simulate
 
     biped = Biped.from_params(params, knee=ProfiledKnee.flat(0.05))
-    # which differences each grid took: forward in the search, central in the polish
+    # which differences each grid took: forward in the search, central in the polish (the
+    # optimizer's objective differentiates a point's value when asked: optim.backend)
+    from rollingknee.optim import backend
+
     schemes = set()
-    evaluate = GaitProblem.evaluate
+    evaluate, differentiate = GaitProblem.evaluate, backend.differentiate
 
     def spy(problem, params, n_samples=None, derivatives=False):
         if derivatives:
             schemes.add((n_samples or problem.n_samples, problem.derivative_method))
         return evaluate(problem, params, n_samples, derivatives)
 
+    def spy_differentiate(ev):
+        schemes.add((ev.t.size, ev.problem.derivative_method))
+        return differentiate(ev)
+
     with pytest.MonkeyPatch.context() as mp:
         mp.setattr(GaitProblem, "evaluate", spy)
+        mp.setattr(backend, "differentiate", spy_differentiate)
         result = optimize_gait(GaitProblem(biped, 0.5, n_samples=41), seed=0, starts=1)
     assert schemes == {(31, "forward differences"), (41, "central differences")}
     assert result.is_optimal()

@@ -30,6 +30,11 @@ ROOT = Path(__file__).resolve().parent.parent
 BIN = Path(sys.executable).parent
 #: The studies run after ``all``, whose figures the README shows (with ``all``'s three).
 STUDIES = ("profiles", "transmission", "families", "regime", "radii-map")
+#: Dask priorities (higher first; the others 0): the steps whose passes wait for each other
+#: (the robots table's eight, the families' chains) and the profiles' long cases first, so that
+#: the many independent cases of the regime and radii maps fill the gaps and none is left alone
+#: at the end on an otherwise idle cluster.
+PRIORITY = {"robots": 3, "families": 2, "profiles": 1, "transmission": 1}
 #: Folders of out/studies whose figures are copied to docs/studies.
 FIGURE_FOLDERS = ("speed", "radii", "knee", *STUDIES)
 
@@ -39,7 +44,8 @@ def _steps(scheduler: str, studies: Path) -> list[list[tuple[str, list[list[str]
     py, rk = str(sys.executable), str(BIN / "rollingknee")
 
     def study(name: str) -> list[str]:
-        return [rk, "study", name, "--out", str(studies), "--scheduler", scheduler]
+        return [rk, "study", name, "--out", str(studies), "--scheduler", scheduler,
+                "--priority", str(PRIORITY.get(name, 0))]
 
     figures = [[py, "tools/make_model_figure.py"],
                [rk, "demo", "--quiet", "--out", "out/demo"],
@@ -48,7 +54,8 @@ def _steps(scheduler: str, studies: Path) -> list[list[tuple[str, list[list[str]
         [("figures", figures), ("all", [study("all")])],
         [*((name, [study(name)]) for name in STUDIES),
          ("robots", [[py, "tools/robots_table.py", "--out", "out/robots",
-                      "--scheduler", scheduler, "--reuse", str(studies)]])],
+                      "--scheduler", scheduler, "--priority", str(PRIORITY["robots"]),
+                      "--reuse", str(studies)]])],
     ]
 
 
@@ -63,6 +70,7 @@ def _run_phase(phase, logs: Path, bar) -> str | None:
                                 stderr=subprocess.STDOUT, start_new_session=True)
 
     running = {name: (start(name, commands), time.monotonic()) for name, commands in phase}
+    bar.set_postfix_str(", ".join(running))
     try:
         while running:
             time.sleep(0.5)
@@ -73,8 +81,8 @@ def _run_phase(phase, logs: Path, bar) -> str | None:
                 if proc.returncode != 0:
                     return name
                 bar.write(f"{name}: done in {time.monotonic() - t0:.0f} s")
+                bar.set_postfix_str(", ".join(running), refresh=False)
                 bar.update(1)
-            bar.set_postfix_str(", ".join(running))
         return None
     finally:
         for proc, _ in running.values():

@@ -42,7 +42,7 @@ if TYPE_CHECKING:
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "FORWARD_DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS",
-           "PENALTY_K", "GaitEvaluation", "constraint_sizes", "evaluate",
+           "PENALTY_K", "GaitEvaluation", "constraint_sizes", "differentiate", "evaluate",
            "impact_constraint_values", "impact_faces_matrix", "mid_step_index", "trapezoid",
            "unit_grid"]
 
@@ -269,7 +269,7 @@ def evaluate(problem: GaitProblem, p: np.ndarray, n: int,
         raise ParameterError("params", p.tolist(), f"{family.size} finite numbers")
     if derivatives:
         if problem.derivatives_unavailable:
-            return _evaluate_with_differences(problem, p, n)
+            return differentiate(evaluate(problem, p, n))
         return _evaluate_with_derivatives(problem, p, n)
     biped = problem.biped
     error = family.domain_error(p)
@@ -384,17 +384,23 @@ DIFFERENCE_STEP = 1e-5
 FORWARD_DIFFERENCE_STEP = 1e-6
 
 
-def _evaluate_with_differences(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
-    """The step with its gradient and Jacobians by finite differences, for the problems without
-    exact derivatives (:attr:`GaitProblem.derivatives_unavailable`).  ``problem.difference_scheme``
+def differentiate(base: GaitEvaluation) -> GaitEvaluation:
+    """``base`` (an evaluation without derivatives, of a problem without exact ones:
+    :attr:`GaitProblem.derivatives_unavailable`) with its gradient and Jacobians by finite
+    differences around it; its values are kept, not recomputed, so that a point's value can
+    come first and its derivatives later, only if they are asked for (a line search's rejected
+    trial points never need them).  ``problem.difference_scheme``
     "central" (step :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order,
     where a neighbour is no step, e.g. the junction on its bound: 2 n more evaluations per call,
     n parameters) or "forward" (step :data:`FORWARD_DIFFERENCE_STEP` × scale, backward where the
     forward neighbour is no step: n more; the multi-start search's, whose end points are
     polished with central differences)."""
-    base = evaluate(problem, p, n)
-    if not base.ok:
+    problem, p, n = base.problem, base.params, base.t.size if base.ok else 0
+    if not base.ok or base.criterion_grad is not None:
         return base
+    if not problem.derivatives_unavailable:
+        raise ValueError("differentiate: the problem has exact derivatives "
+                         "(evaluate(p, derivatives=True))")
     # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
     limited = problem.biped.params.has_actuator_limits
     step, column = _SCHEMES[problem.difference_scheme]

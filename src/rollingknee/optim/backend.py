@@ -16,7 +16,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..gait.evaluation import GaitEvaluation
+from ..gait.evaluation import GaitEvaluation, differentiate
 from ..gait.problem import GaitProblem
 
 __all__ = ["MARGIN", "POOL_SIZE", "BackendRun", "Objective", "OptimizerBackend", "ScaledPoint",
@@ -38,6 +38,9 @@ def scaled_constraints(ev: GaitEvaluation, margins: np.ndarray | None = None) ->
         margins = np.full(len(ev.constraints), MARGIN)
     return np.concatenate([(c.values - c.lower - m * c.tolerance) / c.scale
                            for c, m in zip(ev.constraints, margins)])
+
+
+_EMPTY = np.zeros(0)  #: the derivatives of a point that has only its values
 
 
 class Objective:
@@ -66,10 +69,17 @@ class Objective:
         return 1.0 / max(self.problem.speed_mps, 0.2)
 
     def __call__(self, z: np.ndarray, derivatives: bool = False) -> GaitEvaluation:
-        """The step at z (cached); with ``derivatives``, its exact gradient and Jacobians too."""
+        """The step at z (cached); with ``derivatives``, its gradient and Jacobians too.
+
+        :attr:`n_eval` counts the points evaluated: where the derivatives are finite
+        differences, a point's derivatives asked for after its value are added to the same
+        evaluation (:func:`~rollingknee.gait.evaluation.differentiate`), not another one."""
         key = np.asarray(z, dtype=float).tobytes()
         ev = self._cache.get(key)
-        if ev is None or (derivatives and ev.criterion_grad is None and ev.ok):
+        if ev is not None and derivatives and ev.criterion_grad is None and ev.ok \
+                and self.lazy_derivatives:
+            ev = self._cache[key] = differentiate(ev)
+        elif ev is None or (derivatives and ev.criterion_grad is None and ev.ok):
             ev = self.problem.evaluate(self.params(np.asarray(z, dtype=float)),
                                        derivatives=derivatives)
             self.n_eval += 1
@@ -78,6 +88,26 @@ class Objective:
             self._cache[key] = ev
             self._remember(ev)
         return ev
+
+    @property
+    def lazy_derivatives(self) -> bool:
+        """Whether a point's value comes first and its derivatives only if asked for
+        (:meth:`scaled_values`): where they are finite differences, n or 2n evaluations more
+        around a value that stays the same.  (The exact ones share their pass with the value.)"""
+        return type(self) is Objective and bool(self.problem.derivatives_unavailable)
+
+    def scaled_values(self, z: np.ndarray) -> ScaledPoint | None:
+        """:meth:`scaled` where only f, c and h are read (a line search's trial point); with
+        :attr:`lazy_derivatives`, without computing the derivatives (``grad`` and the
+        Jacobians then empty), else :meth:`scaled` itself; the same values either way.  None if
+        the step is invalid."""
+        if not self.lazy_derivatives:
+            return self.scaled(z)
+        ev = self(z)
+        if not ev.ok:
+            return None
+        return ScaledPoint(ev.criterion * self.criterion_scale, _EMPTY,
+                           scaled_constraints(ev, self.margins), _EMPTY)
 
     def scaled(self, z: np.ndarray) -> ScaledPoint | None:
         """The scaled problem at z: f = C × :attr:`criterion_scale`, c =

@@ -105,13 +105,16 @@ class Slsqp(OptimizerBackend):
         def point(z: np.ndarray) -> ScaledPoint:
             return objective.scaled(z) or invalid
 
-        constraints = [{"type": "ineq", "fun": lambda z: point(z).c,
+        def value(z: np.ndarray) -> ScaledPoint:  # SLSQP asks for derivatives where it steps
+            return objective.scaled_values(z) or invalid
+
+        constraints = [{"type": "ineq", "fun": lambda z: value(z).c,
                         "jac": lambda z: point(z).jac}]
         if k:
-            constraints.append({"type": "eq", "fun": lambda z: point(z).ceq,
+            constraints.append({"type": "eq", "fun": lambda z: value(z).ceq,
                                 "jac": lambda z: point(z).ceq_jac})
         res = minimize(
-            lambda z: point(z).f, z0, jac=lambda z: point(z).grad, method="SLSQP",
+            lambda z: value(z).f, z0, jac=lambda z: point(z).grad, method="SLSQP",
             bounds=zbounds, constraints=constraints,
             options={"maxiter": max_iterations,
                      "ftol": self.search_ftol if search else self.ftol},

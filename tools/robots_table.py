@@ -32,10 +32,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/robots")
     ap.add_argument("--robots", default="hydroid,talos_legs,bolt,human")
     ap.add_argument("--scheduler", help="run the cases on this Dask scheduler")
-    ap.add_argument("--priority", type=int, default=0, help="their Dask priority (higher first)")
     ap.add_argument("--reuse", action="append", default=[], metavar="DIR",
                     help="a study output folder whose matching cases are reused "
-                         "(make docs: out/studies, HYDROïD's cases)")
+                         "(make docs: out/studies, for HYDROïD's cases)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     lines = [
@@ -52,7 +51,7 @@ def main(argv=None) -> int:
         p = load_robot(robot)
         res = run_study("knee", out / name, speeds=[args.speed],
                         settings=StudySettings(robot=robot), scheduler=args.scheduler,
-                        progress=True, reuse_from=args.reuse, priority=args.priority)
+                        progress=True, reuse_from=args.reuse)
         radii = res["radii"]
         knee = res["knee"]
         rev = next(r for r in knee if r["knee"] == "revolute")

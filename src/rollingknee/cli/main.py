@@ -264,7 +264,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
         speeds=args.speeds or DEFAULT_SPEEDS, radii=args.radii or None, flat_r1=args.flat_r1,
         settings=settings, workers=args.workers, scheduler=args.scheduler,
         progress=not args.quiet, scales=None if args.scales is None else check_scales(args.scales),
-        reuse_from=args.reuse or (), priority=args.priority,
+        reuse_from=args.reuse or (),
     )
     for name, rows in results.items():
         n_ok = sum(1 for r in rows if r.feasible)
@@ -415,9 +415,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: cores)")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="run the cases on this Dask distributed scheduler")
-    p.add_argument("--priority", type=int, default=0,
-                   help="with --scheduler: the cases' Dask priority, higher first, for clients "
-                        "that share a cluster (default 0)")
     p.add_argument("--out", default="out/studies", metavar="DIR")
     p.add_argument("--reuse", action="append", metavar="DIR",
                    help="another study output folder: its finished cases that match (case, "

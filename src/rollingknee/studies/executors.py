@@ -28,20 +28,17 @@ Then = Callable[[Any, Any], Sequence[Task]]
 
 
 def execute(todo: Sequence[Task], workers: int | None, scheduler: str | None,
-            then: Then | None = None, priority: int = 0) -> Iterator[tuple[Any, Any]]:
+            then: Then | None = None) -> Iterator[tuple[Any, Any]]:
     """Run tasks; yield (key, result) as they finish.
 
     ``then``: called with each finished task's key and result, returns the tasks it made ready
     (a chain's next case), run in the same pool as soon as a worker is free: dependent work
     starts when its own predecessor is done, not when the slowest task of a level is.
-    ``priority``: on a Dask cluster shared with other clients, tasks of a higher priority start
-    first (Dask's ``priority``; ``make docs`` gives the studies with dependent passes
-    precedence over the long independent ones); no effect elsewhere.
     """
     if not todo:
         return
     if scheduler:
-        yield from _execute_dask(todo, scheduler, then, priority)
+        yield from _execute_dask(todo, scheduler, then)
         return
     n = workers or os.cpu_count() or 1
     if n == 1:
@@ -86,8 +83,8 @@ def _execute_processes(todo: Sequence[Task], n: int,
             raise
 
 
-def _execute_dask(todo: Sequence[Task], scheduler: str, then: Then | None,
-                  priority: int) -> Iterator[tuple[Any, Any]]:
+def _execute_dask(todo: Sequence[Task], scheduler: str,
+                  then: Then | None) -> Iterator[tuple[Any, Any]]:
     try:
         from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - distributed is a dependency
@@ -102,10 +99,9 @@ def _execute_dask(todo: Sequence[Task], scheduler: str, then: Then | None,
         keys: dict[Any, Any] = {}
 
         def submit(tasks: Sequence[Task]) -> list[Any]:
-            # a key of its own per task: clients of one cluster (make docs' studies) may submit
-            # the same case with other settings or folders, which must not share a result
+            # a key of its own per task: clients of one cluster (two studies) may submit the
+            # same case with other settings or folders, which must not share a result
             futures = [client.submit(call_single_threaded, fn, *args, pure=False,
-                                     priority=priority,
                                      key=f"{fn.__name__}-{key.key}-{uuid.uuid4().hex[:12]}")
                        for key, fn, args in tasks]
             keys.update(zip(futures, (key for key, _, _ in tasks)))

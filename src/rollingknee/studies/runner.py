@@ -64,8 +64,7 @@ def run_case(case: Case, settings: StudySettings, gaits_dir: str) -> StudyRow:
 
 def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers: int | None = None,
               scheduler: str | None = None, progress: bool = True,
-              study: str | None = None, reuse_from: Sequence[Path] = (),
-              priority: int = 0) -> list[StudyRow]:
+              study: str | None = None, reuse_from: Sequence[Path] = ()) -> list[StudyRow]:
     """Run ``cases`` (reusing finished ones) and return their rows in the order given.
 
     Pass 1 optimizes every case on its own (files in ``out/gaits``, shared by the studies).
@@ -76,13 +75,13 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
     removes much of the case-to-case scatter of independent runs.  Both passes depend only on
     pass-1 results, so the numbers do not depend on the workers or on interruptions.
     ``reuse_from``: other output folders whose pass-1 files are reused where they match
-    (:func:`reused_row`); ``priority``: the tasks' on a shared Dask cluster (``execute``).
+    (:func:`reused_row`).
     """
     gaits = _gaits_dir(out / "gaits")
     unique = list(dict.fromkeys(cases))
     first = _run_pass([(c, run_case, (c, settings, str(gaits))) for c in unique],
                       lambda c: reused_row(c, settings, gaits, reuse_from),
-                      workers, scheduler, progress, "pass 1", priority)
+                      workers, scheduler, progress, "pass 1")
     if study is None or get_backend(settings.optimizer).exact_derivatives:
         # an exact-derivative optimizer's search-and-polish gives one answer per case: every
         # study reads the same pass-1 file, so a case is one number in every table
@@ -94,7 +93,7 @@ def run_cases(cases: Sequence[Case], settings: StudySettings, out: Path, workers
          for c in unique],
         lambda c: row_from_file(polished_dir / f"{c.key}.json", c, settings,
                                  warm_starts=[d.key for d in plan[c]], prefix=f"{study}/gaits"),
-        workers, scheduler, progress, "pass 2", priority)
+        workers, scheduler, progress, "pass 2")
     return [second[c] for c in cases]
 
 
@@ -129,15 +128,14 @@ def _gaits_dir(path: Path) -> Path:
 
 def run_chains(chains: Sequence[Sequence[Case]], settings: StudySettings, out: Path,
                workers: int | None = None, scheduler: str | None = None,
-               progress: bool = True, reuse_from: Sequence[Path] = (),
-               priority: int = 0) -> list[StudyRow]:
+               progress: bool = True, reuse_from: Sequence[Path] = ()) -> list[StudyRow]:
     """Continuation along chains of cases whose trajectory families are nested, each in the
     next: the first case of a chain runs as any case (its file shared with the other studies),
     each later one both cold and from its predecessor's optimum (:func:`run_warm_case`).  A
     case starts as soon as its predecessor is done (the chains run in parallel, none waits for
     another's slowest case); a case's result depends on its predecessor's file only, so the
-    rows do not depend on the order.  Rows in chain order; ``reuse_from`` and ``priority`` as
-    for :func:`run_cases`."""
+    rows do not depend on the order.  Rows in chain order; ``reuse_from`` as for
+    :func:`run_cases`."""
     gaits = _gaits_dir(out / "gaits")
     before: dict[Case, Case | None] = {}
     after: dict[Case, list[Case]] = {}
@@ -164,8 +162,7 @@ def run_chains(chains: Sequence[Sequence[Case]], settings: StudySettings, out: P
                 for t in (ready(after.get(c, [])) if c in rows else [task(c)])]
 
     todo = ready([c for c, prev in before.items() if prev is None])
-    released = execute(todo, workers, scheduler, then=lambda c, _: ready(after.get(c, [])),
-                       priority=priority)
+    released = execute(todo, workers, scheduler, then=lambda c, _: ready(after.get(c, [])))
     _collect(rows, released, len(before), progress, "chains")
     return [rows[c] for chain in chains for c in chain]
 
@@ -281,8 +278,7 @@ def _better(feasible: bool, criterion: float, than: dict[str, Any]) -> bool:
 
 
 
-def _run_pass(tasks, reuse, workers, scheduler, progress, label,
-              priority: int = 0) -> dict[Case, StudyRow]:
+def _run_pass(tasks, reuse, workers, scheduler, progress, label) -> dict[Case, StudyRow]:
     rows: dict[Case, StudyRow] = {}
     todo = []
     for task in tasks:
@@ -291,8 +287,7 @@ def _run_pass(tasks, reuse, workers, scheduler, progress, label,
             todo.append(task)
         else:
             rows[task[0]] = row
-    _collect(rows, execute(todo, workers, scheduler, priority=priority), len(tasks), progress,
-             label)
+    _collect(rows, execute(todo, workers, scheduler), len(tasks), progress, label)
     return rows
 
 
@@ -316,15 +311,13 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
               workers: int | None = None, scheduler: str | None = None,
               progress: bool = True, figures: bool = True,
               scales: Sequence[float] | None = None,
-              reuse_from: Sequence[str | Path] = (),
-              priority: int = 0) -> dict[str, list[StudyRow]]:
+              reuse_from: Sequence[str | Path] = ()) -> dict[str, list[StudyRow]]:
     """Run a study (or ``"all"``) into ``out``; returns the rows of each study run.
 
     ``radii`` and ``flat_r1`` default to :func:`default_grids` of the settings' robot;
     ``scales``: the regime study's factors on cs and kJ (default its ``REGIME_SCALES``);
     ``reuse_from``: other studies' output folders, whose finished cases are reused where they
-    match (copied into ``out/gaits``); ``priority``: its cases' on a Dask cluster that other
-    studies share (higher first).
+    match (copied into ``out/gaits``).
     """
     if study not in STUDIES:
         raise ParameterError("study", study, " or ".join(STUDIES))
@@ -350,7 +343,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
                 else None)
         if name == "families":  # continuation along nested families, level by level
             rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
-                              settings, out, workers, scheduler, progress, others, priority)
+                              settings, out, workers, scheduler, progress, others)
         else:
             cases = cases_for(name, speeds, radii, flat_r1, best_radii=best,
                               reference=reference, scales=scales)
@@ -358,8 +351,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
                 cases = [Case(speeds[0] if len(speeds) == 1 else RADII_SPEED, c.knee, c.r1,
                               c.r2) for c in cases]
             rows = run_cases(cases, settings, out, workers=workers, scheduler=scheduler,
-                             progress=progress, study=name, reuse_from=others,
-                             priority=priority)
+                             progress=progress, study=name, reuse_from=others)
         results[name] = rows
         write_table(out / name / "table.csv", name, rows)
         if figures:

@@ -144,6 +144,10 @@ def test_another_folders_cases_are_reused_only_for_the_same_robot(speed_study, t
 
     assert row_from_file(out / "gaits" / f"{case.key}.json", case, other) is None
     assert runner.reused_row(case, other, tmp_path / "foreign", [out]) is None
+    with pytest.raises(ParameterError, match="--reuse"):  # a typo is not "nothing to reuse"
+        run_study("speed", tmp_path / "typo", speeds=SPEEDS, settings=FAST, progress=False,
+                  reuse_from=[tmp_path / "no-such-folder"])
+    assert not (tmp_path / "typo").exists()
 
 
 def test_a_file_of_another_constraint_set_is_not_reused(speed_study, tmp_path):

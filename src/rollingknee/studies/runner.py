@@ -330,6 +330,9 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     check_grid(speeds, radii + flat_r1)
     if workers is not None and (not isinstance(workers, int) or workers < 1):
         raise ParameterError("--workers", workers, "an integer >= 1")
+    for folder in reuse_from:
+        if not (Path(folder) / "gaits").is_dir():
+            raise ParameterError("--reuse", str(folder), "a study output folder (with gaits/)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     others = [Path(d) for d in reuse_from if Path(d).resolve() != out.resolve()]

@@ -344,7 +344,7 @@ def run_study(study: str, out: str | Path, speeds: Sequence[float] = DEFAULT_SPE
     for name in order:
         best = (best_radii(results["radii"]) if name in ("knee", "profiles") and "radii" in results
                 else None)
-        if name == "families":  # continuation along nested families, level by level
+        if name == "families":  # continuation along nested families, each chain at its own pace
             rows = run_chains(family_chains(speeds, radii, reference, settings.trajectory),
                               settings, out, workers, scheduler, progress, others)
         else:

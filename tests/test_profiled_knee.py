@@ -276,32 +276,33 @@ def test_forward_differences_of_the_general_path_approach_the_exact_derivatives(
         GaitProblem(circles_general, 0.5, difference_scheme="backward")
 
 
-def test_a_points_differences_added_later_are_those_of_one_pass(circles_general, rng):
-    """``differentiate`` (the value first, its finite differences when asked) gives the bits of
-    ``evaluate(p, derivatives=True)``, keeps a value it was given, and refuses a problem whose
-    derivatives are exact."""
+def test_a_points_differences_added_later_keep_its_value_and_are_the_derivatives(
+        rolling, circles_general, rng):
+    """``differentiate`` (the value first, its finite differences when asked) keeps the value it
+    was given (the same arrays, not recomputed), gives the derivatives of the exact chain rule
+    through the mimic model (central differences to 1e-5 of each block's scale, forward ones to
+    1e-3), leaves an evaluation that has them as it is, and refuses a problem whose derivatives
+    are exact."""
     from rollingknee.gait.evaluation import differentiate
 
     checked = 0
-    for scheme in ("central", "forward"):
+    for scheme, rel in (("central", 1e-5), ("forward", 1e-3)):
         problem = GaitProblem(circles_general, 0.5, n_samples=31, difference_scheme=scheme)
+        exact_problem = GaitProblem(rolling, 0.5, n_samples=31)
         for p in list(_steps(problem, rng, 3))[1:]:
-            value = problem.evaluate(p)
-            if not value.ok:
+            value, exact = problem.evaluate(p), exact_problem.evaluate(p, derivatives=True)
+            if not (value.ok and exact.ok):
                 continue
             checked += 1
-            later, once = differentiate(value), problem.evaluate(p, derivatives=True)
+            later = differentiate(value)
             assert later.criterion == value.criterion and later.path_constraints is \
                 value.path_constraints
-            for name in ("criterion", "criterion_grad", "path_jac", "impact_jac",
-                         "path_constraints", "impact_constraints"):
-                assert np.asarray(getattr(later, name)).tobytes() == \
-                    np.asarray(getattr(once, name)).tobytes(), name
+            _assert_derivatives_agree(exact, later, rel=rel)
             assert differentiate(later) is later
     assert checked >= 2
-    exact = GaitProblem(Biped.from_params(circles_general.params), 0.5)
     with pytest.raises(ValueError, match="exact derivatives"):
-        differentiate(exact.evaluate(exact.initial_parameters()))
+        differentiate(GaitProblem(rolling, 0.5).evaluate(GaitProblem(rolling, 0.5)
+                                                         .initial_parameters()))
 
 
 def test_the_optimizer_differentiates_only_where_slsqp_steps(circles_general):

@@ -395,9 +395,9 @@ def differentiate(base: GaitEvaluation) -> GaitEvaluation:
     n parameters) or "forward" (step :data:`FORWARD_DIFFERENCE_STEP` × scale, backward where the
     forward neighbour is no step: n more; the multi-start search's, whose end points are
     polished with central differences)."""
-    problem, p, n = base.problem, base.params, base.t.size if base.ok else 0
     if not base.ok or base.criterion_grad is not None:
         return base
+    problem, p, n = base.problem, base.params, base.t.size
     if not problem.derivatives_unavailable:
         raise ValueError("differentiate: the problem has exact derivatives "
                          "(evaluate(p, derivatives=True))")

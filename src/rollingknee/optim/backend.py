@@ -46,6 +46,10 @@ _EMPTY = np.zeros(0)  #: the derivatives of a point that has only its values
 class Objective:
     """Caches evaluations by z and tracks the best feasible / best penalized point seen."""
 
+    #: whether :meth:`scaled_point`'s values (not only its Jacobians) need an evaluation with
+    #: derivatives: a sub-problem's may (the landing's faces come from the exact impact terms)
+    VALUES_NEED_DERIVATIVES: ClassVar[bool] = False
+
     def __init__(self, problem: GaitProblem, p0: np.ndarray, scale: np.ndarray,
                  progress: Callable[[Objective], None] | None = None,
                  margins: np.ndarray | None = None) -> None:
@@ -76,10 +80,12 @@ class Objective:
         evaluation (:func:`~rollingknee.gait.evaluation.differentiate`), not another one."""
         key = np.asarray(z, dtype=float).tobytes()
         ev = self._cache.get(key)
-        if ev is not None and derivatives and ev.criterion_grad is None and ev.ok \
-                and self.lazy_derivatives:
-            ev = self._cache[key] = differentiate(ev)
-        elif ev is None or (derivatives and ev.criterion_grad is None and ev.ok):
+        if ev is not None and derivatives and ev.criterion_grad is None and ev.ok:
+            if self.lazy_derivatives:  # the same point's derivatives, around its value
+                ev = self._cache[key] = differentiate(ev)
+                return ev
+            ev = None  # evaluated again, with them
+        if ev is None:
             ev = self.problem.evaluate(self.params(np.asarray(z, dtype=float)),
                                        derivatives=derivatives)
             self.n_eval += 1
@@ -93,8 +99,9 @@ class Objective:
     def lazy_derivatives(self) -> bool:
         """Whether a point's value comes first and its derivatives only if asked for
         (:meth:`scaled_values`): where they are finite differences, n or 2n evaluations more
-        around a value that stays the same.  (The exact ones share their pass with the value.)"""
-        return type(self) is Objective and bool(self.problem.derivatives_unavailable)
+        around a value that stays the same (the exact ones share their pass with the value),
+        and where the scaled values need no derivatives (:attr:`VALUES_NEED_DERIVATIVES`)."""
+        return not self.VALUES_NEED_DERIVATIVES and bool(self.problem.derivatives_unavailable)
 
     def scaled_values(self, z: np.ndarray) -> ScaledPoint | None:
         """:meth:`scaled` where only f, c and h are read (a line search's trial point); with
@@ -106,8 +113,8 @@ class Objective:
         ev = self(z)
         if not ev.ok:
             return None
-        return ScaledPoint(ev.criterion * self.criterion_scale, _EMPTY,
-                           scaled_constraints(ev, self.margins), _EMPTY)
+        f, c = self._scaled_values(ev)
+        return ScaledPoint(f, _EMPTY, c, _EMPTY)
 
     def scaled(self, z: np.ndarray) -> ScaledPoint | None:
         """The scaled problem at z: f = C × :attr:`criterion_scale`, c =
@@ -145,11 +152,14 @@ class Objective:
     def scaled_point(self, ev: GaitEvaluation) -> ScaledPoint:
         """The scaled problem (:meth:`scaled`) at a valid step with exact derivatives ``ev``."""
         assert ev.criterion_grad is not None
-        fs = self.criterion_scale
+        f, c = self._scaled_values(ev)
         jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
                               for b in ev.constraints])
-        return ScaledPoint(ev.criterion * fs, ev.criterion_grad * self.scale * fs,
-                           scaled_constraints(ev, self.margins), jac)
+        return ScaledPoint(f, ev.criterion_grad * self.scale * self.criterion_scale, c, jac)
+
+    def _scaled_values(self, ev: GaitEvaluation) -> tuple[float, np.ndarray]:
+        """f = C × :attr:`criterion_scale` and c = :func:`scaled_constraints` of a valid step."""
+        return ev.criterion * self.criterion_scale, scaled_constraints(ev, self.margins)
 
     def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
         """The problem whose optimality :meth:`kkt_residual` measures, inequalities only: the

@@ -108,6 +108,8 @@ class FacesObjective(Objective):
     gait problem, every face an inequality.
     """
 
+    VALUES_NEED_DERIVATIVES = True  # the faces' values are the exact pass's impact terms
+
     def __init__(self, *args, held: tuple[int, ...] = (), **kwargs) -> None:
         super().__init__(*args, **kwargs)
         #: indices into :data:`FACES` of the faces held at zero

@@ -142,11 +142,7 @@ class KneeCoupling(Coupling):
         object.__setattr__(self, "_cols", tuple(_columns(k.joints) for k in self.knees))
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        G = self._identity_jacobian(q)
-        for k, cols in zip(self.knees, self._cols):
-            G[..., cols, k.index] = k.joint_map.joint_derivatives(q[..., k.index])[1]
-        return G
+        return self.configuration(q)[1]
 
     def position(self, q: np.ndarray) -> np.ndarray:
         q = np.asarray(q, dtype=float)
@@ -158,7 +154,9 @@ class KneeCoupling(Coupling):
     def configuration(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(Φ(q), G(q)) from one evaluation of each knee's map."""
         q = np.asarray(q, dtype=float)
-        qF, G = self._identity_position(q), self._identity_jacobian(q)
+        qF = self._identity_position(q)
+        G = np.zeros((*q.shape[:-1], self.nq_full, 9))
+        G[..., self._dst, self._src] = 1.0
         for k, cols in zip(self.knees, self._cols):
             f, df, _ = k.joint_map.joint_derivatives(q[..., k.index])
             qF[..., cols], G[..., cols, k.index] = f, df
@@ -169,12 +167,6 @@ class KneeCoupling(Coupling):
         qF = np.empty((*q.shape[:-1], self.nq_full))
         qF[..., self._dst] = q[..., self._src]
         return qF
-
-    def _identity_jacobian(self, q: np.ndarray) -> np.ndarray:
-        """G(q) with its knees' columns zero (..., nq_full, 9)."""
-        G = np.zeros((*q.shape[:-1], self.nq_full, 9))
-        G[..., self._dst, self._src] = 1.0
-        return G
 
     def lift(self, q: np.ndarray, v: np.ndarray, a: np.ndarray):
         q, v, a = (np.asarray(x, dtype=float) for x in (q, v, a))

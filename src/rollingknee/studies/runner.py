@@ -112,9 +112,10 @@ def reused_row(case: Case, settings: StudySettings, gaits: Path,
         return row
     for folder in reuse_from:
         source = Path(folder) / "gaits" / name
-        if row_from_file(source, case, settings, warm_starts=warm_starts) is not None:
+        row = row_from_file(source, case, settings, warm_starts=warm_starts)
+        if row is not None:  # its gait_file, "gaits/<name>", is the copy's
             atomic_write_bytes(gaits / name, source.read_bytes())
-            return row_from_file(gaits / name, case, settings, warm_starts=warm_starts)
+            return row
     return None
 
 

@@ -43,7 +43,7 @@ def main(argv=None) -> None:
     full = biped.full_model[0]
     full_data = full.createData()
     nv = full.nv
-    state = der._samples(problem, p, der._knot_derivatives(problem, p), problem.n_samples).state
+    state = der._samples(problem, p, der._knots(problem, p), problem.n_samples).state
 
     def bare_derivatives():
         for s in state:

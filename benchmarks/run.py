@@ -104,12 +104,16 @@ def bench_evaluation(problem: GaitProblem, params: np.ndarray, repeat: int) -> d
     def derivatives():
         problem.evaluate(params, derivatives=True)
 
+    def first_stage():  # what a line search's rejected trial point costs the optimizer
+        problem.evaluate_deferred(params)
+
     # each against its own interleaved rnea batches, as the issue's ratios were measured: amid
     # the derivatives' ~10 MB of arrays the value's batches run from a colder cache (~15 %
     # slower here; benchmarks/evaluation_cost.py interleaves all of them)
     out: dict = {"samples": ev.q.shape[0], "wall": {}, "cpu": {}}
     with single_thread():
-        for name, fn, number in (("value", value, 20), ("derivatives", derivatives, 10)):
+        for name, fn, number in (("value", value, 20), ("derivatives", derivatives, 10),
+                                 ("first_stage", first_stage, 20)):
             t_rnea, t_fn = [], []
             for _ in range(repeat):
                 t_rnea.append(_best_times(bare, 3, number))
@@ -126,7 +130,10 @@ def _evaluation_lines(ev: dict) -> list[str]:
     what = {"value": (f"criterion value (default problem) / bare `rnea` on its {ev['samples']} "
                       "samples", "<= 2x"),
             "derivatives": ("value + exact gradient + constraint Jacobian / bare `rnea`",
-                            "<= 6x")}
+                            "<= 6x"),
+            "first_stage": ("the exact pass's first stage (its values; all that a trial point "
+                            "the optimizer's line search rejects costs) / bare `rnea`",
+                            "(reported)")}
     return [f"| {label}, CPU time | {cpu[f'{k}_ms']:.3f} ms / {cpu[f'{k}_rnea_ms']:.3f} ms = "
             f"**{cpu[f'{k}_ratio']:.2f}x** (wall clock: {wall[f'{k}_ms']:.3f} / "
             f"{wall[f'{k}_rnea_ms']:.3f} ms = {wall[f'{k}_ratio']:.2f}x) | {target} |"

@@ -73,20 +73,29 @@ def random_support_state():
 # -- Ctrl-C during an optimization ---------------------------------------------------------------
 @pytest.fixture
 def ctrl_c_after(monkeypatch):
-    """ctrl_c_after(n): the n-th gait evaluation from now on raises KeyboardInterrupt."""
+    """ctrl_c_after(n): the n-th gait evaluation from now on (``evaluate`` or
+    ``evaluate_deferred``) raises KeyboardInterrupt."""
     from rollingknee.gait import GaitProblem
 
     def arm(n: int) -> None:
         calls = {"n": 0}
-        original = GaitProblem.evaluate
+        evaluate, deferred = GaitProblem.evaluate, GaitProblem.evaluate_deferred
 
-        def interrupting(self, params, n_samples=None, derivatives=False):
+        def count() -> None:
             calls["n"] += 1
             if calls["n"] == n:
                 raise KeyboardInterrupt
-            return original(self, params, n_samples, derivatives)
+
+        def interrupting(self, params, n_samples=None, derivatives=False):
+            count()
+            return evaluate(self, params, n_samples, derivatives)
+
+        def interrupting_deferred(self, params, n_samples=None):
+            count()
+            return deferred(self, params, n_samples)
 
         monkeypatch.setattr(GaitProblem, "evaluate", interrupting)
+        monkeypatch.setattr(GaitProblem, "evaluate_deferred", interrupting_deferred)
 
     return arm
 

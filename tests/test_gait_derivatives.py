@@ -32,7 +32,8 @@ from rollingknee.gait.derivatives import (
     GaitDerivatives,
     _foot_chains,
     _full_data,
-    _rnea_derivatives,
+    _rnea,
+    _rnea_partials,
     evaluate_derivatives,
 )
 from rollingknee.gait.evaluation import IMPACT_TERMS
@@ -53,7 +54,7 @@ def random_gaits(problem: GaitProblem, rng, count: int, sigma: float = 0.4) -> l
     scale = problem.parameter_scales()
     found = []
     while len(found) < count:
-        p = p0 + sigma * scale * rng.normal(size=17)
+        p = p0 + sigma * scale * rng.normal(size=p0.size)
         if problem.evaluate(p).ok:
             found.append(p)
     return found
@@ -315,18 +316,21 @@ def test_chain_stack_refuses_a_profiled_knee(params):
 
 
 def test_reused_data_repeats_exactly(rolling_asym, rng):
-    """The one Data of the non-mimic model gives what fresh ones give, whatever ran before."""
-    full = rolling_asym.full_model[0]
+    """The one Data (and pool) of the non-mimic model give what fresh ones give, whatever ran
+    before: the batched τ is Gᵀ ``pin.rnea`` sample by sample, bit for bit."""
+    full, _, G, _ = rolling_asym.full_model
     state = rng.normal(size=(4, 3 * full.nv))
-    tau, D = _rnea_derivatives(rolling_asym, state)
+    tau, D = _rnea(rolling_asym, state), _rnea_partials(rolling_asym, state)
     pin.crba(full, _full_data(rolling_asym), rng.normal(size=full.nq))  # scribbles on data.M
-    tau2, D2 = _rnea_derivatives(rolling_asym, state)
-    np.testing.assert_array_equal(tau, tau2)
-    np.testing.assert_array_equal(D, D2)
+    np.testing.assert_array_equal(tau, _rnea(rolling_asym, state))
+    np.testing.assert_array_equal(D, _rnea_partials(rolling_asym, state))
     nv = full.nv
-    for i, row in enumerate(state):
+    split = [(row[:nv], row[nv : 2 * nv], row[2 * nv :]) for row in state]
+    one_by_one = np.array([pin.rnea(full, full.createData(), *x).copy() for x in split])
+    np.testing.assert_array_equal(tau, one_by_one @ G)
+    for i, (q, v, a) in enumerate(split):
         data = full.createData()  # kept alive: Pinocchio returns views into it
-        fresh = pin.computeRNEADerivatives(full, data, row[:nv], row[nv : 2 * nv], row[2 * nv :])
+        fresh = pin.computeRNEADerivatives(full, data, q, v, a)
         np.testing.assert_array_equal(D[0, i], fresh[0])
         np.testing.assert_array_equal(D[1, i], fresh[1])
         np.testing.assert_array_equal(np.triu(D[2, i]), np.triu(fresh[2]))
@@ -452,3 +456,54 @@ def test_no_limits_no_values(rolling):
     assert ev.motor_torque_jac is None
     for block in ev.constraints[12:14]:  # Ψ13, Ψ14
         assert block.values.size == 0 and block.satisfied() and block.minimum == np.inf
+
+
+# -- the pass in two stages: values first, derivatives when asked ----------------------------------
+_DERIVATIVE_FIELDS = ("criterion_grad", "path_jac", "impact_jac", "impact_terms_jac",
+                      "motor_torque_jac", "theta_dot_jac")
+
+
+@pytest.mark.parametrize("family", ["joint-spline", "spline", "joint-spline:k=3", "bezier:M=5"])
+@pytest.mark.parametrize("knee", ["rolling_asym", "revolute"])
+def test_deferred_derivatives_are_the_one_pass_bit_for_bit(knee, family, limited, request):
+    """``evaluate_deferred`` gives the values of ``evaluate(p, derivatives=True)`` bit for bit
+    (those of the plain ``evaluate`` to rounding) and no derivatives; ``differentiate`` adds the
+    one pass's gradient and Jacobians bit for bit, keeping the value arrays themselves (the
+    second stage recomputes no value), on both stances, with actuator limits too."""
+    from rollingknee.gait import trajectory_family
+    from rollingknee.gait.evaluation import differentiate
+
+    rng = np.random.default_rng([VARIANTS.index(knee), len(family)])
+    for biped, stance in ((request.getfixturevalue(knee), "right"), (limited, "left")):
+        problem = GaitProblem(biped, 0.6, stance=stance, n_samples=31,
+                              family=trajectory_family(family))
+        for p in random_gaits(problem, rng, 2):
+            first, one = problem.evaluate_deferred(p), problem.evaluate(p, derivatives=True)
+            assert first.ok and first.deferred is not None and one.deferred is None
+            assert all(getattr(first, f) is None for f in _DERIVATIVE_FIELDS)
+            assert first.criterion == one.criterion
+            np.testing.assert_array_equal(first.path_constraints, one.path_constraints)
+            np.testing.assert_array_equal(first.impact_constraints, one.impact_constraints)
+            assert first.criterion == pytest.approx(problem.evaluate(p).criterion, rel=1e-12)
+            later = differentiate(first)
+            assert later.path_constraints is first.path_constraints and later.t is first.t
+            for name in _DERIVATIVE_FIELDS:
+                a, b = getattr(later, name), getattr(one, name)
+                assert (a is None) == (b is None), name
+                if a is not None:
+                    np.testing.assert_array_equal(a, b, err_msg=name)
+            assert differentiate(later) is later
+
+
+def test_a_deferred_step_that_is_no_step_says_why(rolling):
+    """An unreachable step is reported by the first stage, as by the one pass."""
+    from rollingknee.gait.evaluation import differentiate
+
+    problem = GaitProblem(rolling, 0.5, family=CubicSplineStep())
+    p = initial_parameters(rolling, 0.5)
+    p[5] = 2.0  # hip 2 m high at mid-step
+    ev = problem.evaluate_deferred(p)
+    assert not ev.ok and "unreachable" in ev.error and ev.deferred is None
+    assert differentiate(ev) is ev
+    with pytest.raises(ParameterError, match="params"):
+        problem.evaluate_deferred(np.zeros(3))

@@ -245,3 +245,29 @@ def test_a_stalled_polish_stops_and_one_end_is_polished_once(stuck_backend):
     assert _StuckBackend.polishes == 2 < MAX_POLISHES
     assert res.starts_agreeing == 3
     assert res.evaluation.is_feasible() and not res.converged and "KKT residual 5" in res.message
+
+
+def test_exact_derivatives_only_where_slsqp_steps(rolling):
+    """With exact derivatives too, a line search's trial points cost the first stage of the
+    pass only (GaitProblem.evaluate_deferred): the optimization is the one of derivatives at
+    every point to the bit (same point, criterion, evaluations, iterations), with fewer second
+    stages than points."""
+    from rollingknee.optim import backend
+
+    problem = GaitProblem(rolling, 0.5, n_samples=31)
+    second_stages = []
+    differentiate = backend.differentiate
+
+    def counted(ev):
+        second_stages.append(ev)
+        return differentiate(ev)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(backend, "differentiate", counted)
+        lazy = optimize_gait(problem, seed=0, starts=1, max_iterations=60)
+        mp.setattr(backend.Objective, "lazy_derivatives", property(lambda self: False))
+        eager = optimize_gait(problem, seed=0, starts=1, max_iterations=60)
+    assert lazy.evaluation.params.tobytes() == eager.evaluation.params.tobytes()
+    assert (lazy.evaluation.criterion, lazy.evaluations, lazy.iterations, lazy.kkt_residual) \
+        == (eager.evaluation.criterion, eager.evaluations, eager.iterations, eager.kkt_residual)
+    assert 0 < len(second_stages) < lazy.evaluations

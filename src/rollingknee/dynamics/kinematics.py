@@ -265,9 +265,27 @@ class Chain:
     def motion_jacobian(
         self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²], and its
-        Jacobian with respect to (θ, θ̇, θ̈) (N, 6, 18) (position depends on θ only).  Not for a
-        chain through a profiled knee (its acceleration's θ-derivative needs the map's p‴)."""
+        """:meth:`stacked_motion` and :meth:`stacked_jacobian` from one evaluation of the sines.
+        Not for a chain through a profiled knee (its acceleration's θ-derivative needs the
+        map's p‴)."""
+        terms = self._motion_terms(theta, dtheta, ddtheta)
+        return self._stacked(terms), self._stacked_jacobian(terms)
+
+    def stacked_motion(self, theta: np.ndarray, dtheta: np.ndarray,
+                       ddtheta: np.ndarray) -> np.ndarray:
+        """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²] (the numbers of
+        :meth:`motion_jacobian`'s, bit for bit)."""
+        return self._stacked(self._motion_terms(theta, dtheta, ddtheta))
+
+    def stacked_jacobian(self, theta: np.ndarray, dtheta: np.ndarray,
+                         ddtheta: np.ndarray) -> np.ndarray:
+        """The Jacobian of :meth:`stacked_motion` with respect to (θ, θ̇, θ̈) (N, 6, 18)
+        (position depends on θ only)."""
+        return self._stacked_jacobian(self._motion_terms(theta, dtheta, ddtheta))
+
+    def _motion_terms(self, theta, dtheta, ddtheta) -> tuple[np.ndarray, ...]:
+        """Per sample and term: L sin a, L cos a, their products with ȧ, and the two
+        accelerations (each (N, K)), a = c · θ + phase."""
         if self.knees:
             raise NotImplementedError("exact derivatives through a profiled knee's chain")
         C = self.coeffs
@@ -276,8 +294,22 @@ class Chain:
         dda = ddtheta @ C.T
         s, c = np.sin(a) * self.lengths, np.cos(a) * self.lengths
         s_da, c_da = s * da, c * da
-        acc_x, acc_z = c * dda - s_da * da, s * dda + c_da * da
-        n, k = a.shape
+        return s, c, s_da, c_da, c * dda - s_da * da, s * dda + c_da * da
+
+    def _stacked(self, terms: tuple[np.ndarray, ...]) -> np.ndarray:
+        s, c, s_da, c_da, acc_x, acc_z = terms
+        n, k = s.shape
+        stacked = np.empty((n, 6, k))  # sum over the chain's terms by a product: few numpy calls
+        stacked[:, 0], stacked[:, 1], stacked[:, 2] = s, -c, c_da
+        stacked[:, 3], stacked[:, 4], stacked[:, 5] = s_da, acc_x, acc_z
+        motion = (stacked.reshape(-1, k) @ np.ones(k)).reshape(n, 6)
+        motion[:, 0:2] += self.origin
+        return motion
+
+    def _stacked_jacobian(self, terms: tuple[np.ndarray, ...]) -> np.ndarray:
+        s, c, s_da, c_da, acc_x, acc_z = terms
+        C = self.coeffs
+        n, k = s.shape
         # three distinct blocks: ∂pos/∂θ (= ∂vel/∂θ̇ = ∂acc/∂θ̈), ∂vel/∂θ (= ∂acc/∂θ̇ / 2), ∂acc/∂θ
         W = np.empty((n, 3, 2, k))
         W[:, 0, 0], W[:, 0, 1] = c, s
@@ -289,12 +321,7 @@ class Chain:
         J[:, 2:4, 0] = blocks[:, 1]
         J[:, 4:6, 1] = 2.0 * blocks[:, 1]
         J[:, 4:6, 0] = blocks[:, 2]
-        terms = np.empty((n, 6, k))  # sum over the chain's terms by a product: few numpy calls
-        terms[:, 0], terms[:, 1], terms[:, 2] = s, -c, c_da
-        terms[:, 3], terms[:, 4], terms[:, 5] = s_da, acc_x, acc_z
-        motion = (terms.reshape(-1, k) @ np.ones(k)).reshape(n, 6)
-        motion[:, 0:2] += self.origin
-        return motion, J.reshape(n, 6, 3 * C.shape[1])
+        return J.reshape(n, 6, 3 * C.shape[1])
 
 
 class ChainStack:

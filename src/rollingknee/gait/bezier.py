@@ -183,10 +183,12 @@ class BezierStep(TrajectoryFamily, UnitPieces):
         alpha[2 : M - 1] = np.asarray(params[10:], dtype=float).reshape(-1, 6)
         return alpha
 
-    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray,
-                       duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray | None,
+                       duration_s: float) -> tuple[np.ndarray, np.ndarray | None]:
         """Y = α (:meth:`coefficients`) and its Jacobian (T = d / v: ∂T/∂d = T/d)."""
         M, T, d = self.degree, duration_s, self.step_length_m(params)
+        if ends_jac is None:
+            return self._alpha(params, ends, T), None
         dY = np.zeros((M + 1, 6, self.size))
         for row, value, rate, sign in self._end_rows():
             dY[row] = ends_jac[value]

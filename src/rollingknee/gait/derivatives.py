@@ -31,6 +31,13 @@ The chain rule through every stage of :meth:`GaitProblem.evaluate <rollingknee.g
 5. criterion: its gradient by the adjoint (reverse) method per sample, Σ_n x̄_n X_n, so that only
    the three base rows of τ need forward derivatives.
 
+The pass runs in two stages.  :func:`evaluate_values` computes every value (knots, impact,
+samples, τ by one batched RNEA of the non-mimic model, path constraints, criterion) and keeps
+what the Jacobians need; its ``with_derivatives`` then adds only the Jacobians (the boundary's
+and the impact's, X, the RNEA derivatives, the adjoint).  :func:`evaluate_derivatives` is the
+two in a row, so a value is the same number whether its derivatives came with it or later; the
+optimizers ask for them only where their line search steps (``GaitProblem.evaluate_deferred``).
+
 A sample exactly at the junction belongs to the left piece, as in ``clamped_spline``; its θ̈ has
 then the one-sided derivative for a later junction (θ̈ is not differentiable there in t_m/T).
 
@@ -48,10 +55,11 @@ The Joule and viscous terms use the trapezoid on the samples under both rules.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cache, lru_cache
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -83,7 +91,7 @@ from .problem import DRY_FRICTION_RULES
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives"]
+__all__ = ["DRY_FRICTION_RULES", "GaitDerivatives", "evaluate_derivatives", "evaluate_values"]
 
 NP = 17  #: number of parameters of the two-piece families
 _SWAP = np.array([0, 1, 2, 6, 7, 8, 3, 4, 5])  #: swap_legs: new[j] = old[_SWAP[j]]
@@ -104,18 +112,19 @@ class GaitDerivatives:
     error: str = ""
     dry_friction_rule: str = "total-variation"
     criterion: float = math.inf  #: C [J/m] (eq. 15), dry friction by ``dry_friction_rule``
-    #: dC/dp (17,) [J/m per unit of each parameter, in PARAM_NAMES order]
-    criterion_grad: np.ndarray = field(default_factory=lambda: np.zeros(NP))
+    #: dC/dp (17,) [J/m per unit of each parameter, in PARAM_NAMES order]; None in
+    #: :func:`evaluate_values`' result until :attr:`with_derivatives` adds them
+    criterion_grad: np.ndarray | None = None
     dry_friction_term: float = math.inf  #: the dry-friction part of C [J/m]
     #: Ψ1..Ψ7 and Ψ10 (8, N), as ``GaitEvaluation.path_constraints``
     path: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0)))
     #: dΨ/dp (8, N, 17) on the samples
-    path_jac: np.ndarray = field(default_factory=lambda: np.zeros((N_PATH, 0, NP)))
+    path_jac: np.ndarray | None = None
     #: (I_F1z [N·s], leaving heel vz [m/s], leaving toe vz [m/s], I_F1x [N·s], I_Cy [N·m·s]) of
     #: the impact (``evaluation.IMPACT_TERMS``)
     impact: np.ndarray = field(default_factory=lambda: np.zeros(len(IMPACT_TERMS)))
     #: d(impact)/dp
-    impact_jac: np.ndarray = field(default_factory=lambda: np.zeros((len(IMPACT_TERMS), NP)))
+    impact_jac: np.ndarray | None = None
     #: what :class:`~rollingknee.gait.GaitEvaluation` holds besides, from the same computation
     t: np.ndarray = field(default_factory=lambda: np.zeros(0))  #: sample times (N,) [s]
     #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
@@ -133,6 +142,9 @@ class GaitDerivatives:
     total_variation_of: Callable[[], np.ndarray] | None = field(default=None, repr=False)
     #: the mimic model's Pinocchio (q, v, a) (3, N, 9), as ``kinematics.pinocchio_state``
     pinocchio_state: np.ndarray = field(default_factory=lambda: np.zeros((3, 0, 9)))
+    #: :func:`evaluate_values`' result: the same step with its derivatives, computed from this
+    #: pass's values (kept, the same arrays) by the second stage only
+    with_derivatives: Callable[[], GaitDerivatives] | None = field(default=None, repr=False)
 
     @property
     def impact_constraints(self) -> np.ndarray:
@@ -147,6 +159,8 @@ class GaitDerivatives:
         """(5, 17), the rows of :func:`~rollingknee.gait.evaluation.impact_faces_matrix`'s
         faces: Ψ9's that of the lower corner (the heel's on a tie), Ψ11's the active side of
         |I_F1x| (their mean, μ dI_F1z, at I_F1x = 0)."""
+        if self.impact_jac is None:
+            raise ValueError("impact_constraints_jac: a first-stage result (with_derivatives)")
         corner = 1 if self.impact[1] <= self.impact[2] else 2
         faces = impact_faces_matrix(self.problem.biped.params) @ self.impact_jac
         sign = np.sign(self.impact[3])
@@ -160,8 +174,23 @@ def evaluate_derivatives(
     n_samples: int | None = None,
     dry_friction_rule: str = "total-variation",
 ) -> GaitDerivatives:
-    """Criterion C [J/m], path constraints (7, N), impact values (3,) and their exact Jacobians
-    w.r.t. the family's parameters, on the samples of ``problem.evaluate(params, n_samples)``."""
+    """Criterion C [J/m], path constraints (8, N), impact values (5,) and their exact Jacobians
+    w.r.t. the family's parameters, on the samples of ``problem.evaluate(params, n_samples)``:
+    :func:`evaluate_values`, then its second stage."""
+    first = evaluate_values(problem, params, n_samples, dry_friction_rule)
+    return first.with_derivatives() if first.with_derivatives is not None else first
+
+
+def evaluate_values(
+    problem: GaitProblem,
+    params: np.ndarray,
+    n_samples: int | None = None,
+    dry_friction_rule: str = "total-variation",
+) -> GaitDerivatives:
+    """The first stage of :func:`evaluate_derivatives`: its values (every field but the
+    Jacobians, the same numbers), and in ``with_derivatives`` the second stage, which adds the
+    Jacobians from what this one computed.  An optimizer's line search needs no derivatives at
+    the trial points it rejects (a third to two thirds of them): they cost this stage only."""
     p = np.asarray(params, dtype=float)
     size = problem.family.size
     if p.shape != (size,) or not np.all(np.isfinite(p)):
@@ -177,7 +206,7 @@ def evaluate_derivatives(
     if msg:
         return GaitDerivatives(problem, p, ok=False, error=msg, dry_friction_rule=dry_friction_rule)
     try:
-        knots = _knot_derivatives(problem, p)
+        knots = _knots(problem, p)
     except (UnreachableError, np.linalg.LinAlgError) as exc:
         return GaitDerivatives(
             problem, p, ok=False, error=str(exc), dry_friction_rule=dry_friction_rule
@@ -186,28 +215,23 @@ def evaluate_derivatives(
     smp = (_unit_samples(problem, p, knots, n) if isinstance(problem.family, UnitPieces)
            else _samples(problem, p, knots, n))
     dyn = _dynamics(problem.biped, problem.stance, smp)
-    path, path_jac = _path(problem.biped, problem.stance, smp, dyn)
-    criterion, grad, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
-    torque_jac = speed_jac = None
-    if problem.biped.params.has_actuator_limits:
-        speed_jac = smp.X[:, 6:12]
-        fv = problem.loss_coefficients[2]
-        dtorque = _torque_jacobian(problem.biped, problem.stance, smp, dyn)
-        torque_jac = np.einsum("nkx,nxp->nkp", dtorque, smp.X) + fv[None, :, None] * speed_jac
+    path = _path(problem.biped, problem.stance, smp, dyn)
+    criterion, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
     hip = smp.hip[:, 0:2]
     grf = np.column_stack([dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy])
-    return GaitDerivatives(
+
+    def second() -> GaitDerivatives:  # ``values`` is bound by the time it is called
+        return _second_stage(values, knots, smp, dyn)
+
+    values = GaitDerivatives(
         problem,
         p,
         ok=True,
         dry_friction_rule=dry_friction_rule,
         criterion=criterion,
-        criterion_grad=grad,
         dry_friction_term=dry,
         path=path,
-        path_jac=path_jac,
         impact=knots.impact,
-        impact_jac=knots.impact_jac,
         t=smp.t,
         motion=smp.x,
         tau=dyn.tau,
@@ -215,42 +239,78 @@ def evaluate_derivatives(
         grf=grf,
         sole_xz=hip + dyn.lever[:, :, 0],
         impact_result=knots.impact_result,
-        total_variation_of=(lambda: tv) if tv is not None else (lambda: smp.variation()[0]),
-        motor_torque_jac=torque_jac,
-        theta_dot_jac=speed_jac,
+        total_variation_of=(lambda: tv) if tv is not None else smp.variation,
         pinocchio_state=_reduced_state(problem.biped, smp.state),
+        with_derivatives=second,
     )
+    return values
+
+
+def _second_stage(values: GaitDerivatives, knots: _Knots, smp: _Samples,
+                  dyn: _Dynamics) -> GaitDerivatives:
+    """``values`` (a first stage's) with the Jacobians of its criterion and constraints."""
+    problem, p = values.problem, values.params
+    knot_jac, impact_jac = _knot_jacobians(problem, p, knots)
+    smp = smp.with_jacobians(knot_jac)
+    dyn = dataclasses.replace(dyn, D=_rnea_partials(problem.biped, smp.state))
+    path_jac = _path_jacobian(problem.biped, problem.stance, smp, dyn)
+    grad = _criterion_gradient(problem, p, smp, dyn, values.dry_friction_rule,
+                               values.dry_friction_term)
+    torque_jac = speed_jac = None
+    if problem.biped.params.has_actuator_limits:
+        assert smp.X is not None
+        speed_jac = smp.X[:, 6:12]
+        fv = problem.loss_coefficients[2]
+        dtorque = _torque_jacobian(problem.biped, problem.stance, smp, dyn)
+        torque_jac = np.einsum("nkx,nxp->nkp", dtorque, smp.X) + fv[None, :, None] * speed_jac
+    return dataclasses.replace(values, criterion_grad=grad, path_jac=path_jac,
+                               impact_jac=impact_jac, motor_torque_jac=torque_jac,
+                               theta_dot_jac=speed_jac, with_derivatives=None)
 
 
 # -- 1-2. parameters -> knots, through the IGM and the impact -------------------------------------
 @dataclass(frozen=True)
 class _Knots:
     values: np.ndarray  #: (5, 6): θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T) [rad, rad/s]
-    jac: np.ndarray  #: (5, 6, 17)
     impact: np.ndarray  #: (5,) see GaitDerivatives.impact
-    impact_jac: np.ndarray  #: (5, 17)
     impact_result: ImpactResult  #: the impact itself
+    matrices: ImpactMatrices  #: what it was solved with (its derivatives need them too)
 
 
-def _knot_derivatives(problem: GaitProblem, p: np.ndarray) -> _Knots:
-    """The spline's knot data as ``TwoPieceSpline.knots`` computes them, with their Jacobians:
-    the family's boundary, then the impact and the leg swap."""
+def _knots(problem: GaitProblem, p: np.ndarray) -> _Knots:
+    """The spline's knot data as ``TwoPieceSpline.knots`` computes them: the family's
+    boundary, then the impact and the leg swap."""
     biped, family = problem.biped, problem.family
-    assert isinstance(family, (TwoPieceSpline, BezierStep))  # evaluate_derivatives checked
+    assert isinstance(family, (TwoPieceSpline, BezierStep))  # evaluate_values checked
+    b = family.boundary(problem, p)
+    mats = impact_matrices(biped, b.q_final, problem.swing)  # one M and J for the derivatives too
+    impact = plastic_impact(biped, b.q_final, b.v_final, problem.swing, matrices=mats)
+    J, v_plus, impulse = mats.jacobians, impact.v_plus, impact.impulse
+    lift = [float(J[k, 1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
+    imp = np.array([impulse[1], *lift, impulse[0], impulse[2]])
+    q0, v0 = swap_legs(b.q_final, impact.v_plus, problem.family.step_length_m(p))
+    # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
+    idx = problem.actuated_index
+    values = np.stack([q0[idx], b.theta_mid, b.theta_final, v0[idx], b.omega_final])
+    return _Knots(values, imp, impact, mats)
+
+
+def _knot_jacobians(problem: GaitProblem, p: np.ndarray,
+                    knots: _Knots) -> tuple[np.ndarray, np.ndarray]:
+    """d(knot data)/dp (5, 6, 17) and d(impact terms)/dp (5, 17) at ``knots``' step: the
+    family's boundary Jacobians, then the impact's and the leg swap's."""
+    biped, family = problem.biped, problem.family
+    assert isinstance(family, (TwoPieceSpline, BezierStep))
     b = family.boundary(problem, p, derivatives=True)
     dq, dv = b.q_final_jac, b.v_final_jac
     d_mid, d_final, d_omega = b.theta_mid_jac, b.theta_final_jac, b.omega_final_jac
     if dq is None or dv is None or d_mid is None or d_final is None or d_omega is None:
         raise TypeError(f"{family.name}.boundary(derivatives=True) must give every Jacobian")
-    mats = impact_matrices(biped, b.q_final, problem.swing)  # one M and J for both below
-    impact = plastic_impact(biped, b.q_final, b.v_final, problem.swing, matrices=mats)
-    dv_plus, imp, imp_jac = _impact_derivatives(biped, problem.stance, impact, mats, dq, dv)
-    q0, v0 = swap_legs(b.q_final, impact.v_plus, problem.family.step_length_m(p))
-    # swap_legs is a permutation (its shift of x by -d reaches no joint angle)
+    dv_plus, imp_jac = _impact_derivatives(biped, problem.stance, knots.impact_result,
+                                           knots.matrices, dq, dv)
     idx = problem.actuated_index
-    values = np.stack([q0[idx], b.theta_mid, b.theta_final, v0[idx], b.omega_final])
     jac = np.stack([dq[_SWAP][idx], d_mid, d_final, dv_plus[_SWAP][idx], d_omega])
-    return _Knots(values, jac, imp, imp_jac, impact)
+    return jac, imp_jac
 
 
 @lru_cache(maxsize=64)
@@ -305,9 +365,9 @@ def _mass_product_dq(biped: Biped, q: np.ndarray, x: np.ndarray) -> np.ndarray:
 def _impact_derivatives(
     biped: Biped, leaving: str, impact: ImpactResult, mats: ImpactMatrices, dq: np.ndarray,
     dv_minus: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """dv⁺/dp (9, 17), and the IMPACT_TERMS (I_F1z, heel vz, toe vz, I_F1x, I_Cy) with their
-    Jacobian (5, 17), from the derivative of the KKT system:
+) -> tuple[np.ndarray, np.ndarray]:
+    """dv⁺/dp (9, 17) and the Jacobian (5, 17) of the IMPACT_TERMS (I_F1z, heel vz, toe vz,
+    I_F1x, I_Cy), from the derivative of the KKT system:
     K d[v⁺; I] = [dM (v⁻ - v⁺) + dJᵀ I + M dv⁻; -dJ v⁺], with the M and the Jacobians
     (landing sole, leaving heel and toe) the impact was solved with."""
     q, v_plus, impulse = impact.q, impact.v_plus, impact.impulse
@@ -326,9 +386,7 @@ def _impact_derivatives(
     dsol = np.linalg.solve(kkt, rhs)
     dv_plus = dsol[:9]
     d_lift = dJv[1:, 1] @ dq + J[1:, 1] @ dv_plus
-    lift = [float(J[k, 1] @ v_plus) for k in (1, 2)]  # as plastic_impact: its min is Ψ9
-    return (dv_plus, np.array([impulse[1], *lift, impulse[0], impulse[2]]),
-            np.vstack([dsol[10], d_lift, dsol[9], dsol[11]]))
+    return dv_plus, np.vstack([dsol[10], d_lift, dsol[9], dsol[11]])
 
 
 # -- 3. the spline, in normalized time u = t / T --------------------------------------------------
@@ -396,11 +454,12 @@ def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.nd
 
 
 def _total_variation(
-    C: np.ndarray, dC: np.ndarray, frac: float, Y: np.ndarray, dY: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
+    C: np.ndarray, dC: np.ndarray, frac: float, Y: np.ndarray
+) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
     """Total variation of each θᵢ over the step (6,) [rad], Σ |θ(b) - θ(a)| between the roots of
-    θ̇ on each piece, and its Jacobian (6, 17).  At a root θ̇ = 0, so its motion does not count;
-    at a piece's ends θ is a knot datum whatever the junction."""
+    θ̇ on each piece, and the function of dY (5, 6, 17) that gives its Jacobian (6, 17).  At a
+    root θ̇ = 0, so its motion does not count; at a piece's ends θ is a knot datum whatever the
+    junction."""
     h = np.array([[frac], [1.0 - frac]])
     coef = np.einsum("kpb,bj->kjp", C, Y)  # (piece, joint, power)
     r1, r2 = _quadratic_roots(3.0 * coef[..., 3], 2.0 * coef[..., 2], coef[..., 1])
@@ -409,14 +468,18 @@ def _total_variation(
     P = np.einsum("kjrp,kpb->kjrb", tau[..., None] ** _POW, np.concatenate([C, dC], axis=2))
     at_end = (tau == h[..., None])[..., None]
     B = np.concatenate([_PIECE_START, np.where(at_end, _PIECE_END, P[..., :5]), _PIECE_END], 2)
-    dB = np.where(at_end, 0.0, P[..., 5:])  # the ends' data do not move with the junction
     steps = np.diff(B, axis=2)  # (piece, joint, interval, knot datum)
-    d_steps = np.concatenate([dB[:, :, :1], np.diff(dB, axis=2), -dB[:, :, 1:]], axis=2)
     values = np.einsum("kjmb,bj->kjm", steps, Y)
-    sign = np.sign(values)
-    jac = np.einsum("kjm,kjmb,bjq->jq", sign, steps, dY)
-    jac[:, 16] += np.einsum("kjm,kjmb,bj->j", sign, d_steps, Y)
-    return np.abs(values).sum(axis=(0, 2)), jac
+
+    def jacobian(dY: np.ndarray) -> np.ndarray:
+        dB = np.where(at_end, 0.0, P[..., 5:])  # the ends' data do not move with the junction
+        d_steps = np.concatenate([dB[:, :, :1], np.diff(dB, axis=2), -dB[:, :, 1:]], axis=2)
+        sign = np.sign(values)
+        jac = np.einsum("kjm,kjmb,bjq->jq", sign, steps, dY)
+        jac[:, 16] += np.einsum("kjm,kjmb,bj->j", sign, d_steps, Y)
+        return jac
+
+    return np.abs(values).sum(axis=(0, 2)), jacobian
 
 
 # -- 4. the samples: x = (θ, θ̇, θ̈) and X = dx/dp ------------------------------------------------
@@ -424,20 +487,28 @@ def _total_variation(
 class _Samples:
     t: np.ndarray  #: (N,) [s]
     x: np.ndarray  #: (θ, θ̇, θ̈) (N, 18) [rad, rad/s, rad/s²]
-    X: np.ndarray  #: dx/dp (N, 18, 17) [per parameter unit]
     state: np.ndarray  #: Pinocchio (q, v, a) of the non-mimic model (N, 3 nv)
     hip: np.ndarray  #: hip (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²]
-    hip_jac: np.ndarray  #: its Jacobian w.r.t. x (N, 6, 18)
-    #: the total variation of each θᵢ (6,) [rad] and its Jacobian (6, n), on request
-    variation: Callable[[], tuple[np.ndarray, np.ndarray]]
+    #: the total variation of each θᵢ (6,) [rad], on request
+    variation: Callable[[], np.ndarray]
+    #: these samples with their Jacobians, from the knot data's (5, 6, n)
+    jacobians: Callable[[np.ndarray], _Samples] = field(repr=False)
+    X: np.ndarray | None = None  #: dx/dp (N, 18, 17) [per parameter unit]
+    hip_jac: np.ndarray | None = None  #: the hip's Jacobian w.r.t. x (N, 6, 18)
+    #: d(total variation)/dp (6, n), on request
+    variation_jac: Callable[[], np.ndarray] | None = None
     #: two-piece splines: basis B (N, 30) with X[:, 6m:6m+6] = B[:, 10m:10m+10] @ A[m]
     basis: np.ndarray | None = None
     A: np.ndarray | None = None  #: (3, 10, 6, 17)
+
+    def with_jacobians(self, knot_jac: np.ndarray) -> _Samples:
+        return self.jacobians(knot_jac)
 
     def pull_back(self, x_bar: np.ndarray) -> np.ndarray:
         """Σ_n x̄_n · X_n (n,) for x̄ (N, 18), for the two-piece splines summed through the
         basis (X is not re-read)."""
         if self.basis is None or self.A is None:
+            assert self.X is not None, "with_jacobians first"
             return np.einsum("nk,nkp->p", x_bar, self.X)
         out = np.zeros(NP)
         for m in range(3):
@@ -455,48 +526,63 @@ class _Samples:
 
 
 def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Samples:
-    """The samples of ``gait.evaluation.evaluate`` (same values up to rounding) and the
-    Jacobian X."""
+    """The samples of ``gait.evaluation.evaluate`` (same values up to rounding), their
+    Jacobian X in ``with_jacobians``."""
     biped = problem.biped
     d, frac = float(p[0]), float(p[16])
     T = d / problem.speed_mps
     u = unit_grid(n)
     t = T * u
     k = int(np.searchsorted(t, frac * T, side="right"))  # as clamped_spline splits them
-    # knot data per unit of u: slopes T θ̇, with ∂T/∂d = T/d
-    Y, dY = knots.values.copy(), knots.jac.copy()
+    # knot data per unit of u: slopes T θ̇
+    Y = knots.values.copy()
     Y[3:] *= T
-    dY[3:] *= T
-    dY[3:, :, 0] += Y[3:] / d
     C, dC = _piece_coefficients(frac)
     B = _sample_basis(C, dC, frac, u, k)
-    # θ^(m)(t) = P^(m)(u) / T^m, and ∂T^-m/∂d = -m T^-m / d
+    # θ^(m)(t) = P^(m)(u) / T^m
     scale = T ** -np.arange(3.0)
-    A = np.zeros((3, 10, 6, NP))  # per order: knot data, then their ∂/∂frac
-    A[:, :5] = dY
-    A[:, :5, :, 0] -= (np.arange(3.0) / d)[:, None, None] * Y
-    A[:, 5:, :, 16] = Y
-    A *= scale[:, None, None, None]
-    x, X = np.empty((n, 18)), np.empty((n, 18, NP))
-    X_blocks = X.reshape(n, 3, 6 * NP)  # a view: the products are written in place
+    x = np.empty((n, 18))
     for m in range(3):
-        np.matmul(B[:, 10 * m : 10 * m + 10], A[m].reshape(10, -1), out=X_blocks[:, m])
         x[:, 6 * m : 6 * m + 6] = B[:, 10 * m : 10 * m + 5] @ (scale[m] * Y)
-    hip, hip_jac, state = _pinocchio_samples(biped, problem.stance, x)
-    return _Samples(t, x, X, state, hip, hip_jac,
-                    lambda: _total_variation(C, dC, frac, Y, dY), B, A)
+    hip, state = _pinocchio_samples(biped, problem.stance, x)
+    variation = cache(lambda: _total_variation(C, dC, frac, Y))
+
+    def jacobians(knot_jac: np.ndarray) -> _Samples:
+        # ∂T/∂d = T/d, and ∂T^-m/∂d = -m T^-m / d
+        dY = knot_jac.copy()
+        dY[3:] *= T
+        dY[3:, :, 0] += Y[3:] / d
+        A = np.zeros((3, 10, 6, NP))  # per order: knot data, then their ∂/∂frac
+        A[:, :5] = dY
+        A[:, :5, :, 0] -= (np.arange(3.0) / d)[:, None, None] * Y
+        A[:, 5:, :, 16] = Y
+        A *= scale[:, None, None, None]
+        X = np.empty((n, 18, NP))
+        X_blocks = X.reshape(n, 3, 6 * NP)  # a view: the products are written in place
+        for m in range(3):
+            np.matmul(B[:, 10 * m : 10 * m + 10], A[m].reshape(10, -1), out=X_blocks[:, m])
+        return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(biped, x), basis=B, A=A,
+                                   variation_jac=lambda: variation()[1](dY))
+
+    smp = _Samples(t, x, state, hip, lambda: variation()[0], jacobians)
+    return smp
 
 
 def _pinocchio_samples(biped: Biped, stance: str,
-                       x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The stance hip's motion (N, 6), its Jacobian w.r.t. x (N, 6, 18) and the non-mimic
-    model's (q, v, a) (N, 3 nv) of the samples x = (θ, θ̇, θ̈)."""
-    hip, hip_jac = kin.swing_chain(biped, "hip").motion_jacobian(x[:, 0:6], x[:, 6:12], x[:, 12:])
+                       x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The stance hip's motion (N, 6) and the non-mimic model's (q, v, a) (N, 3 nv) of the
+    samples x = (θ, θ̇, θ̈)."""
+    hip = kin.swing_chain(biped, "hip").stacked_motion(x[:, 0:6], x[:, 6:12], x[:, 12:])
     state = x @ _state_map(biped, stance).T  # as kinematics.pinocchio_state, then G
     offset = biped.full_model[3]
     state[:, _hip_columns(offset.size)] += hip
     state[:, 0 : offset.size] += offset
-    return hip, hip_jac, state
+    return hip, state
+
+
+def _hip_jacobian(biped: Biped, x: np.ndarray) -> np.ndarray:
+    """The Jacobian (N, 6, 18) of :func:`_pinocchio_samples`' hip motion w.r.t. x."""
+    return kin.swing_chain(biped, "hip").stacked_jacobian(x[:, 0:6], x[:, 6:12], x[:, 12:])
 
 
 @lru_cache(maxsize=64)
@@ -550,29 +636,39 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
     d = family.step_length_m(p)
     T = d / problem.speed_mps
     u = unit_grid(n)
-    Y, dY = family.unit_knot_data(p, knots.values, knots.jac, T)
+    Y, _ = family.unit_knot_data(p, knots.values, None, T)
     breaks, C, d_breaks, dC = family.unit_pieces(p)
     B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
-    x, X = np.empty((n, 18)), np.empty((n, 18, p.size))
-    dY_flat = dY.reshape(dY.shape[0], -1)  # one GEMM per order: 4-5x faster than einsum here
+    x = np.empty((n, 18))
     for m in range(3):
-        rows = slice(6 * m, 6 * m + 6)
-        x[:, rows] = B[m] @ Y / T**m
-        X[:, rows] = (B[m] @ dY_flat).reshape(n, 6, -1) / T**m
-        X[:, rows, 0] -= m / d * x[:, rows]
-        if family.SHAPE_INDEX is not None:
-            X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m
-    hip, hip_jac, state = _pinocchio_samples(problem.biped, problem.stance, x)
-    return _Samples(T * u, x, X, state, hip, hip_jac,
-                    lambda: _unit_variation(breaks, C, d_breaks, dC, Y, dY, family.SHAPE_INDEX))
+        x[:, 6 * m : 6 * m + 6] = B[m] @ Y / T**m
+    hip, state = _pinocchio_samples(problem.biped, problem.stance, x)
+    variation = cache(lambda: _unit_variation(breaks, C, d_breaks, dC, Y, family.SHAPE_INDEX))
+
+    def jacobians(knot_jac: np.ndarray) -> _Samples:
+        _, dY = family.unit_knot_data(p, knots.values, knot_jac, T)
+        assert dY is not None
+        X = np.empty((n, 18, p.size))
+        dY_flat = dY.reshape(dY.shape[0], -1)  # one GEMM per order: 4-5x faster than einsum
+        for m in range(3):
+            rows = slice(6 * m, 6 * m + 6)
+            X[:, rows] = (B[m] @ dY_flat).reshape(n, 6, -1) / T**m
+            X[:, rows, 0] -= m / d * x[:, rows]
+            if family.SHAPE_INDEX is not None:
+                X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m
+        return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(problem.biped, x),
+                                   variation_jac=lambda: variation()[1](dY))
+
+    smp = _Samples(T * u, x, state, hip, lambda: variation()[0], jacobians)
+    return smp
 
 
 def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC: np.ndarray,
-                    Y: np.ndarray, dY: np.ndarray,
-                    shape: int | None) -> tuple[np.ndarray, np.ndarray]:
-    """Total variation (6,) [rad] and its Jacobian (6, n) of a UnitPieces step: Σ |θ(τ_{r+1}) −
-    θ(τ_r)| over the monotone intervals; the roots' motion does not count (θ̇ = 0 there), the
-    piece ends' does (θ̇(h) ∂h/∂shape)."""
+                    Y: np.ndarray, shape: int | None
+                    ) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
+    """Total variation (6,) [rad] of a UnitPieces step, Σ |θ(τ_{r+1}) − θ(τ_r)| over the
+    monotone intervals, and the function of dY that gives its Jacobian (6, n): the roots'
+    motion does not count (θ̇ = 0 there), the piece ends' does (θ̇(h) ∂h/∂shape)."""
     P = C.shape[1]
     coef = np.einsum("kpy,yj->kpj", C, Y)
     tau = variation_ends(np.diff(breaks), coef)  # (K, 6, R)
@@ -580,19 +676,23 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
     basis = np.einsum("kjrp,kpy->kjry", V, C)
     steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)
     sign = np.sign(steps)
-    # Σ over pieces and intervals of sign · ∂step/∂Y, then through dY (a three-operand einsum
-    # without a contraction order is many times slower)
-    weights = np.einsum("kjr,kjry->jy", sign, np.diff(basis, axis=2))
-    jac = np.matmul(weights[:, None, :], dY.transpose(1, 0, 2))[:, 0]
-    if shape is not None:
-        D = np.diag(np.arange(1.0, P), 1)
-        d_theta = np.einsum("kjrp,kpy,yj->kjr", V, dC, Y)
-        h = np.diff(breaks)
-        end_rate = np.einsum("kjp,kpj->kj", V[:, :, -1], D @ coef)  # θ' at τ = h
-        at_end = tau == h[:, None, None]
-        d_theta += at_end * (end_rate * np.diff(d_breaks)[:, None])[..., None]
-        jac[:, shape] += np.einsum("kjr,kjr->j", sign, np.diff(d_theta, axis=2))
-    return np.abs(steps).sum(axis=(0, 2)), jac
+
+    def jacobian(dY: np.ndarray) -> np.ndarray:
+        # Σ over pieces and intervals of sign · ∂step/∂Y, then through dY (a three-operand
+        # einsum without a contraction order is many times slower)
+        weights = np.einsum("kjr,kjry->jy", sign, np.diff(basis, axis=2))
+        jac = np.matmul(weights[:, None, :], dY.transpose(1, 0, 2))[:, 0]
+        if shape is not None:
+            D = np.diag(np.arange(1.0, P), 1)
+            d_theta = np.einsum("kjrp,kpy,yj->kjr", V, dC, Y)
+            h = np.diff(breaks)
+            end_rate = np.einsum("kjp,kpj->kj", V[:, :, -1], D @ coef)  # θ' at τ = h
+            at_end = tau == h[:, None, None]
+            d_theta += at_end * (end_rate * np.diff(d_breaks)[:, None])[..., None]
+            jac[:, shape] += np.einsum("kjr,kjr->j", sign, np.diff(d_theta, axis=2))
+        return jac
+
+    return np.abs(steps).sum(axis=(0, 2)), jacobian
 
 
 # -- 5. inverse dynamics, ground reaction, torques -------------------------------------------------
@@ -645,36 +745,51 @@ def _lower_triangle(n: int) -> tuple[np.ndarray, np.ndarray]:
     return np.tril_indices(n, -1)
 
 
-def _rnea_derivatives(biped: Biped, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """τ (N, 9) of the mimic model and the non-mimic model's RNEA derivatives per sample,
-    D (3, N, nv, nv) = (∂τ/∂q, ∂τ/∂v, M) in its nv coordinates (11 for the rolling knee, 9 for
-    the hinge; Pinocchio 4.1 refuses mimic models), M symmetrized."""
+@lru_cache(maxsize=64)
+def _full_pool(biped: Biped) -> pin.ModelPool:
+    """A one-Data pool of the non-mimic model for its batched RNEA, reused (it overwrites
+    what it reads)."""
+    return pin.ModelPool(biped.full_model[0], 1)
+
+
+def _rnea(biped: Biped, state: np.ndarray) -> np.ndarray:
+    """τ (N, 9) = Gᵀ rnea of the non-mimic model at its samples (q, v, a) (N, 3 nv): all the
+    samples in one call of ``rneaInParallel`` on one thread (the numbers of ``pin.rnea``)."""
     full, _, G, _ = biped.full_model
+    nv = full.nv
+    tauF = np.empty((state.shape[0], nv))
+    # samples are the columns: transposes of the (N, nv) blocks, written in place
+    pin.rneaInParallel(1, _full_pool(biped), state[:, 0:nv].T, state[:, nv : 2 * nv].T,
+                       state[:, 2 * nv :].T, tauF.T)
+    return tauF @ G
+
+
+def _rnea_partials(biped: Biped, state: np.ndarray) -> np.ndarray:
+    """The non-mimic model's RNEA derivatives per sample, D (3, N, nv, nv) = (∂τ/∂q, ∂τ/∂v, M)
+    in its nv coordinates (11 for the rolling knee, 9 for the hinge; Pinocchio 4.1 refuses
+    mimic models), M symmetrized."""
+    full = biped.full_model[0]
     data = _full_data(biped)
     n, nv = state.shape[0], full.nv
     D = np.empty((3, n, nv, nv))
-    tauF = np.empty((n, nv))
     rnea_derivatives = pin.computeRNEADerivatives
-    tau_view = data.tau  # the same buffer on every call: saves an attribute lookup per sample
     dq, dv, da = D  # views: fewer index operations per sample
     qs, vs, accs = state[:, 0:nv], state[:, nv : 2 * nv], state[:, 2 * nv :]
     for i, (q, v, a) in enumerate(zip(qs, vs, accs)):
         dq[i], dv[i], da[i] = rnea_derivatives(full, data, q, v, a)
-        tauF[i] = tau_view
     rows, cols = _lower_triangle(nv)
     D[2][:, rows, cols] = D[2][:, cols, rows]  # Pinocchio fills the upper half only
-
-    return tauF @ G, D
+    return D
 
 
 @dataclass(frozen=True)
 class _Dynamics:
     tau: np.ndarray  #: generalized forces (N, 9)
-    D: np.ndarray  #: RNEA derivatives (3, N, nv, nv), see _rnea_derivatives
     lever: np.ndarray  #: sole - (hip, C2, C1, ankle), (N, 2, 4) [m]
     link_rate: np.ndarray  #: ∂(link vector)/∂(its angle) (N, 2, 4) [m/rad]
     torque: np.ndarray  #: Γ (N, 6) [N·m]
     cy: np.ndarray  #: ground moment Cy at the sole (N,) [N·m]
+    D: np.ndarray | None = None  #: RNEA derivatives (3, N, nv, nv), see _rnea_partials
 
 
 def _knee_ratio(biped: Biped) -> float:
@@ -684,7 +799,7 @@ def _knee_ratio(biped: Biped) -> float:
 
 def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
     """τ, Γ and the ground moment at the samples: the closed form of ``single_support``."""
-    tau, D = _rnea_derivatives(biped, smp.state)
+    tau = _rnea(biped, smp.state)
     rows, L = _lever_rows(biped)
     angle = smp.theta @ rows.T
     s, c = np.sin(angle) * L, np.cos(angle) * L
@@ -701,13 +816,14 @@ def _dynamics(biped: Biped, stance: str, smp: _Samples) -> _Dynamics:
     torque[:, 2] -= moment[:, 0]
     link_rate = np.empty_like(links)
     link_rate[:, 0], link_rate[:, 1] = c, s
-    return _Dynamics(tau, D, lever, link_rate, torque, cy)
+    return _Dynamics(tau, lever, link_rate, torque, cy)
 
 
 def _base_force_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics,
                          select: np.ndarray | None = None) -> np.ndarray:
     """∂(τ_x, τ_z, τ_pitch)/∂x (N, 3, 18), the base rows of ∂τ/∂q dq + ∂τ/∂v dv + M da; with
     ``select`` (k, nv_full), the rows ``select @ τ_full`` instead (N, k, 18)."""
+    assert dyn.D is not None and smp.hip_jac is not None, "the second stage's"
     K = _state_map(biped, stance)
     nv = dyn.D.shape[-1]
     n = smp.x.shape[0]
@@ -744,19 +860,37 @@ def _torque_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -
     return out
 
 
-def _sole_height(biped: Biped, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Swing sole height (N,) [m] and its θ-gradient (N, 6): ``Chain.position`` and
-    ``Chain.jacobian`` of ``swing_chain(biped, "sole")`` with one evaluation of the sines."""
+def _sole_phases(biped: Biped, theta: np.ndarray):
+    """The swing sole chain and its terms' angles (N, K) at θ."""
     chain = kin.swing_chain(biped, "sole")
-    a = theta @ chain.coeffs.T + chain.phases
-    return chain.origin[1] - np.cos(a) @ chain.lengths, (np.sin(a) * chain.lengths) @ chain.coeffs
+    return chain, theta @ chain.coeffs.T + chain.phases
 
 
-def _path(
-    biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics
-) -> tuple[np.ndarray, np.ndarray]:
-    """Ψ1..Ψ7 and Ψ10 (8, N) as ``gait.evaluation.evaluate`` computes them, and their Jacobian
-    (8, N, 17)."""
+def _path(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
+    """Ψ1..Ψ7 and Ψ10 (8, N) as ``gait.evaluation.evaluate`` computes them."""
+    f = biped.params.foot
+    theta = smp.theta
+    angles = theta @ _angles_matrix(biped).T
+    fx, fz, cy = dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy
+    zmp = smp.hip[:, 0] + dyn.lever[:, 0, 0] - cy / fz  # sole x - Cy / F1z
+    chain, a = _sole_phases(biped, theta)
+    sole_z = chain.origin[1] - np.cos(a) @ chain.lengths  # Chain.position's z
+    sin_q5 = np.sin(angles[:, 5])
+    path = np.empty((N_PATH, theta.shape[0]))
+    path[0] = fz
+    path[1] = zmp + f.heel_m
+    path[2] = f.toe_m - zmp
+    path[3] = angles[:, 2] - angles[:, 1]
+    path[4] = angles[:, 3] - angles[:, 4]
+    path[5] = sole_z - f.heel_m * sin_q5
+    path[6] = sole_z + f.toe_m * sin_q5
+    path[7] = biped.params.friction_coefficient * fz - np.abs(fx)
+    return path
+
+
+def _path_jacobian(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
+    """The Jacobian (8, N, 17) of :func:`_path` (samples and dynamics with their Jacobians)."""
+    assert smp.X is not None and smp.hip_jac is not None
     f = biped.params.foot
     theta, n = smp.theta, smp.x.shape[0]
     A = _angles_matrix(biped)
@@ -767,9 +901,9 @@ def _path(
     dr = (dyn.link_rate.reshape(-1, 4) @ _lever_rows(biped)[0]).reshape(n, 2, 6)
     L_cy = L3[:, 2] - r[:, 1, None] * L3[:, 0] + r[:, 0, None] * L3[:, 1]  # Cy = τ_pitch - arm
     L_cy[:, :6] -= dr[:, 1] * fx[:, None] - dr[:, 0] * fz[:, None]
-    zmp = smp.hip[:, 0] + r[:, 0] - cy / fz  # sole x - Cy / F1z
-    sole_z, J_sole_z = _sole_height(biped, theta)
-    sin_q5, cos_q5 = np.sin(angles[:, 5]), np.cos(angles[:, 5])[:, None]
+    chain, a = _sole_phases(biped, theta)
+    J_sole_z = (np.sin(a) * chain.lengths) @ chain.coeffs  # Chain.jacobian's z row
+    cos_q5 = np.cos(angles[:, 5])[:, None]
     L_out = np.zeros((n, N_PATH, 18))
     L_out[:, 0] = L3[:, 1]
     L_out[:, 1] = smp.hip_jac[:, 0] - L_cy / fz[:, None] + (cy / fz**2)[:, None] * L3[:, 1]
@@ -782,16 +916,7 @@ def _path(
     L_out[:, 7] = mu * L3[:, 1] - np.sign(fx)[:, None] * L3[:, 0]  # μ F1z − |F1x|
     jac = np.empty((N_PATH, n, smp.X.shape[2]))
     np.matmul(L_out, smp.X, out=jac.transpose(1, 0, 2))  # (8, N, n) without a transposed copy
-    path = np.empty((N_PATH, n))
-    path[0] = fz
-    path[1] = zmp + f.heel_m
-    path[2] = f.toe_m - zmp
-    path[3] = angles[:, 2] - angles[:, 1]
-    path[4] = angles[:, 3] - angles[:, 4]
-    path[5] = sole_z - f.heel_m * sin_q5
-    path[6] = sole_z + f.toe_m * sin_q5
-    path[7] = mu * fz - np.abs(fx)
-    return path, jac
+    return jac
 
 
 # -- 6. the criterion, by the adjoint method -------------------------------------------------------
@@ -800,6 +925,7 @@ def _torque_adjoint(
 ) -> np.ndarray:
     """x̄ (N, 18) with x̄_n · dx_n = Γ̄_n · dΓ_n for every sample: the adjoint of the closed
     form of Γ, of the stance levers and of the RNEA."""
+    assert dyn.D is not None and smp.hip_jac is not None, "the second stage's"
     n = torque_bar.shape[0]
     tau_bar = np.zeros((n, 9))
     tau_bar[:, biped.actuated_index(stance)] = torque_bar
@@ -843,9 +969,26 @@ def _trapezoid_weights(t: np.ndarray) -> np.ndarray:
 
 def _criterion(
     problem: GaitProblem, p: np.ndarray, smp: _Samples, dyn: _Dynamics, rule: str
-) -> tuple[float, np.ndarray, float, np.ndarray | None]:
-    """C [J/m], its gradient (17,), its dry-friction part [J/m] and (total-variation rule) the
-    total variation of each joint (6,) [rad].
+) -> tuple[float, float, np.ndarray | None]:
+    """C [J/m], its dry-friction part [J/m] and (total-variation rule) the total variation of
+    each joint (6,) [rad]."""
+    kj, cs, fv = problem.loss_coefficients
+    d, t = float(p[0]), smp.t
+    torque, dth = dyn.torque, smp.theta_dot
+    if rule == "sampled":
+        # the sum of gait._evaluate, term for term, for the same rounding
+        power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
+        dry = 2.0 / d * trapezoid(np.abs(dth) @ cs, t)
+        return 2.0 / d * trapezoid(power, t), dry, None
+    tv = smp.variation()
+    dry = 2.0 / d * float(cs @ tv)
+    joule_viscous = (torque**2) @ kj + (dth**2) @ fv
+    return 2.0 / d * trapezoid(joule_viscous, t) + dry, dry, tv
+
+
+def _criterion_gradient(problem: GaitProblem, p: np.ndarray, smp: _Samples, dyn: _Dynamics,
+                        rule: str, dry: float) -> np.ndarray:
+    """dC/dp (17,) of :func:`_criterion` (whose dry-friction part is ``dry`` [J/m]).
 
     2/d times a trapezoid in t = T u is 2/v times one in u, so the trapezoid's terms have no
     explicit d; the total variation's has."""
@@ -859,13 +1002,8 @@ def _criterion(
         x_bar[:, 6:12] += w * cs * np.sign(dth)
     grad = smp.pull_back(x_bar)
     if rule == "sampled":
-        # the sum of gait._evaluate, term for term, for the same rounding
-        power = (torque**2) @ kj + np.abs(dth) @ cs + (dth**2) @ fv
-        dry = 2.0 / d * trapezoid(np.abs(dth) @ cs, t)
-        return 2.0 / d * trapezoid(power, t), grad, dry, None
-    tv, d_tv = smp.variation()
-    dry = 2.0 / d * float(cs @ tv)
-    grad += 2.0 / d * (cs @ d_tv)
+        return grad
+    assert smp.variation_jac is not None
+    grad += 2.0 / d * (cs @ smp.variation_jac())
     grad[0] -= dry / d
-    joule_viscous = (torque**2) @ kj + (dth**2) @ fv
-    return 2.0 / d * trapezoid(joule_viscous, t) + dry, grad, dry, tv
+    return grad

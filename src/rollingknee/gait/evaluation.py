@@ -39,10 +39,12 @@ from .trajectory import StepMotion
 
 if TYPE_CHECKING:
     from ..robot.params import RobotParams
+    from .derivatives import GaitDerivatives
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "FORWARD_DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS",
            "PENALTY_K", "GaitEvaluation", "constraint_sizes", "differentiate", "evaluate",
+           "evaluate_deferred",
            "impact_constraint_values", "impact_faces_matrix", "mid_step_index", "trapezoid",
            "unit_grid"]
 
@@ -114,6 +116,9 @@ class GaitEvaluation:
     motor_torque_jac: np.ndarray | None = None
     theta_dot_jac: np.ndarray | None = None
     motion: StepMotion | None = field(default=None, repr=False)  #: the family's step
+    #: :func:`evaluate_deferred`'s evaluations: this step with its exact derivatives, from the
+    #: pass that computed these values (kept, the same arrays); :func:`differentiate` calls it
+    deferred: Callable[[], GaitEvaluation] | None = field(default=None, repr=False)
 
     @property
     def step_length_m(self) -> float:
@@ -353,7 +358,24 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
     the two to rounding)."""
     from .derivatives import evaluate_derivatives
 
-    der = evaluate_derivatives(problem, p, n, problem.dry_friction_rule)
+    return _from_pass(problem, p, evaluate_derivatives(problem, p, n, problem.dry_friction_rule))
+
+
+def evaluate_deferred(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvaluation:
+    """The step of parameters ``p`` at ``n`` samples whose derivatives :func:`differentiate`
+    may add later (:meth:`GaitProblem.evaluate_deferred`)."""
+    if problem.derivatives_unavailable:
+        return evaluate(problem, p, n)
+    if p.shape != (problem.family.size,) or not np.isfinite(p).all():
+        raise ParameterError("params", p.tolist(), f"{problem.family.size} finite numbers")
+    from .derivatives import evaluate_values
+
+    return _from_pass(problem, p, evaluate_values(problem, p, n, problem.dry_friction_rule))
+
+
+def _from_pass(problem: GaitProblem, p: np.ndarray, der: GaitDerivatives) -> GaitEvaluation:
+    """The evaluation that a pass of :mod:`rollingknee.gait.derivatives` computed: with its
+    Jacobians, or (a first stage) with the function that adds them in ``deferred``."""
     if not der.ok:
         return GaitEvaluation(problem, p, ok=False, error=der.error, penalized=IGM_ERROR)
     assert der.impact_result is not None and der.total_variation_of is not None
@@ -365,15 +387,28 @@ def _evaluate_with_derivatives(problem: GaitProblem, p: np.ndarray, n: int) -> G
                         impact=der.impact_result, total_variation_of=der.total_variation_of)
     path, impact_c = der.path, der.impact_constraints
     d = problem.family.step_length_m(p)
-    return GaitEvaluation(
+    second = der.with_derivatives
+
+    def deferred() -> GaitEvaluation:  # ``ev`` is bound by the time it is called
+        assert second is not None
+        return _with_jacobians(ev, second())
+
+    ev = GaitEvaluation(
         problem=problem, params=p, ok=True, t=t, theta=th, theta_dot=dth, theta_ddot=ddth,
         q=q, v=v, a=a, dynamics=dyn, impact=der.impact_result, swing_heel_z=path[5],
         swing_toe_z=path[6], path_constraints=path, impact_constraints=impact_c,
         criterion=der.criterion, penalized=_penalized(der.criterion, path, impact_c, t, d),
-        motion=motion, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
-        impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
-        theta_dot_jac=der.theta_dot_jac, impact_terms=der.impact, impact_terms_jac=der.impact_jac,
+        motion=motion, impact_terms=der.impact, deferred=None if second is None else deferred,
     )
+    return ev if second is not None else _with_jacobians(ev, der)
+
+
+def _with_jacobians(ev: GaitEvaluation, der: GaitDerivatives) -> GaitEvaluation:
+    """``ev`` with the Jacobians of ``der`` (a pass's second stage, at ev's step)."""
+    return dataclasses.replace(
+        ev, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
+        impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
+        theta_dot_jac=der.theta_dot_jac, impact_terms_jac=der.impact_jac, deferred=None)
 
 
 #: Central-difference step of each parameter, relative to its scale: near ε^(1/3), where the
@@ -385,11 +420,13 @@ FORWARD_DIFFERENCE_STEP = 1e-6
 
 
 def differentiate(base: GaitEvaluation) -> GaitEvaluation:
-    """``base`` (an evaluation without derivatives, of a problem without exact ones:
-    :attr:`GaitProblem.derivatives_unavailable`) with its gradient and Jacobians by finite
-    differences around it; its values are kept, not recomputed, so that a point's value can
-    come first and its derivatives later, only if they are asked for (a line search's rejected
-    trial points never need them).  ``problem.difference_scheme``
+    """``base`` (an evaluation without derivatives) with its gradient and Jacobians; its values
+    are kept, not recomputed, so that a point's value can come first and its derivatives later,
+    only if they are asked for (a line search's rejected trial points never need them).
+
+    Exact derivatives (:func:`evaluate_deferred`'s evaluations): the second stage of the pass
+    that computed the values.  Where there are none (:attr:`GaitProblem.derivatives_unavailable`),
+    finite differences around ``base``: ``problem.difference_scheme``
     "central" (step :data:`DIFFERENCE_STEP` × each parameter's scale; one-sided, second order,
     where a neighbour is no step, e.g. the junction on its bound: 2 n more evaluations per call,
     n parameters) or "forward" (step :data:`FORWARD_DIFFERENCE_STEP` × scale, backward where the
@@ -397,10 +434,12 @@ def differentiate(base: GaitEvaluation) -> GaitEvaluation:
     polished with central differences)."""
     if not base.ok or base.criterion_grad is not None:
         return base
+    if base.deferred is not None:
+        return base.deferred()
     problem, p, n = base.problem, base.params, base.t.size
     if not problem.derivatives_unavailable:
-        raise ValueError("differentiate: the problem has exact derivatives "
-                         "(evaluate(p, derivatives=True))")
+        raise ValueError("differentiate: the problem has exact derivatives; evaluate with "
+                         "evaluate_deferred(p) or evaluate(p, derivatives=True)")
     # Γm and θ̇ only where the robot limits them (Ψ13-14): Γm costs a friction model each
     limited = problem.biped.params.has_actuator_limits
     step, column = _SCHEMES[problem.difference_scheme]

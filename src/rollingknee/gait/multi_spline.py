@@ -220,11 +220,13 @@ class KPieceSpline(JointSplineStep, UnitPieces):
         C = clamped_cubic_pieces(breaks, eye[: K + 1], eye[K + 1], eye[K + 2])
         return breaks.real, C.real, breaks.imag / step, C.imag / step
 
-    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray,
-                       duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray | None,
+                       duration_s: float) -> tuple[np.ndarray, np.ndarray | None]:
         K, T, d = self.pieces, duration_s, self.step_length_m(params)
         Y = np.vstack([ends[0], self.interior_values(params), ends[2], T * ends[3],
                        T * ends[4]])
+        if ends_jac is None:
+            return Y, None
         dY = np.zeros((K + 3, 6, self.size))
         dY[0], dY[K] = ends_jac[0], ends_jac[2]
         L = self.split[0]

@@ -156,8 +156,9 @@ class UnitPieces(ABC):
         and the pieces' power coefficients as linear maps of the knot data."""
 
     @abstractmethod
-    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray,
-                       duration_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def unit_knot_data(self, params: np.ndarray, ends: np.ndarray, ends_jac: np.ndarray | None,
+                       duration_s: float) -> tuple[np.ndarray, np.ndarray | None]:
         """Y (nY, 6) and dY/dp (nY, 6, n) from the parameters and the boundary's
-        ``ends`` = (θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T)) (5, 6) with their Jacobian (5, 6, n);
-        slopes in Y are per unit of u (T θ̇), so dY includes ∂T/∂d = T/d."""
+        ``ends`` = (θ(0), θ(t_m), θ(T), θ̇(0), θ̇(T)) (5, 6) with their Jacobian (5, 6, n)
+        (None: Y only, dY None); slopes in Y are per unit of u (T θ̇), so dY includes
+        ∂T/∂d = T/d."""

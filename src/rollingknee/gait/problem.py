@@ -11,7 +11,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..robot.biped import GRAVITY, Biped
 from ..robot.layout import check_side, other_side
-from .evaluation import GaitEvaluation, constraint_sizes, evaluate
+from .evaluation import GaitEvaluation, constraint_sizes, evaluate, evaluate_deferred
 from .joint_spline import JointSplineStep
 from .trajectory import TrajectoryFamily
 
@@ -136,3 +136,13 @@ class GaitProblem:
         ``derivatives``, also their exact derivatives w.r.t. the parameters."""
         return evaluate(self, np.asarray(params, dtype=float), n_samples or self.n_samples,
                         derivatives=derivatives)
+
+    def evaluate_deferred(self, params: np.ndarray,
+                          n_samples: int | None = None) -> GaitEvaluation:
+        """:meth:`evaluate` (the values) where the derivatives may be asked for later, by
+        :func:`~rollingknee.gait.evaluation.differentiate`, without computing anything twice:
+        with exact derivatives, the first stage of their pass (the values of
+        ``evaluate(p, derivatives=True)``, bit for bit; those of ``evaluate(p)`` to rounding);
+        without, :meth:`evaluate` itself (the differences are taken around it)."""
+        return evaluate_deferred(self, np.asarray(params, dtype=float),
+                                 n_samples or self.n_samples)

@@ -63,6 +63,7 @@ class Objective:
         self.progress = progress
         # the last scaled point: a backend asks for f, ∇f, c and ∂c at the same z in turn
         self._last_scaled: tuple[bytes, ScaledPoint | None] = (b"", None)
+        self._last_values: tuple[bytes, ScaledPoint | None] = (b"", None)  # its f, c only
 
     def params(self, z: np.ndarray) -> np.ndarray:
         return self.p0 + self.scale * z
@@ -72,22 +73,27 @@ class Objective:
         """The backends minimize C × this [m/J]: C / max(v, 0.2 m/s) is O(10) at any speed."""
         return 1.0 / max(self.problem.speed_mps, 0.2)
 
-    def __call__(self, z: np.ndarray, derivatives: bool = False) -> GaitEvaluation:
-        """The step at z (cached); with ``derivatives``, its gradient and Jacobians too.
+    def __call__(self, z: np.ndarray, derivatives: bool = False,
+                 deferred: bool = False) -> GaitEvaluation:
+        """The step at z (cached); with ``derivatives``, its gradient and Jacobians too; with
+        ``deferred``, a value whose derivatives can come later
+        (:meth:`GaitProblem.evaluate_deferred`).
 
-        :attr:`n_eval` counts the points evaluated: where the derivatives are finite
-        differences, a point's derivatives asked for after its value are added to the same
-        evaluation (:func:`~rollingknee.gait.evaluation.differentiate`), not another one."""
+        :attr:`n_eval` counts the points evaluated: a point's derivatives asked for after its
+        deferred value are added to the same evaluation
+        (:func:`~rollingknee.gait.evaluation.differentiate`), not another one."""
         key = np.asarray(z, dtype=float).tobytes()
         ev = self._cache.get(key)
         if ev is not None and derivatives and ev.criterion_grad is None and ev.ok:
-            if self.lazy_derivatives:  # the same point's derivatives, around its value
+            if ev.deferred is not None or self.problem.derivatives_unavailable:
+                # the same point's derivatives, from its value's pass or around it
                 ev = self._cache[key] = differentiate(ev)
                 return ev
             ev = None  # evaluated again, with them
         if ev is None:
-            ev = self.problem.evaluate(self.params(np.asarray(z, dtype=float)),
-                                       derivatives=derivatives)
+            p = self.params(np.asarray(z, dtype=float))
+            ev = (self.problem.evaluate_deferred(p) if deferred and not derivatives
+                  else self.problem.evaluate(p, derivatives=derivatives))
             self.n_eval += 1
             if len(self._cache) > 256:
                 self._cache.clear()
@@ -98,10 +104,10 @@ class Objective:
     @property
     def lazy_derivatives(self) -> bool:
         """Whether a point's value comes first and its derivatives only if asked for
-        (:meth:`scaled_values`): where they are finite differences, n or 2n evaluations more
-        around a value that stays the same (the exact ones share their pass with the value),
-        and where the scaled values need no derivatives (:attr:`VALUES_NEED_DERIVATIVES`)."""
-        return not self.VALUES_NEED_DERIVATIVES and bool(self.problem.derivatives_unavailable)
+        (:meth:`scaled_values`): where the scaled values need no derivatives
+        (:attr:`VALUES_NEED_DERIVATIVES`).  Exact derivatives then cost their pass's second
+        stage only; finite differences, n or 2n evaluations more around the same value."""
+        return not self.VALUES_NEED_DERIVATIVES
 
     def scaled_values(self, z: np.ndarray) -> ScaledPoint | None:
         """:meth:`scaled` where only f, c and h are read (a line search's trial point); with
@@ -110,11 +116,17 @@ class Objective:
         the step is invalid."""
         if not self.lazy_derivatives:
             return self.scaled(z)
-        ev = self(z)
-        if not ev.ok:
-            return None
-        f, c = self._scaled_values(ev)
-        return ScaledPoint(f, _EMPTY, c, _EMPTY)
+        key = np.asarray(z, dtype=float).tobytes()
+        for cached, point in (self._last_values, self._last_scaled):  # f then c at one z
+            if cached == key:
+                return point
+        ev = self(z, deferred=True)
+        values = None
+        if ev.ok:
+            f, c = self._scaled_values(ev)
+            values = ScaledPoint(f, _EMPTY, c, _EMPTY)
+        self._last_values = (key, values)
+        return values
 
     def scaled(self, z: np.ndarray) -> ScaledPoint | None:
         """The scaled problem at z: f = C × :attr:`criterion_scale`, c =

@@ -492,7 +492,7 @@ class _Samples:
     #: the total variation of each θᵢ (6,) [rad], on request
     variation: Callable[[], np.ndarray]
     #: these samples with their Jacobians, from the knot data's (5, 6, n)
-    jacobians: Callable[[np.ndarray], _Samples] = field(repr=False)
+    with_jacobians: Callable[[np.ndarray], _Samples] = field(repr=False)
     X: np.ndarray | None = None  #: dx/dp (N, 18, 17) [per parameter unit]
     hip_jac: np.ndarray | None = None  #: the hip's Jacobian w.r.t. x (N, 6, 18)
     #: d(total variation)/dp (6, n), on request
@@ -500,9 +500,6 @@ class _Samples:
     #: two-piece splines: basis B (N, 30) with X[:, 6m:6m+6] = B[:, 10m:10m+10] @ A[m]
     basis: np.ndarray | None = None
     A: np.ndarray | None = None  #: (3, 10, 6, 17)
-
-    def with_jacobians(self, knot_jac: np.ndarray) -> _Samples:
-        return self.jacobians(knot_jac)
 
     def pull_back(self, x_bar: np.ndarray) -> np.ndarray:
         """Σ_n x̄_n · X_n (n,) for x̄ (N, 18), for the two-piece splines summed through the

@@ -398,17 +398,22 @@ def _from_pass(problem: GaitProblem, p: np.ndarray, der: GaitDerivatives) -> Gai
         q=q, v=v, a=a, dynamics=dyn, impact=der.impact_result, swing_heel_z=path[5],
         swing_toe_z=path[6], path_constraints=path, impact_constraints=impact_c,
         criterion=der.criterion, penalized=_penalized(der.criterion, path, impact_c, t, d),
-        motion=motion, impact_terms=der.impact, deferred=None if second is None else deferred,
+        motion=motion, impact_terms=der.impact,
+        **({"deferred": deferred} if second is not None else _jacobian_fields(der)),
     )
-    return ev if second is not None else _with_jacobians(ev, der)
+    return ev
 
 
 def _with_jacobians(ev: GaitEvaluation, der: GaitDerivatives) -> GaitEvaluation:
     """``ev`` with the Jacobians of ``der`` (a pass's second stage, at ev's step)."""
-    return dataclasses.replace(
-        ev, criterion_grad=der.criterion_grad, path_jac=der.path_jac,
-        impact_jac=der.impact_constraints_jac, motor_torque_jac=der.motor_torque_jac,
-        theta_dot_jac=der.theta_dot_jac, impact_terms_jac=der.impact_jac, deferred=None)
+    return dataclasses.replace(ev, deferred=None, **_jacobian_fields(der))
+
+
+def _jacobian_fields(der: GaitDerivatives) -> dict[str, Any]:
+    """The :class:`GaitEvaluation` fields of a pass's Jacobians."""
+    return {"criterion_grad": der.criterion_grad, "path_jac": der.path_jac,
+            "impact_jac": der.impact_constraints_jac, "motor_torque_jac": der.motor_torque_jac,
+            "theta_dot_jac": der.theta_dot_jac, "impact_terms_jac": der.impact_jac}
 
 
 #: Central-difference step of each parameter, relative to its scale: near ε^(1/3), where the

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from deferral import assert_deferral_changes_nothing
 
 from rollingknee.errors import ParameterError
 from rollingknee.gait import CONSTRAINT_TOL, GaitProblem
@@ -249,25 +250,5 @@ def test_a_stalled_polish_stops_and_one_end_is_polished_once(stuck_backend):
 
 def test_exact_derivatives_only_where_slsqp_steps(rolling):
     """With exact derivatives too, a line search's trial points cost the first stage of the
-    pass only (GaitProblem.evaluate_deferred): the optimization is the one of derivatives at
-    every point to the bit (same point, criterion, evaluations, iterations), with fewer second
-    stages than points."""
-    from rollingknee.optim import backend
-
-    problem = GaitProblem(rolling, 0.5, n_samples=31)
-    second_stages = []
-    differentiate = backend.differentiate
-
-    def counted(ev):
-        second_stages.append(ev)
-        return differentiate(ev)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(backend, "differentiate", counted)
-        lazy = optimize_gait(problem, seed=0, starts=1, max_iterations=60)
-        mp.setattr(backend.Objective, "lazy_derivatives", property(lambda self: False))
-        eager = optimize_gait(problem, seed=0, starts=1, max_iterations=60)
-    assert lazy.evaluation.params.tobytes() == eager.evaluation.params.tobytes()
-    assert (lazy.evaluation.criterion, lazy.evaluations, lazy.iterations, lazy.kkt_residual) \
-        == (eager.evaluation.criterion, eager.evaluations, eager.iterations, eager.kkt_residual)
-    assert 0 < len(second_stages) < lazy.evaluations
+    pass only (GaitProblem.evaluate_deferred), and the optimization is the same to the bit."""
+    assert_deferral_changes_nothing(GaitProblem(rolling, 0.5, n_samples=31), max_iterations=60)

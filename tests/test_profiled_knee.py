@@ -12,6 +12,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from deferral import assert_deferral_changes_nothing
 
 from rollingknee import Biped, GaitProblem
 from rollingknee.dynamics import kinematics as kin
@@ -307,28 +308,9 @@ def test_a_points_differences_added_later_keep_its_value_and_are_the_derivatives
 
 def test_the_optimizer_differentiates_only_where_slsqp_steps(circles_general):
     """Where the derivatives are finite differences, a line search's trial points get their
-    values only: the optimization is the same to the bit (same point, criterion, evaluations,
-    iterations) with fewer difference passes than points."""
-    from rollingknee import optimize_gait
-    from rollingknee.optim import backend
-
-    problem = GaitProblem(circles_general, 0.5, n_samples=31)
-    passes = []
-    differentiate = backend.differentiate
-
-    def counted(ev):
-        passes.append(ev)
-        return differentiate(ev)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(backend, "differentiate", counted)
-        lazy = optimize_gait(problem, seed=0, starts=1, max_iterations=40)
-        mp.setattr(backend.Objective, "lazy_derivatives", property(lambda self: False))
-        eager = optimize_gait(problem, seed=0, starts=1, max_iterations=40)
-    assert lazy.evaluation.params.tobytes() == eager.evaluation.params.tobytes()
-    assert (lazy.evaluation.criterion, lazy.evaluations, lazy.iterations) == \
-        (eager.evaluation.criterion, eager.evaluations, eager.iterations)
-    assert 0 < len(passes) < lazy.evaluations
+    values only, and the optimization is the same to the bit."""
+    assert_deferral_changes_nothing(GaitProblem(circles_general, 0.5, n_samples=31),
+                                    max_iterations=40)
 
 
 def test_a_profiled_gait_walks_in_the_forward_simulation(params, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -246,6 +247,36 @@ def test_a_stalled_polish_stops_and_one_end_is_polished_once(stuck_backend):
     assert _StuckBackend.polishes == 2 < MAX_POLISHES
     assert res.starts_agreeing == 3
     assert res.evaluation.is_feasible() and not res.converged and "KKT residual 5" in res.message
+
+
+class _OutsideBackend(_StuckBackend):
+    """As :class:`_StuckBackend`, but its first polish stops at z = 0, the initial step, which
+    violates the ZMP's heel margin on the samples themselves.  Records where each polish began."""
+
+    name = "outside"
+    began: ClassVar[list] = []
+
+    def run(self, objective, z0, zbounds, max_iterations, max_evaluations, search=False):
+        if search:
+            return super().run(objective, z0, zbounds, max_iterations, max_evaluations, True)
+        type(self).began.append(np.asarray(z0, dtype=float).copy())
+        if len(type(self).began) == 1:
+            return BackendRun(np.zeros_like(z0), False, 1, "line search failed", 5.0)
+        return super().run(objective, z0, zbounds, max_iterations, max_evaluations)
+
+
+def test_a_polish_stopped_outside_the_bounds_starts_again_from_its_start(stuck_backend,
+                                                                         monkeypatch):
+    """A polish run that stops outside a bound on the samples is not restarted from there: the
+    next run begins where the polish began (the coarse end), its margins widened."""
+    monkeypatch.setitem(BACKENDS, "outside", _OutsideBackend)
+    monkeypatch.setattr(_OutsideBackend, "began", [])
+    assert not stuck_backend.evaluate(stuck_backend.initial_parameters()).is_feasible()
+    res = optimize_gait(stuck_backend, optimizer="outside", starts=1)
+    first, second = _OutsideBackend.began[:2]
+    np.testing.assert_array_equal(first, _StuckBackend.end)
+    np.testing.assert_array_equal(second, first)  # not z = 0, where the first run stopped
+    assert res.evaluation.is_feasible()
 
 
 def test_exact_derivatives_only_where_slsqp_steps(rolling):

@@ -326,12 +326,18 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
     fine grid get a wider margin (their dip plus the tolerance) and the point is polished again.
     A run that stops short of first-order optimality (SLSQP's quasi-Newton matrix gone bad, e.g.
     with many nearly active constraints) is restarted from where it stopped, unless the restart
-    before it has stalled (:data:`STALL_RTOL`).  At most :data:`MAX_POLISHES` runs; returns (the
+    before it has stalled (:data:`STALL_RTOL`).  A run that stops outside a bound on the samples
+    themselves (its line search failed there) is no place to restart from, whatever the
+    margins: the next run starts again from z, the violated blocks' margins widened (measured:
+    HYDROïD at 1 m/s, r1 = 0.06, r2 = 0.10 m, stopped 1.4 µm short of the ZMP's heel margin and
+    did not move in three restarts; from z with one tolerance more it is a verified optimum).
+    At most :data:`MAX_POLISHES` runs; returns (the
     last one's point with its evidence, iterations of all).  The KKT residual is the
     backend's, measured on the same objective."""
     margins = np.full(CONSTRAINT_TOL.size, MARGIN)
     iterations = 0
     restart_of: float | None = None  # the criterion a restart (same margins) began from
+    start = z
     for _ in range(MAX_POLISHES):
         obj = objective(problem, p_init, scale, progress=bar.update_from if bar else None,
                         margins=margins.copy())
@@ -351,7 +357,7 @@ def _polish(problem, backend, p_init, scale, zbounds, z, max_iterations, max_eva
         dip = np.zeros_like(fine)  # how far below the samples it goes (empty blocks: +inf)
         dip[failing] = ev.constraints_min[failing] - fine[failing]
         margins = margins + np.where(failing, dip / CONSTRAINT_TOL + 1.0, 0.0)
-        z = run.x
+        z = run.x if ev.is_feasible() else start
     return last, iterations
 
 

@@ -249,7 +249,7 @@ def test_joule_viscous_trapezoid_converges_at_second_order(rolling):
 
 
 # -- pieces ------------------------------------------------------------------------------------
-def test_chain_hessian_and_motion_jacobian_are_finite_differences(biped, rng):
+def test_chain_hessian_and_stacked_jacobian_are_finite_differences(biped, rng):
     chain = kin.swing_chain(biped, "toe")
     theta = random_theta(rng, biped)
     h = 1e-6
@@ -262,7 +262,8 @@ def test_chain_hessian_and_motion_jacobian_are_finite_differences(biped, rng):
     )
     np.testing.assert_allclose(chain.hessian(theta), fd, atol=1e-7)
     x = rng.normal(size=(5, 18))
-    motion, jac = chain.motion_jacobian(x[:, :6], x[:, 6:12], x[:, 12:])
+    motion = chain.stacked_motion(x[:, :6], x[:, 6:12], x[:, 12:])
+    jac = chain.stacked_jacobian(x[:, :6], x[:, 6:12], x[:, 12:])
     np.testing.assert_allclose(
         motion, np.hstack(chain.motion(x[:, :6], x[:, 6:12], x[:, 12:])), atol=1e-12
     )
@@ -469,7 +470,8 @@ def test_deferred_derivatives_are_the_one_pass_bit_for_bit(knee, family, limited
     """``evaluate_deferred`` gives the values of ``evaluate(p, derivatives=True)`` bit for bit
     (those of the plain ``evaluate`` to rounding) and no derivatives; ``differentiate`` adds the
     one pass's gradient and Jacobians bit for bit, keeping the value arrays themselves (the
-    second stage recomputes no value), on both stances, with actuator limits too."""
+    second stage recomputes no value), on both stances, with actuator limits too; and those
+    are the derivatives of the plain evaluation (central differences, 1e-5)."""
     from rollingknee.gait import trajectory_family
     from rollingknee.gait.evaluation import differentiate
 
@@ -493,6 +495,19 @@ def test_deferred_derivatives_are_the_one_pass_bit_for_bit(knee, family, limited
                 if a is not None:
                     np.testing.assert_array_equal(a, b, err_msg=name)
             assert differentiate(later) is later
+            if biped is not limited:  # and they are the derivatives of the plain evaluation
+                _assert_central_differences(problem, p, later, rng)
+
+
+def _assert_central_differences(problem: GaitProblem, p: np.ndarray, ev: GaitEvaluation,
+                                rng) -> None:
+    """ev's gradient and constraint Jacobians along a random direction against a central
+    difference of the plain ``evaluate`` (the other implementation of the step)."""
+    step = FD_STEP * problem.parameter_scales() * rng.normal(size=p.size)
+    hi, lo = problem.evaluate(p + step), problem.evaluate(p - step)
+    assert ev.criterion_grad @ step == pytest.approx((hi.criterion - lo.criterion) / 2, rel=RTOL)
+    for c, c_hi, c_lo in zip(ev.constraints, hi.constraints, lo.constraints):
+        assert rel_err(c.jac @ step, (c_hi.values - c_lo.values) / 2.0) <= RTOL, c.name
 
 
 def test_a_deferred_step_that_is_no_step_says_why(rolling):

@@ -262,19 +262,10 @@ class Chain:
             out = out + k.hessian(theta)
         return out
 
-    def motion_jacobian(
-        self, theta: np.ndarray, dtheta: np.ndarray, ddtheta: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`stacked_motion` and :meth:`stacked_jacobian` from one evaluation of the sines.
-        Not for a chain through a profiled knee (its acceleration's θ-derivative needs the
-        map's p‴)."""
-        terms = self._motion_terms(theta, dtheta, ddtheta)
-        return self._stacked(terms), self._stacked_jacobian(terms)
-
     def stacked_motion(self, theta: np.ndarray, dtheta: np.ndarray,
                        ddtheta: np.ndarray) -> np.ndarray:
-        """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²] (the numbers of
-        :meth:`motion_jacobian`'s, bit for bit)."""
+        """:meth:`motion` stacked as (x, z, ẋ, ż, ẍ, z̈) (N, 6) [m, m/s, m/s²].  Not for a chain
+        through a profiled knee (its acceleration's θ-derivative needs the map's p‴)."""
         return self._stacked(self._motion_terms(theta, dtheta, ddtheta))
 
     def stacked_jacobian(self, theta: np.ndarray, dtheta: np.ndarray,

@@ -22,7 +22,7 @@ The chain rule through every stage of :meth:`GaitProblem.evaluate <rollingknee.g
    coefficients are differentiated in closed form);
 4. per sample, everything depends on x = (θ, θ̇, θ̈) (18 values), whose Jacobian X = dx/dp
    (18 x 17) the spline gives.  Local Jacobians d(·)/dx: the Pinocchio state through the stance
-   hip chain (:meth:`~rollingknee.dynamics.kinematics.Chain.motion_jacobian`); the generalized
+   hip chain (:meth:`~rollingknee.dynamics.kinematics.Chain.stacked_jacobian`); the generalized
    forces
    τ by ``pin.computeRNEADerivatives`` on the non-mimic model (Pinocchio 4.1 refuses mimic
    models), dτ/dq = Gᵀ ∂τ_full/∂q_full G and likewise for v and a; the ground reaction, ZMP,
@@ -215,7 +215,7 @@ def evaluate_values(
     smp = (_unit_samples(problem, p, knots, n) if isinstance(problem.family, UnitPieces)
            else _samples(problem, p, knots, n))
     dyn = _dynamics(problem.biped, problem.stance, smp)
-    path = _path(problem.biped, problem.stance, smp, dyn)
+    path = _path(problem.biped, smp, dyn)
     criterion, dry, tv = _criterion(problem, p, smp, dyn, dry_friction_rule)
     hip = smp.hip[:, 0:2]
     grf = np.column_stack([dyn.tau[:, 0], dyn.tau[:, 1], dyn.cy])
@@ -863,7 +863,7 @@ def _sole_phases(biped: Biped, theta: np.ndarray):
     return chain, theta @ chain.coeffs.T + chain.phases
 
 
-def _path(biped: Biped, stance: str, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
+def _path(biped: Biped, smp: _Samples, dyn: _Dynamics) -> np.ndarray:
     """Ψ1..Ψ7 and Ψ10 (8, N) as ``gait.evaluation.evaluate`` computes them."""
     f = biped.params.foot
     theta = smp.theta

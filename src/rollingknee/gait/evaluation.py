@@ -366,9 +366,7 @@ def evaluate_deferred(problem: GaitProblem, p: np.ndarray, n: int) -> GaitEvalua
     may add later (:meth:`GaitProblem.evaluate_deferred`)."""
     if problem.derivatives_unavailable:
         return evaluate(problem, p, n)
-    if p.shape != (problem.family.size,) or not np.isfinite(p).all():
-        raise ParameterError("params", p.tolist(), f"{problem.family.size} finite numbers")
-    from .derivatives import evaluate_values
+    from .derivatives import evaluate_values  # checks p as evaluate does
 
     return _from_pass(problem, p, evaluate_values(problem, p, n, problem.dry_friction_rule))
 

@@ -210,3 +210,22 @@ def smooth_theta(biped: Biped, t, seed: int = 3):
 def wrap(a):
     """Angle(s) wrapped to (-pi, pi]."""
     return np.arctan2(np.sin(a), np.cos(a))
+
+
+def held_joint_cases() -> list[dict]:
+    """The stored optima with joints held still (tests/golden/held_joints.json)."""
+    import json
+    from pathlib import Path
+
+    doc = json.loads((Path(__file__).parent / "golden" / "held_joints.json").read_text())
+    return doc["cases"]
+
+
+def held_problem(case: dict):
+    """The gait problem of a :func:`held_joint_cases` case (the studies' settings)."""
+    from rollingknee.studies import Case, StudySettings
+    from rollingknee.studies.cases import gait_problem
+
+    return gait_problem(Case(case["speed"], case["knee"], case["r1"], case["r2"],
+                             dry_scale=case["dry_scale"], joule_scale=case["joule_scale"],
+                             trajectory=case["trajectory"]), StudySettings())

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 import pytest
-from reference import random_theta, theta_index
+from reference import held_joint_cases, held_problem, random_theta, theta_index
 
 from rollingknee import Biped
 from rollingknee.dynamics import kinematics as kin
@@ -522,3 +522,57 @@ def test_a_deferred_step_that_is_no_step_says_why(rolling):
     assert differentiate(ev) is ev
     with pytest.raises(ParameterError, match="params"):
         problem.evaluate_deferred(np.zeros(3))
+
+
+# -- joints held still: the dry friction's kinks -------------------------------------------------
+@pytest.mark.parametrize("index", [0, 1])
+def test_held_joints_one_sided_derivatives(index, rng):
+    """At an optimum whose stance knee is held still (θ̇ ≡ 0 on a piece), C has a kink: along
+    dp, (C(p + h dp) − C(p − h dp)) / 2h → g_s·dp (the smooth part) and
+    (C(p + h dp) + C(p − h dp) − 2 C(p)) / 2h → Σ|b_k·dp| (the kink), by central differences
+    of the plain evaluation, to a few per cent: the kink's rows are a trapezoid of ∫ cs|δθ̇| dt
+    on the samples, and h reaches the curvature of the pieces next to the held one."""
+    case = held_joint_cases()[index]
+    problem = held_problem(case)
+    p = np.asarray(case["params"])
+    d = evaluate_derivatives(problem, p)
+    assert d.criterion == pytest.approx(case["criterion_J_per_m"], rel=1e-9)
+    assert d.locked is not None and {j for j, _, _ in d.locked.spans} == {1}  # the stance knee
+    scale, bounds = problem.parameter_scales(), problem.parameter_bounds()
+    inside = (p - bounds[:, 0] > 1e-3 * scale) & (bounds[:, 1] - p > 1e-3 * scale)
+    c0, h = problem.evaluate(p).criterion, 1e-5
+    for _ in range(4):
+        dp = scale * rng.standard_normal(p.size) * inside
+        up, down = (problem.evaluate(p + s * h * dp).criterion - c0 for s in (1, -1))
+        kink = np.abs(d.locked.subgradients @ dp).sum()
+        assert (up + down) / (2 * h) == pytest.approx(kink, rel=5e-2)
+        assert (up - down) / (2 * h) == pytest.approx(d.locked.criterion_grad_smooth @ dp,
+                                                      rel=5e-2, abs=1e-2 * kink)
+
+
+@pytest.mark.parametrize("index", [0, 1, 2])
+def test_held_joints_are_clarke_stationary(index):
+    """The smooth KKT residual cannot vanish at a kink (the sign the variation's roots took
+    is arbitrary there); the subdifferential's can: the stored optima are stationary in
+    Clarke's sense to KKT_TOL, and far from it in the smooth sense."""
+    from rollingknee.optim.backend import Objective
+    from rollingknee.optim.kkt import KKT_TOL, box_kkt_residual
+
+    case = held_joint_cases()[index]
+    problem = held_problem(case)
+    p = np.asarray(case["params"])
+    scale = problem.parameter_scales()
+    objective = Objective(problem, p, scale)
+    z = np.zeros(p.size)
+    zbounds = (problem.parameter_bounds() - p[:, None]) / scale[:, None]
+    point = objective.scaled(z)
+    assert point is not None and point.subgradients is not None
+    assert objective.kkt_residual(z, zbounds) <= KKT_TOL
+    assert box_kkt_residual(point.grad, point.c, point.jac, z, zbounds) > 10 * KKT_TOL
+
+
+def test_no_held_joint_no_kink(rolling):
+    """A moving gait has no held piece: no kink terms, the gradient is the smooth one."""
+    problem = GaitProblem(rolling, 0.5)
+    d = evaluate_derivatives(problem, problem.initial_parameters())
+    assert d.ok and d.locked is None

@@ -222,3 +222,22 @@ def test_a_points_knee_gait_file_is_self_contained(tmp_path, params):
     from rollingknee.gait.file import file_knee
 
     assert file_knee(legacy) == knee
+
+
+def test_the_file_lists_the_joints_held_still():
+    """A gait whose stance knee is held still on both pieces (a stored optimum) records them:
+    the KKT residual there is Clarke's; a moving gait records none."""
+    from reference import held_joint_cases, held_problem
+
+    from rollingknee.gait.file import gait_to_dict
+    from rollingknee.optim.result import OptimizationResult
+
+    case = held_joint_cases()[0]
+    problem = held_problem(case)
+    ev = problem.evaluate(np.asarray(case["params"]))
+    result = OptimizationResult(evaluation=ev, optimizer="slsqp", evaluations=1, iterations=0,
+                                wall_time_s=0.0, seed=0, starts=1, converged=True)
+    held = gait_to_dict(result)["optimizer"]["kkt_held_joints"]
+    stance_knee = problem.biped.actuated_names(problem.stance)[1]
+    assert [h["joint"] for h in held] == [stance_knee, stance_knee]
+    assert held[0]["from_s"] == 0.0 and held[1]["to_s"] == pytest.approx(ev.t[-1])

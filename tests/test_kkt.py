@@ -30,3 +30,30 @@ def test_box_bounds_count_as_constraints():
                             zb) == pytest.approx(0.0, abs=1e-12)
     assert box_kkt_residual(grad(np.array([0.5, 0.5])), *none, np.array([0.5, 0.5]),
                             zb) == pytest.approx(5.0)
+
+
+def test_a_kink_is_stationary_where_its_subgradients_reach_the_gradient():
+    """f(x) = c|x| + g x at x = 0: ∂f = g + [−c, c], stationary iff |g| ≤ c; the residual is
+    max(0, |g| − c) (the smooth residual would be |g + c·sign|, whatever sign was chosen)."""
+    none = (np.zeros(0), np.zeros((0, 1)))
+    for g, c, want in ((1.0, 2.0, 0.0), (-1.5, 2.0, 0.0), (3.0, 2.0, 1.0), (-5.0, 2.0, 3.0)):
+        got = kkt_residual(np.array([g]), *none, subgradients=np.array([[c]]))
+        assert got == pytest.approx(want, abs=1e-12)
+
+
+def test_kinks_and_constraints_together():
+    """min 2|x| + 3x s.t. x ≥ 0 at 0: 3 + 2σ − λ = 0 with λ = 3 + 2σ ≥ 0 (residual 0); s.t. x ≤ 0
+    instead: 3 + 2σ + λ ≥ 1 (residual 1).  Two kinks in R²: f = |x+y| + |x−y| + g·(x, y) has
+    ∂f = g + [−2, 2]² ∩ {|u| + |v| ≤ 2 rotated}: g = (1.5, 0.5) is inside (0), g = (3, 0) is 1
+    away in the ∞-norm."""
+    rows = np.array([[2.0]])
+    assert kkt_residual(np.array([3.0]), np.array([0.0]), np.array([[1.0]]),
+                        subgradients=rows) == pytest.approx(0.0, abs=1e-12)
+    assert kkt_residual(np.array([3.0]), np.array([0.0]), np.array([[-1.0]]),
+                        subgradients=rows) == pytest.approx(1.0)
+    kinks = np.array([[1.0, 1.0], [1.0, -1.0]])
+    none = (np.zeros(0), np.zeros((0, 2)))
+    assert kkt_residual(np.array([1.5, 0.5]), *none,
+                        subgradients=kinks) == pytest.approx(0.0, abs=1e-12)
+    assert kkt_residual(np.array([3.0, 0.0]), *none,
+                        subgradients=kinks) == pytest.approx(1.0)

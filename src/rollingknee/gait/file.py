@@ -85,6 +85,20 @@ def _finite_or_none(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def _held_joints(ev: GaitEvaluation) -> list[dict[str, Any]]:
+    """The joint pieces held still at ``ev`` (``GaitEvaluation.locked``; exact derivatives and
+    the total-variation rule only, else none): joint name and the first and last sample
+    times [s] of each piece."""
+    pr = ev.problem
+    if not ev.ok or pr.derivatives_unavailable or pr.dry_friction_rule != "total-variation":
+        return []
+    locked = ev.locked if ev.criterion_grad is not None else pr.evaluate(
+        ev.params, derivatives=True).locked
+    names = pr.biped.actuated_names(pr.stance)
+    return [] if locked is None else [{"joint": names[j], "from_s": a, "to_s": b}
+                                      for j, a, b in locked.spans]
+
+
 def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
     """The JSON document of an optimization result."""
     ev: GaitEvaluation = result.evaluation
@@ -150,6 +164,9 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "converged": result.converged,
             "message": result.message,
             "kkt_residual": result.kkt_residual,
+            # the joints held still (θ̇ ≡ 0 on a spline piece): there the dry friction has a
+            # kink, and kkt_residual is Clarke's, with that friction's subdifferential
+            "kkt_held_joints": _held_joints(ev),
             "start_criteria": list(result.start_criteria),
             "starts_agreeing_0.1%": result.starts_agreeing,
             "search_samples": result.search_samples,

@@ -9,6 +9,7 @@ feasible points it has seen.
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -167,7 +168,12 @@ class Objective:
         f, c = self._scaled_values(ev)
         jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
                               for b in ev.constraints])
-        return ScaledPoint(f, ev.criterion_grad * self.scale * self.criterion_scale, c, jac)
+        to_z = self.scale * self.criterion_scale
+        point = ScaledPoint(f, ev.criterion_grad * to_z, c, jac)
+        if ev.locked is None:
+            return point
+        return dataclasses.replace(point, smooth_grad=ev.locked.criterion_grad_smooth * to_z,
+                                   subgradients=ev.locked.subgradients * to_z)
 
     def _scaled_values(self, ev: GaitEvaluation) -> tuple[float, np.ndarray]:
         """f = C × :attr:`criterion_scale` and c = :func:`scaled_constraints` of a valid step."""
@@ -184,8 +190,11 @@ class Objective:
         from .kkt import box_kkt_residual
 
         point = self.full_problem(z)
-        return None if point is None else box_kkt_residual(point.grad, point.c, point.jac,
-                                                           np.asarray(z), zbounds)
+        if point is None:
+            return None
+        grad = point.grad if point.smooth_grad is None else point.smooth_grad
+        return box_kkt_residual(grad, point.c, point.jac, np.asarray(z), zbounds,
+                                subgradients=point.subgradients)
 
     def _remember(self, ev: GaitEvaluation) -> None:
         if ev.ok and ev.is_feasible():
@@ -209,7 +218,10 @@ class Objective:
 @dataclass(frozen=True)
 class ScaledPoint:
     """f(z), ∇f (n,), c(z) ≥ 0 wanted (m,), ∂c/∂z (m, n), and h(z) = 0 wanted (k,) with ∂h/∂z
-    (k, n) (none for the gait problem itself): what a gradient backend sees."""
+    (k, n) (none for the gait problem itself): what a gradient backend sees.  Where f has kinks
+    (joints held still), also its smooth part's gradient and the kinks' rows (K, n)
+    (:mod:`rollingknee.optim.kkt`), for the KKT residual; ``grad`` is then the backend's
+    gradient, one element of the subdifferential."""
 
     f: float
     grad: np.ndarray
@@ -217,6 +229,8 @@ class ScaledPoint:
     jac: np.ndarray
     ceq: np.ndarray = field(default_factory=lambda: np.zeros(0))
     ceq_jac: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    smooth_grad: np.ndarray | None = None
+    subgradients: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ is reported optimal only with the full problem's evidence.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -155,8 +156,9 @@ class FacesObjective(Objective):
         values, face_jac = self.faces(ev)
         free = [i for i in range(len(FACES)) if i not in self.held]
         ceq, ceq_jac = self._equalities(ev)
-        return ScaledPoint(full.f, full.grad, np.concatenate([c, values[free]]),
-                           np.vstack([jac, face_jac[free]]), ceq, ceq_jac)
+        return dataclasses.replace(full, c=np.concatenate([c, values[free]]),
+                                   jac=np.vstack([jac, face_jac[free]]), ceq=ceq,
+                                   ceq_jac=ceq_jac)
 
     def full_problem(self, z: np.ndarray) -> ScaledPoint | None:
         """The full problem at z: the kept constraints (with their margins) and the seven faces
@@ -167,8 +169,8 @@ class FacesObjective(Objective):
         full = Objective.scaled_point(self, ev)
         c, jac = self._kept(ev, full)
         values, face_jac = self.faces(ev)
-        return ScaledPoint(full.f, full.grad, np.concatenate([c, values]),
-                           np.vstack([jac, face_jac]))
+        return dataclasses.replace(full, c=np.concatenate([c, values]),
+                                   jac=np.vstack([jac, face_jac]))
 
 
 class ZeroImpulseObjective(FacesObjective):

@@ -168,12 +168,16 @@ class Objective:
         f, c = self._scaled_values(ev)
         jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
                               for b in ev.constraints])
-        to_z = self.scale * self.criterion_scale
-        point = ScaledPoint(f, ev.criterion_grad * to_z, c, jac)
+        point = ScaledPoint(f, self._to_z(ev.criterion_grad), c, jac)
         if ev.locked is None:
             return point
-        return dataclasses.replace(point, smooth_grad=ev.locked.criterion_grad_smooth * to_z,
-                                   subgradients=ev.locked.subgradients * to_z)
+        return dataclasses.replace(point, smooth_grad=self._to_z(ev.locked.criterion_grad_smooth),
+                                   subgradients=self._to_z(ev.locked.subgradients))
+
+    def _to_z(self, grad: np.ndarray) -> np.ndarray:
+        """A criterion gradient (or rows of them) [J/m per parameter unit] in the scaled units
+        the backends see (the product in this order: the optimizer's numbers depend on it)."""
+        return grad * self.scale * self.criterion_scale
 
     def _scaled_values(self, ev: GaitEvaluation) -> tuple[float, np.ndarray]:
         """f = C × :attr:`criterion_scale` and c = :func:`scaled_constraints` of a valid step."""

@@ -283,3 +283,22 @@ def test_exact_derivatives_only_where_slsqp_steps(rolling):
     """With exact derivatives too, a line search's trial points cost the first stage of the
     pass only (GaitProblem.evaluate_deferred), and the optimization is the same to the bit."""
     assert_deferral_changes_nothing(GaitProblem(rolling, 0.5, n_samples=31), max_iterations=60)
+
+
+@pytest.mark.slow
+def test_an_optimum_that_locks_the_stance_knee_is_verified():
+    """Where dry friction dominates (cs × 10, kJ × 0.1, the hinge at 0.5 m/s), the optimizer
+    holds the stance knee still; the result is a verified optimum by the first-order test at
+    that kink, and its file lists the held pieces (the smooth residual there was 34)."""
+    from reference import held_joint_cases, held_problem
+
+    from rollingknee.gait.file import gait_to_dict
+
+    case = held_joint_cases()[0]
+    problem = held_problem(case)
+    result = optimize_gait(problem)
+    assert result.is_optimal() and result.kkt_residual is not None
+    assert result.kkt_residual <= KKT_TOL
+    held = gait_to_dict(result)["optimizer"]["kkt_held_joints"]
+    assert {h["joint"] for h in held} == {problem.biped.actuated_names(problem.stance)[1]}
+    assert result.evaluation.criterion == pytest.approx(case["criterion_J_per_m"], rel=1e-3)

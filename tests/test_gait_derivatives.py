@@ -537,16 +537,16 @@ def test_held_joints_one_sided_derivatives(index, rng):
     p = np.asarray(case["params"])
     d = evaluate_derivatives(problem, p)
     assert d.criterion == pytest.approx(case["criterion_J_per_m"], rel=1e-9)
-    assert d.locked is not None and {j for j, _, _ in d.locked.spans} == {1}  # the stance knee
+    assert d.held is not None and {j for j, _, _ in d.held.spans} == {1}  # the stance knee
     scale, bounds = problem.parameter_scales(), problem.parameter_bounds()
     inside = (p - bounds[:, 0] > 1e-3 * scale) & (bounds[:, 1] - p > 1e-3 * scale)
     c0, h = problem.evaluate(p).criterion, 1e-5
     for _ in range(4):
         dp = scale * rng.standard_normal(p.size) * inside
         up, down = (problem.evaluate(p + s * h * dp).criterion - c0 for s in (1, -1))
-        kink = np.abs(d.locked.subgradients @ dp).sum()
+        kink = np.abs(d.held.subgradients @ dp).sum()
         assert (up + down) / (2 * h) == pytest.approx(kink, rel=5e-2)
-        assert (up - down) / (2 * h) == pytest.approx(d.locked.criterion_grad_smooth @ dp,
+        assert (up - down) / (2 * h) == pytest.approx(d.held.criterion_grad_smooth @ dp,
                                                       rel=5e-2, abs=1e-2 * kink)
 
 
@@ -575,4 +575,4 @@ def test_no_held_joint_no_kink(rolling):
     """A moving gait has no held piece: no kink terms, the gradient is the smooth one."""
     problem = GaitProblem(rolling, 0.5)
     d = evaluate_derivatives(problem, problem.initial_parameters())
-    assert d.ok and d.locked is None
+    assert d.ok and d.held is None

@@ -91,7 +91,7 @@ from .problem import DRY_FRICTION_RULES
 if TYPE_CHECKING:
     from .problem import GaitProblem
 
-__all__ = ["DRY_FRICTION_RULES", "LOCKED_SPEED_RADPS", "GaitDerivatives", "LockedPieces",
+__all__ = ["DRY_FRICTION_RULES", "HELD_SPEED_RADPS", "GaitDerivatives", "HeldPieces",
            "evaluate_derivatives", "evaluate_values"]
 
 NP = 17  #: number of parameters of the two-piece families
@@ -145,7 +145,7 @@ class GaitDerivatives:
     pinocchio_state: np.ndarray = field(default_factory=lambda: np.zeros((3, 0, 9)))
     #: the dry friction's kinks where joints are held still (the total-variation rule), None
     #: where none is (or no derivatives yet)
-    locked: LockedPieces | None = None
+    held: HeldPieces | None = None
     #: :func:`evaluate_values`' result: the same step with its derivatives, computed from this
     #: pass's values (kept, the same arrays) by the second stage only
     with_derivatives: Callable[[], GaitDerivatives] | None = field(default=None, repr=False)
@@ -260,7 +260,7 @@ def _second_stage(values: GaitDerivatives, knots: _Knots, smp: _Samples,
     path_jac = _path_jacobian(problem.biped, problem.stance, smp, dyn)
     grad = _criterion_gradient(problem, p, smp, dyn, values.dry_friction_rule,
                                values.dry_friction_term)
-    locked = (_locked_terms(problem, p, smp, grad)
+    held = (_held_terms(problem, p, smp, grad)
               if values.dry_friction_rule == "total-variation" else None)
     torque_jac = speed_jac = None
     if problem.biped.params.has_actuator_limits:
@@ -271,7 +271,7 @@ def _second_stage(values: GaitDerivatives, knots: _Knots, smp: _Samples,
         torque_jac = np.einsum("nkx,nxp->nkp", dtorque, smp.X) + fv[None, :, None] * speed_jac
     return dataclasses.replace(values, criterion_grad=grad, path_jac=path_jac,
                                impact_jac=impact_jac, motor_torque_jac=torque_jac,
-                               theta_dot_jac=speed_jac, locked=locked, with_derivatives=None)
+                               theta_dot_jac=speed_jac, held=held, with_derivatives=None)
 
 
 # -- 1-2. parameters -> knots, through the IGM and the impact -------------------------------------
@@ -459,10 +459,10 @@ def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.nd
         return big / a, c / big
 
 
-def _unlocked_sign(steps: np.ndarray, locked: np.ndarray | None) -> np.ndarray:
-    """sign(steps) (pieces, 6, intervals), 0 on the (piece, joint) pairs ``locked`` marks."""
+def _free_sign(steps: np.ndarray, held: np.ndarray | None) -> np.ndarray:
+    """sign(steps) (pieces, 6, intervals), 0 on the (piece, joint) pairs ``held`` marks."""
     sign = np.sign(steps)
-    return sign if locked is None else np.where(locked[:, :, None], 0.0, sign)
+    return sign if held is None else np.where(held[:, :, None], 0.0, sign)
 
 
 def _total_variation(
@@ -470,7 +470,7 @@ def _total_variation(
 ) -> tuple[np.ndarray, Callable[..., np.ndarray]]:
     """Total variation of each θᵢ over the step (6,) [rad], Σ |θ(b) - θ(a)| between the roots of
     θ̇ on each piece, and the function of dY (5, 6, 17) that gives its Jacobian (6, 17), without
-    the (piece, joint) pairs of an optional ``locked`` mask (2, 6) (:func:`_locked_pieces`:
+    the (piece, joint) pairs of an optional ``held`` mask (2, 6) (:func:`_held_pieces`:
     there the variation is a kink, not differentiable).  At a root θ̇ = 0, so its motion does
     not count; at a piece's ends θ is a knot datum whatever the junction."""
     h = np.array([[frac], [1.0 - frac]])
@@ -484,10 +484,10 @@ def _total_variation(
     steps = np.diff(B, axis=2)  # (piece, joint, interval, knot datum)
     values = np.einsum("kjmb,bj->kjm", steps, Y)
 
-    def jacobian(dY: np.ndarray, locked: np.ndarray | None = None) -> np.ndarray:
+    def jacobian(dY: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
         dB = np.where(at_end, 0.0, P[..., 5:])  # the ends' data do not move with the junction
         d_steps = np.concatenate([dB[:, :, :1], np.diff(dB, axis=2), -dB[:, :, 1:]], axis=2)
-        sign = _unlocked_sign(values, locked)
+        sign = _free_sign(values, held)
         jac = np.einsum("kjm,kjmb,bjq->jq", sign, steps, dY)
         jac[:, 16] += np.einsum("kjm,kjmb,bj->j", sign, d_steps, Y)
         return jac
@@ -509,7 +509,7 @@ class _Samples:
     X: np.ndarray | None = None  #: dx/dp (N, 18, 17) [per parameter unit]
     hip_jac: np.ndarray | None = None  #: the hip's Jacobian w.r.t. x (N, 6, 18)
     #: d(total variation)/dp (6, n), on request; without the (piece, joint) pairs of a
-    #: ``locked`` mask (pieces, 6) if one is given
+    #: ``held`` mask (pieces, 6) if one is given
     variation_jac: Callable[..., np.ndarray] | None = None
     #: the spline piece of each sample (N,), as the variation counts them
     piece: np.ndarray | None = None
@@ -575,7 +575,7 @@ def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Sam
         for m in range(3):
             np.matmul(B[:, 10 * m : 10 * m + 10], A[m].reshape(10, -1), out=X_blocks[:, m])
         return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(biped, x), basis=B, A=A,
-                                   variation_jac=lambda locked=None: variation()[1](dY, locked))
+                                   variation_jac=lambda held=None: variation()[1](dY, held))
 
     smp = _Samples(t, x, state, hip, lambda: variation()[0], jacobians,
                    piece=(np.arange(n) >= k).astype(int))
@@ -671,7 +671,7 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
             if family.SHAPE_INDEX is not None:
                 X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m
         return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(problem.biped, x),
-                                   variation_jac=lambda locked=None: variation()[1](dY, locked))
+                                   variation_jac=lambda held=None: variation()[1](dY, held))
 
     smp = _Samples(T * u, x, state, hip, lambda: variation()[0], jacobians,
                    piece=piece_index(breaks, u))
@@ -683,7 +683,7 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
                     ) -> tuple[np.ndarray, Callable[..., np.ndarray]]:
     """Total variation (6,) [rad] of a UnitPieces step, Σ |θ(τ_{r+1}) − θ(τ_r)| over the
     monotone intervals, and the function of dY that gives its Jacobian (6, n), without the
-    pairs of an optional ``locked`` mask (K, 6) (as :func:`_total_variation`): the roots'
+    pairs of an optional ``held`` mask (K, 6) (as :func:`_total_variation`): the roots'
     motion does not count (θ̇ = 0 there), the piece ends' does (θ̇(h) ∂h/∂shape)."""
     P = C.shape[1]
     coef = np.einsum("kpy,yj->kpj", C, Y)
@@ -692,10 +692,10 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
     basis = np.einsum("kjrp,kpy->kjry", V, C)
     steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)
 
-    def jacobian(dY: np.ndarray, locked: np.ndarray | None = None) -> np.ndarray:
+    def jacobian(dY: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
         # Σ over pieces and intervals of sign · ∂step/∂Y, then through dY (a three-operand
         # einsum without a contraction order is many times slower)
-        sign = _unlocked_sign(steps, locked)
+        sign = _free_sign(steps, held)
         weights = np.einsum("kjr,kjry->jy", sign, np.diff(basis, axis=2))
         jac = np.matmul(weights[:, None, :], dY.transpose(1, 0, 2))[:, 0]
         if shape is not None:
@@ -1028,11 +1028,11 @@ def _criterion_gradient(problem: GaitProblem, p: np.ndarray, smp: _Samples, dyn:
 #: A joint is held still on a spline piece (its dry friction a kink there) when |θ̇| on every
 #: sample of the piece is at most this [rad/s]: the optimizer drives a held joint's θ̇ to
 #: 1e-9 or less, a moving joint's samples reach 1e-2 and more (measured on the studies' optima).
-LOCKED_SPEED_RADPS = 1e-6
+HELD_SPEED_RADPS = 1e-6
 
 
 @dataclass(frozen=True)
-class LockedPieces:
+class HeldPieces:
     """The dry friction of the joints held still on some spline pieces (θ̇ ≡ 0 there): a kink
     of C, which has no gradient there but a one-sided derivative along every dp,
 
@@ -1050,39 +1050,39 @@ class LockedPieces:
     spans: tuple[tuple[int, float, float], ...]
 
 
-def _locked_pieces(problem: GaitProblem, smp: _Samples) -> np.ndarray | None:
-    """(pieces, 6) mask of the (piece, joint) pairs held still (:data:`LOCKED_SPEED_RADPS`, at
+def _held_pieces(problem: GaitProblem, smp: _Samples) -> np.ndarray | None:
+    """(pieces, 6) mask of the (piece, joint) pairs held still (:data:`HELD_SPEED_RADPS`, at
     least 3 samples, a joint with dry friction), None if there is none."""
     cs = problem.loss_coefficients[1]
     if smp.piece is None or not np.any(cs > 0.0):
         return None
-    slow = np.abs(smp.theta_dot) <= LOCKED_SPEED_RADPS  # (N, 6)
+    slow = np.abs(smp.theta_dot) <= HELD_SPEED_RADPS  # (N, 6)
     if not slow.any():
         return None
     pieces = int(smp.piece.max()) + 1
-    locked = np.zeros((pieces, 6), dtype=bool)
+    held = np.zeros((pieces, 6), dtype=bool)
     for k in range(pieces):
         on = smp.piece == k
         if on.sum() >= 3:
-            locked[k] = slow[on].all(axis=0) & (cs > 0.0)
-    return locked if locked.any() else None
+            held[k] = slow[on].all(axis=0) & (cs > 0.0)
+    return held if held.any() else None
 
 
-def _locked_terms(problem: GaitProblem, p: np.ndarray, smp: _Samples,
-                  grad: np.ndarray) -> LockedPieces | None:
-    """:class:`LockedPieces` of the step whose exact gradient is ``grad`` (the variation's kink
+def _held_terms(problem: GaitProblem, p: np.ndarray, smp: _Samples,
+                  grad: np.ndarray) -> HeldPieces | None:
+    """:class:`HeldPieces` of the step whose exact gradient is ``grad`` (the variation's kink
     there given the sign the roots happened to have), None where no joint is held."""
-    locked = _locked_pieces(problem, smp)
-    if locked is None:
+    held = _held_pieces(problem, smp)
+    if held is None:
         return None
     assert smp.variation_jac is not None and smp.X is not None and smp.piece is not None
     cs = problem.loss_coefficients[1]
     d = float(problem.family.step_length_m(p))
-    smooth = grad + 2.0 / d * (cs @ (smp.variation_jac(locked) - smp.variation_jac()))
+    smooth = grad + 2.0 / d * (cs @ (smp.variation_jac(held) - smp.variation_jac()))
     rows, spans = [], []
-    for k, j in zip(*np.nonzero(locked)):
+    for k, j in zip(*np.nonzero(held)):
         on = np.flatnonzero(smp.piece == k)
         w = _trapezoid_weights(smp.t[on])
         rows.append((2.0 / d * cs[j] * w)[:, None] * smp.X[on, 6 + j, :])
         spans.append((int(j), float(smp.t[on[0]]), float(smp.t[on[-1]])))
-    return LockedPieces(smooth, np.vstack(rows), tuple(spans))
+    return HeldPieces(smooth, np.vstack(rows), tuple(spans))

@@ -39,7 +39,7 @@ from .trajectory import StepMotion
 
 if TYPE_CHECKING:
     from ..robot.params import RobotParams
-    from .derivatives import GaitDerivatives, LockedPieces
+    from .derivatives import GaitDerivatives, HeldPieces
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "FORWARD_DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS",
@@ -117,7 +117,7 @@ class GaitEvaluation:
     theta_dot_jac: np.ndarray | None = None
     #: exact derivatives only: the dry friction's kinks where joints are held still (θ̇ ≡ 0 on
     #: a spline piece), with C's one-sided derivatives there; None where no joint is held
-    locked: LockedPieces | None = field(default=None, repr=False)
+    held: HeldPieces | None = field(default=None, repr=False)
     motion: StepMotion | None = field(default=None, repr=False)  #: the family's step
     #: :func:`evaluate_deferred`'s evaluations: this step with its exact derivatives, from the
     #: pass that computed these values (kept, the same arrays); :func:`differentiate` calls it
@@ -415,7 +415,7 @@ def _jacobian_fields(der: GaitDerivatives) -> dict[str, Any]:
     return {"criterion_grad": der.criterion_grad, "path_jac": der.path_jac,
             "impact_jac": der.impact_constraints_jac, "motor_torque_jac": der.motor_torque_jac,
             "theta_dot_jac": der.theta_dot_jac, "impact_terms_jac": der.impact_jac,
-            "locked": der.locked}
+            "held": der.held}
 
 
 #: Central-difference step of each parameter, relative to its scale: near ε^(1/3), where the

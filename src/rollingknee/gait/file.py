@@ -86,17 +86,17 @@ def _finite_or_none(x: float) -> float | None:
 
 
 def _held_joints(ev: GaitEvaluation) -> list[dict[str, Any]]:
-    """The joint pieces held still at ``ev`` (``GaitEvaluation.locked``; exact derivatives and
+    """The joint pieces held still at ``ev`` (``GaitEvaluation.held``; exact derivatives and
     the total-variation rule only, else none): joint name and the first and last sample
     times [s] of each piece."""
     pr = ev.problem
     if not ev.ok or pr.derivatives_unavailable or pr.dry_friction_rule != "total-variation":
         return []
-    locked = ev.locked if ev.criterion_grad is not None else pr.evaluate(
-        ev.params, derivatives=True).locked
+    held = ev.held if ev.criterion_grad is not None else pr.evaluate(
+        ev.params, derivatives=True).held
     names = pr.biped.actuated_names(pr.stance)
-    return [] if locked is None else [{"joint": names[j], "from_s": a, "to_s": b}
-                                      for j, a, b in locked.spans]
+    return [] if held is None else [{"joint": names[j], "from_s": a, "to_s": b}
+                                      for j, a, b in held.spans]
 
 
 def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:

@@ -169,10 +169,10 @@ class Objective:
         jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
                               for b in ev.constraints])
         point = ScaledPoint(f, self._to_z(ev.criterion_grad), c, jac)
-        if ev.locked is None:
+        if ev.held is None:
             return point
-        return dataclasses.replace(point, smooth_grad=self._to_z(ev.locked.criterion_grad_smooth),
-                                   subgradients=self._to_z(ev.locked.subgradients))
+        return dataclasses.replace(point, smooth_grad=self._to_z(ev.held.criterion_grad_smooth),
+                                   subgradients=self._to_z(ev.held.subgradients))
 
     def _to_z(self, grad: np.ndarray) -> np.ndarray:
         """A criterion gradient (or rows of them) [J/m per parameter unit] in the scaled units

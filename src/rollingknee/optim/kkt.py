@@ -7,7 +7,7 @@ It is solved as a non-negative least-squares problem (SciPy's ``nnls``) in the 2
 reported in the ∞-norm, in the units of the scaled problem the optimizer saw.
 
 Where f has kinks, f(z + δ) = f(z) + ∇f_s·δ + Σ_k |b_kᵀ δ| + o(δ) (the dry friction of a joint
-held still: :class:`~rollingknee.gait.derivatives.LockedPieces`), f has no gradient but the
+held still: :class:`~rollingknee.gait.derivatives.HeldPieces`), f has no gradient but the
 subdifferential ∂f = ∇f_s + {Σ σ_k b_k : |σ_k| ≤ 1}, and the first-order condition is Clarke's,
 0 ∈ ∂f − Σ λᵢ ∇cᵢ: the residual is then the least ‖∇f_s + Σ σ_k b_k − Σ λᵢ ∇cᵢ‖ over λ ≥ 0
 and σ ∈ [−1, 1]ᴷ, a bounded-variable least-squares problem (SciPy's ``lsq_linear``, BVLS).
@@ -48,7 +48,8 @@ def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
 
 
 def _clarke_residual(grad: np.ndarray, A: np.ndarray, B: np.ndarray) -> float:
-    """min over λ ≥ 0, σ ∈ [−1, 1] of ‖grad − A λ + B σ‖ (2-norm), reported in the ∞-norm."""
+    """min over λ ≥ 0, σ ∈ [−1, 1] of ‖grad − A λ + B σ‖ (2-norm), reported in the ∞-norm at
+    BVLS's point (which is within the bounds: were BVLS to stop early, an upper bound)."""
     from scipy.optimize import lsq_linear
 
     M = np.hstack([A, -B])  # grad − M [λ; σ]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -224,11 +225,12 @@ def test_a_points_knee_gait_file_is_self_contained(tmp_path, params):
     assert file_knee(legacy) == knee
 
 
-def test_the_file_lists_the_joints_held_still():
+def test_the_file_lists_the_joints_held_still(rolling):
     """A gait whose stance knee is held still on both pieces (a stored optimum) records them:
     the KKT residual there is Clarke's; a moving gait records none."""
     from reference import held_joint_cases, held_problem
 
+    from rollingknee.gait import GaitProblem
     from rollingknee.gait.file import gait_to_dict
     from rollingknee.optim.result import OptimizationResult
 
@@ -241,3 +243,6 @@ def test_the_file_lists_the_joints_held_still():
     stance_knee = problem.biped.actuated_names(problem.stance)[1]
     assert [h["joint"] for h in held] == [stance_knee, stance_knee]
     assert held[0]["from_s"] == 0.0 and held[1]["to_s"] == pytest.approx(ev.t[-1])
+    moving = GaitProblem(rolling, 0.5)
+    result = dataclasses.replace(result, evaluation=moving.evaluate(moving.initial_parameters()))
+    assert gait_to_dict(result)["optimizer"]["kkt_held_joints"] == []

@@ -261,7 +261,7 @@ def _second_stage(values: GaitDerivatives, knots: _Knots, smp: _Samples,
     grad = _criterion_gradient(problem, p, smp, dyn, values.dry_friction_rule,
                                values.dry_friction_term)
     held = (_held_terms(problem, p, smp, grad)
-              if values.dry_friction_rule == "total-variation" else None)
+            if values.dry_friction_rule == "total-variation" else None)
     torque_jac = speed_jac = None
     if problem.biped.params.has_actuator_limits:
         assert smp.X is not None
@@ -459,19 +459,20 @@ def _quadratic_roots(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.nd
         return big / a, c / big
 
 
-def _free_sign(steps: np.ndarray, held: np.ndarray | None) -> np.ndarray:
-    """sign(steps) (pieces, 6, intervals), 0 on the (piece, joint) pairs ``held`` marks."""
+def _counted_sign(steps: np.ndarray, only: np.ndarray | None) -> np.ndarray:
+    """sign(steps) (pieces, 6, intervals), on the (piece, joint) pairs ``only`` marks (all if
+    None), 0 elsewhere."""
     sign = np.sign(steps)
-    return sign if held is None else np.where(held[:, :, None], 0.0, sign)
+    return sign if only is None else np.where(only[:, :, None], sign, 0.0)
 
 
 def _total_variation(
     C: np.ndarray, dC: np.ndarray, frac: float, Y: np.ndarray
 ) -> tuple[np.ndarray, Callable[..., np.ndarray]]:
     """Total variation of each θᵢ over the step (6,) [rad], Σ |θ(b) - θ(a)| between the roots of
-    θ̇ on each piece, and the function of dY (5, 6, 17) that gives its Jacobian (6, 17), without
-    the (piece, joint) pairs of an optional ``held`` mask (2, 6) (:func:`_held_pieces`:
-    there the variation is a kink, not differentiable).  At a root θ̇ = 0, so its motion does
+    θ̇ on each piece, and the function of dY (5, 6, 17) that gives its Jacobian (6, 17), or with
+    a mask ``only`` (2, 6) the part of the (piece, joint) pairs it marks (:func:`_held_terms`:
+    the held ones, where the variation is a kink).  At a root θ̇ = 0, so its motion does
     not count; at a piece's ends θ is a knot datum whatever the junction."""
     h = np.array([[frac], [1.0 - frac]])
     coef = np.einsum("kpb,bj->kjp", C, Y)  # (piece, joint, power)
@@ -484,10 +485,10 @@ def _total_variation(
     steps = np.diff(B, axis=2)  # (piece, joint, interval, knot datum)
     values = np.einsum("kjmb,bj->kjm", steps, Y)
 
-    def jacobian(dY: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
+    def jacobian(dY: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
         dB = np.where(at_end, 0.0, P[..., 5:])  # the ends' data do not move with the junction
         d_steps = np.concatenate([dB[:, :, :1], np.diff(dB, axis=2), -dB[:, :, 1:]], axis=2)
-        sign = _free_sign(values, held)
+        sign = _counted_sign(values, only)
         jac = np.einsum("kjm,kjmb,bjq->jq", sign, steps, dY)
         jac[:, 16] += np.einsum("kjm,kjmb,bj->j", sign, d_steps, Y)
         return jac
@@ -508,8 +509,8 @@ class _Samples:
     with_jacobians: Callable[[np.ndarray], _Samples] = field(repr=False)
     X: np.ndarray | None = None  #: dx/dp (N, 18, 17) [per parameter unit]
     hip_jac: np.ndarray | None = None  #: the hip's Jacobian w.r.t. x (N, 6, 18)
-    #: d(total variation)/dp (6, n), on request; without the (piece, joint) pairs of a
-    #: ``held`` mask (pieces, 6) if one is given
+    #: d(total variation)/dp (6, n), on request; with a mask ``only`` (pieces, 6), the part of
+    #: the (piece, joint) pairs it marks
     variation_jac: Callable[..., np.ndarray] | None = None
     #: the spline piece of each sample (N,), as the variation counts them
     piece: np.ndarray | None = None
@@ -575,7 +576,7 @@ def _samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Sam
         for m in range(3):
             np.matmul(B[:, 10 * m : 10 * m + 10], A[m].reshape(10, -1), out=X_blocks[:, m])
         return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(biped, x), basis=B, A=A,
-                                   variation_jac=lambda held=None: variation()[1](dY, held))
+                                   variation_jac=lambda only=None: variation()[1](dY, only))
 
     smp = _Samples(t, x, state, hip, lambda: variation()[0], jacobians,
                    piece=(np.arange(n) >= k).astype(int))
@@ -671,7 +672,7 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
             if family.SHAPE_INDEX is not None:
                 X[:, rows, family.SHAPE_INDEX] += dB[m] @ Y / T**m
         return dataclasses.replace(smp, X=X, hip_jac=_hip_jacobian(problem.biped, x),
-                                   variation_jac=lambda held=None: variation()[1](dY, held))
+                                   variation_jac=lambda only=None: variation()[1](dY, only))
 
     smp = _Samples(T * u, x, state, hip, lambda: variation()[0], jacobians,
                    piece=piece_index(breaks, u))
@@ -682,9 +683,9 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
                     Y: np.ndarray, shape: int | None
                     ) -> tuple[np.ndarray, Callable[..., np.ndarray]]:
     """Total variation (6,) [rad] of a UnitPieces step, Σ |θ(τ_{r+1}) − θ(τ_r)| over the
-    monotone intervals, and the function of dY that gives its Jacobian (6, n), without the
-    pairs of an optional ``held`` mask (K, 6) (as :func:`_total_variation`): the roots'
-    motion does not count (θ̇ = 0 there), the piece ends' does (θ̇(h) ∂h/∂shape)."""
+    monotone intervals, and the function of dY that gives its Jacobian (6, n) (or the part of
+    the pairs a mask ``only`` (K, 6) marks, as :func:`_total_variation`): the roots' motion
+    does not count (θ̇ = 0 there), the piece ends' does (θ̇(h) ∂h/∂shape)."""
     P = C.shape[1]
     coef = np.einsum("kpy,yj->kpj", C, Y)
     tau = variation_ends(np.diff(breaks), coef)  # (K, 6, R)
@@ -692,10 +693,10 @@ def _unit_variation(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC:
     basis = np.einsum("kjrp,kpy->kjry", V, C)
     steps = np.diff(np.einsum("kjry,yj->kjr", basis, Y), axis=2)
 
-    def jacobian(dY: np.ndarray, held: np.ndarray | None = None) -> np.ndarray:
+    def jacobian(dY: np.ndarray, only: np.ndarray | None = None) -> np.ndarray:
         # Σ over pieces and intervals of sign · ∂step/∂Y, then through dY (a three-operand
         # einsum without a contraction order is many times slower)
-        sign = _free_sign(steps, held)
+        sign = _counted_sign(steps, only)
         weights = np.einsum("kjr,kjry->jy", sign, np.diff(basis, axis=2))
         jac = np.matmul(weights[:, None, :], dY.transpose(1, 0, 2))[:, 0]
         if shape is not None:
@@ -1069,16 +1070,17 @@ def _held_pieces(problem: GaitProblem, smp: _Samples) -> np.ndarray | None:
 
 
 def _held_terms(problem: GaitProblem, p: np.ndarray, smp: _Samples,
-                  grad: np.ndarray) -> HeldPieces | None:
-    """:class:`HeldPieces` of the step whose exact gradient is ``grad`` (the variation's kink
-    there given the sign the roots happened to have), None where no joint is held."""
+                grad: np.ndarray) -> HeldPieces | None:
+    """:class:`HeldPieces` of the step whose exact gradient is ``grad`` (whose held pieces'
+    part is the sign the variation's roots happened to have there), None where no joint is
+    held."""
     held = _held_pieces(problem, smp)
     if held is None:
         return None
     assert smp.variation_jac is not None and smp.X is not None and smp.piece is not None
     cs = problem.loss_coefficients[1]
     d = float(problem.family.step_length_m(p))
-    smooth = grad + 2.0 / d * (cs @ (smp.variation_jac(held) - smp.variation_jac()))
+    smooth = grad - 2.0 / d * (cs @ smp.variation_jac(held))  # without the held pieces' part
     rows, spans = [], []
     for k, j in zip(*np.nonzero(held)):
         on = np.flatnonzero(smp.piece == k)

@@ -25,28 +25,18 @@ test-slow: setup
 	$(PY) -m pytest -q -m slow
 
 lint: setup
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check src tests benchmarks tools/make_docs.py tools/robots_table.py
 	$(VENV)/bin/mypy
 
 bench: setup
 	$(PY) benchmarks/run.py
 
 # Regenerate the README's pictures and tables (README, Running the studies, for the latest time
-# on 2 cores).  Resumable (rerun after a kill: finished cases are reused; the robots table reuses
-# HYDROïD's from out/studies); SCHEDULER=tcp://HOST:PORT runs the cases on a Dask cluster.
-STUDY = $(VENV)/bin/rollingknee study --out out/studies $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+# on 2 cores): tools/make_docs.py runs the steps side by side, logs in out/logs.  Resumable
+# (rerun after a kill: finished cases are reused; the robots table reuses HYDROïD's from
+# out/studies); SCHEDULER=tcp://HOST:PORT runs the cases on a Dask cluster.
 docs: setup
-	$(PY) tools/make_model_figure.py
-	$(VENV)/bin/rollingknee demo --quiet --out $(OUT)
-	$(PY) tools/make_strip.py --gait $(OUT)/gait.json --out docs
-	$(STUDY) all
-	$(STUDY) profiles
-	$(STUDY) transmission
-	$(STUDY) families
-	$(STUDY) regime
-	$(STUDY) radii-map
-	mkdir -p docs/studies && cp out/studies/speed/*.png out/studies/radii/*.png out/studies/knee/*.png out/studies/profiles/*.png out/studies/transmission/*.png out/studies/families/*.png out/studies/regime/*.png out/studies/radii-map/*.png docs/studies/
-	$(PY) tools/robots_table.py --out out/robots --reuse out/studies $(if $(SCHEDULER),--scheduler $(SCHEDULER))
+	$(PY) tools/make_docs.py $(if $(SCHEDULER),--scheduler $(SCHEDULER))
 
 clean:
 	rm -rf $(VENV) out build *.egg-info

@@ -40,6 +40,17 @@ def rolling_asym(params):
     return Biped.from_params(params.with_radii(0.03, 0.07), rolling=True)
 
 
+@pytest.fixture(scope="session")
+def limited(params):
+    """HYDROïD with a knee torque limit (30 N·m) and a hip speed limit (6 rad/s): Ψ13-14
+    non-empty."""
+    import dataclasses
+
+    knee = dataclasses.replace(params.knee, torque_limit_Nm=30.0)
+    hip = dataclasses.replace(params.hip, speed_limit_radps=6.0)
+    return Biped.from_params(dataclasses.replace(params, knee=knee, hip=hip))
+
+
 @pytest.fixture(scope="session", params=["rolling", "rolling_asym", "revolute"])
 def biped(request):
     """Each of the three model variants in turn."""

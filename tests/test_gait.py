@@ -140,6 +140,45 @@ def test_constraints_are_the_paper_definitions(optimized):
     np.testing.assert_allclose(ev.constraints_min, expected, rtol=1e-9, atol=1e-12)
 
 
+@pytest.mark.parametrize("robot", ["rolling", "limited"])
+def test_constraint_rows_read_each_block_from_its_source(robot, request):
+    """constraint_values / constraint_jac, gathered in one indexing, are the blocks of the
+    specification end to end: Ψ1-5 and Ψ10 on every sample, Ψ6-7 on the interior ones, Ψ12 the
+    mid-step heights less the clearance, Ψ13-14 the limit margins joint by joint, the impact's
+    values; each block's minimum is constraints_min (+inf where it is empty)."""
+    biped = request.getfixturevalue(robot)
+    n, clearance = 41, 0.002
+    pr = GaitProblem(biped, 0.6, n_samples=n, min_clearance_m=clearance)
+    ev = pr.evaluate(pr.initial_parameters(), derivatives=True)
+    path, imp, mid = ev.path_constraints, ev.impact_constraints, (n - 1) // 2
+    pj, ij = ev.path_jac, ev.impact_jac
+    knees, hips = [1, 4], [2, 3]
+    limited = robot == "limited"
+    sign = np.sign(ev.motor_torque[:, knees]).T[:, :, None], np.sign(ev.theta_dot[:, hips]).T
+    blocks = [
+        (path[0], pj[0]), (path[1], pj[1]), (path[2], pj[2]), (path[3], pj[3]),
+        (path[4], pj[4]), (path[5, 1:-1], pj[5, 1:-1]), (path[6, 1:-1], pj[6, 1:-1]),
+        (imp[:1], ij[:1]), (imp[1:2], ij[1:2]), (path[7], pj[7]), (imp[2:3], ij[2:3]),
+        (path[5:7, mid] - clearance, pj[5:7, mid]),
+        ((30.0 - np.abs(ev.motor_torque[:, knees])).T.reshape(-1),
+         (-sign[0] * ev.motor_torque_jac[:, knees].transpose(1, 0, 2)).reshape(-1, 17))
+        if limited else (np.zeros(0), np.zeros((0, 17))),
+        ((6.0 - np.abs(ev.theta_dot[:, hips])).T.reshape(-1),
+         (-sign[1][:, :, None] * ev.theta_dot_jac[:, hips].transpose(1, 0, 2)).reshape(-1, 17))
+        if limited else (np.zeros(0), np.zeros((0, 17))),
+        (imp[3:5], ij[3:5]),
+    ]
+    np.testing.assert_array_equal(ev.constraint_values, np.concatenate([v for v, _ in blocks]))
+    np.testing.assert_array_equal(ev.constraint_jac, np.concatenate([j for _, j in blocks]))
+    minima = [v.min() if v.size else np.inf for v, _ in blocks]
+    np.testing.assert_array_equal(ev.constraints_min, minima)
+    assert [c.values.size for c in ev.constraints] == list(pr.constraint_sizes())
+    for c, (v, j) in zip(ev.constraints, blocks):
+        np.testing.assert_array_equal(c.values, v)
+        np.testing.assert_array_equal(c.jac, j)
+    assert pr.evaluate(pr.initial_parameters()).constraint_jac is None  # values only
+
+
 def test_mid_step_clearance_option(rolling):
     """min_clearance_m raises Ψ12's bound: a step with its foot 1 cm up at mid-step holds a 5 mm
     clearance and violates a 2 cm one; out-of-range heights are refused by name."""

@@ -410,16 +410,6 @@ def test_evaluate_total_variation_and_derivatives(knee, request):
 
 
 # -- actuator limits: the motor torque's forward Jacobian ------------------------------------------
-@pytest.fixture(scope="module")
-def limited(params):
-    """HYDROïD with a knee torque limit and a hip speed limit (Ψ13-14 non-empty)."""
-    import dataclasses
-
-    knee = dataclasses.replace(params.knee, torque_limit_Nm=30.0)
-    hip = dataclasses.replace(params.hip, speed_limit_radps=6.0)
-    return Biped.from_params(dataclasses.replace(params, knee=knee, hip=hip))
-
-
 @pytest.mark.parametrize("stance", SIDES)
 @pytest.mark.parametrize("family", FAMILIES, ids=lambda f: f.name)
 def test_motor_torque_jacobian_is_finite_differences(limited, stance, family):

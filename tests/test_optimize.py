@@ -20,6 +20,7 @@ from rollingknee.optim import (
     get_backend,
     optimize_gait,
 )
+from rollingknee.optim.backend import MARGIN, Objective, scaled_constraints
 from rollingknee.optim.multistart import KKT_TOL, MAX_POLISHES
 from rollingknee.robot.biped import Biped
 
@@ -277,6 +278,26 @@ def test_a_polish_stopped_outside_the_bounds_starts_again_from_its_start(stuck_b
     np.testing.assert_array_equal(first, _StuckBackend.end)
     np.testing.assert_array_equal(second, first)  # not z = 0, where the first run stopped
     assert res.evaluation.is_feasible()
+
+
+@pytest.mark.parametrize("robot", ["rolling", "limited"])
+def test_scaled_constraints_are_each_block_over_its_scale(robot, request):
+    """What a backend sees, row by row: (value − margin × tolerance) / scale of each block
+    (margins per block), and the Jacobian in scaled units, ∂c/∂p ⊙ s / scale."""
+    problem = GaitProblem(request.getfixturevalue(robot), 0.6, n_samples=31)
+    p0, s = problem.initial_parameters(), problem.parameter_scales()
+    margins = np.linspace(0.0, 4.0, len(CONSTRAINT_TOL))
+    obj = Objective(problem, p0, s, margins=margins)
+    point = obj.scaled(np.zeros(p0.size))
+    ev = problem.evaluate(p0, derivatives=True)
+    c = np.concatenate([(b.values - m * b.tolerance) / b.scale
+                        for b, m in zip(ev.constraints, margins)])
+    jac = np.concatenate([b.jac * s / b.scale for b in ev.constraints])
+    np.testing.assert_allclose(point.c, c, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(point.jac, jac, rtol=1e-13, atol=1e-15)
+    np.testing.assert_allclose(scaled_constraints(ev), np.concatenate(
+        [(b.values - MARGIN * b.tolerance) / b.scale for b in ev.constraints]), rtol=1e-13)
+    assert point.c.size == obj.inequality_count
 
 
 def test_exact_derivatives_only_where_slsqp_steps(rolling):

@@ -1,7 +1,8 @@
 """The README's table of other robots: best knee radii and energy gain over the revolute knee.
 
     .venv/bin/python tools/robots_table.py [--speed 0.5] [--out out/robots] [--robots ...]
-                                           [--scheduler tcp://HOST:PORT] [--reuse DIR]
+                                           [--scheduler tcp://HOST:PORT | --workers N]
+                                           [--reuse DIR]
 
 For HYDROïD and each example-robot-data biped: ``rollingknee reduce NAME`` (the planar parameter
 file), then ``rollingknee study knee --speeds V --robot FILE`` (the radius map at V, scaled to the
@@ -32,6 +33,8 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="out/robots")
     ap.add_argument("--robots", default="hydroid,talos_legs,bolt,human")
     ap.add_argument("--scheduler", help="run the cases on this Dask scheduler")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="worker processes (default: cores)")
     ap.add_argument("--reuse", action="append", default=[], metavar="DIR",
                     help="a study output folder whose matching cases are reused "
                          "(make docs: out/studies, for HYDROïD's cases)")
@@ -50,7 +53,8 @@ def main(argv=None) -> int:
             robot = str(write_reduced(name, out / f"{name}.toml"))
         p = load_robot(robot)
         res = run_study("knee", out / name, speeds=[args.speed],
-                        settings=StudySettings(robot=robot), scheduler=args.scheduler,
+                        settings=StudySettings(robot=robot), workers=args.workers,
+                        scheduler=args.scheduler,
                         progress=True, reuse_from=args.reuse)
         radii = res["radii"]
         knee = res["knee"]

@@ -43,8 +43,8 @@ if TYPE_CHECKING:
     from .problem import GaitProblem
 
 __all__ = ["DIFFERENCE_STEP", "FORWARD_DIFFERENCE_STEP", "IGM_ERROR", "IMPACT_TERMS",
-           "PENALTY_K", "GaitEvaluation", "constraint_sizes", "differentiate", "evaluate",
-           "evaluate_deferred",
+           "PENALTY_K", "ConstraintLayout", "GaitEvaluation", "constraint_layout",
+           "constraint_sizes", "differentiate", "evaluate", "evaluate_deferred",
            "impact_constraint_values", "impact_faces_matrix", "mid_step_index", "trapezoid",
            "unit_grid"]
 
@@ -164,52 +164,127 @@ class GaitEvaluation:
     def constraints(self) -> tuple[Constraint, ...]:
         """Ψ1..Ψ15 as :class:`~rollingknee.gait.constraints.Constraint` blocks (empty if not ok),
         in :data:`~rollingknee.gait.constraints.CONSTRAINT_SPECS` order; Ψ6-7 over the interior
-        samples only (the swing foot touches the ground at t = 0 and T by construction)."""
+        samples only (the swing foot touches the ground at t = 0 and T by construction).  Their
+        values and Jacobians are slices of :attr:`constraint_values` and
+        :attr:`constraint_jac`."""
         if not self.ok:
             return ()
-        biped = self.problem.biped
-        sizes = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
-                 "mass": biped.total_mass_kg,
-                 "mass_foot": biped.total_mass_kg * biped.params.foot.length_m}
-        path, imp, pj, ij = self.path_constraints, self.impact_constraints, None, None
-        if self.path_jac is not None and self.impact_jac is not None:
-            pj, ij = self.path_jac, self.impact_jac
+        layout = constraint_layout(self.problem, self.t.size)
+        values, jac = self.constraint_values, self.constraint_jac
+        return tuple(
+            Constraint(spec, values[rows], float(scale),
+                       jac=None if jac is None else jac[rows])
+            for spec, rows, scale in zip(CONSTRAINT_SPECS, layout.blocks, layout.block_scale))
 
-        def on_path(i: int, cols: slice = slice(None)):
-            return path[i, cols], None if pj is None else pj[i, cols]
+    @cached_property
+    def constraint_values(self) -> np.ndarray:
+        """Every constraint value, the blocks of :attr:`constraints` end to end (rows of
+        :func:`constraint_layout`), each in its unit; empty if not ok.  Gathered from the path
+        and impact arrays in one indexing: the optimizers read it at every evaluation."""
+        if not self.ok:
+            return np.zeros(0)
+        layout = constraint_layout(self.problem, self.t.size)
+        parts = [self.path_constraints.reshape(-1), self.impact_constraints]
+        if layout.limited:
+            torque_limit, speed_limit = self.problem.biped.params.limits()
+            parts += [_limit_margin(torque_limit, lambda: self.motor_torque, None, None)[0],
+                      _limit_margin(speed_limit, lambda: self.theta_dot, None, None)[0]]
+        values = np.concatenate(parts)[layout.source]
+        values[layout.clearance] -= self.problem.min_clearance_m
+        return values
 
-        def at_impact(k: int, n: int = 1):
-            return imp[k:k + n], None if ij is None else ij[k:k + n]
-
-        mid, feet = mid_step_index(path.shape[1]), [5, 6]
-        clearance = (path[feet, mid] - self.problem.min_clearance_m,
-                     None if pj is None else pj[feet, mid])
-        inner = slice(1, -1)
-        torque_limit, speed_limit = biped.params.limits()
-        n_jac = None if pj is None else pj.shape[-1]
-        parts = [on_path(0), on_path(1), on_path(2), on_path(3), on_path(4), on_path(5, inner),
-                 on_path(6, inner), at_impact(0), at_impact(1), on_path(7), at_impact(2),
-                 clearance,
-                 _limit_margin(torque_limit, lambda: self.motor_torque, self.motor_torque_jac,
-                               n_jac),
-                 _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac, n_jac),
-                 at_impact(3, 2)]
-        blocks = []
-        for spec, (vals, jac) in zip(CONSTRAINT_SPECS, parts):
-            size = float(sizes.get(spec.scale, spec.scale))  # type: ignore[arg-type]
-            blocks.append(Constraint(spec, vals, size, jac=jac))
-        return tuple(blocks)
+    @cached_property
+    def constraint_jac(self) -> np.ndarray | None:
+        """d(:attr:`constraint_values`)/dp (rows × n), where the derivatives are computed (else
+        None)."""
+        if not self.ok or self.path_jac is None or self.impact_jac is None:
+            return None
+        layout = constraint_layout(self.problem, self.t.size)
+        n_jac = self.path_jac.shape[-1]
+        parts = [self.path_jac.reshape(-1, n_jac), self.impact_jac]
+        if layout.limited:
+            torque_limit, speed_limit = self.problem.biped.params.limits()
+            parts += [_limit_margin(torque_limit, lambda: self.motor_torque,
+                                    self.motor_torque_jac, n_jac)[1],
+                      _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac,
+                                    n_jac)[1]]
+        return np.concatenate(parts)[layout.source]
 
     @cached_property
     def constraints_min(self) -> np.ndarray:
-        """Minimum of each Ψ over the step (9,); −inf for all when the IGM failed."""
+        """Minimum of each Ψ over the step (15,); +inf for an empty block, −inf for all when the
+        IGM failed."""
         if not self.ok:
             return np.full(len(CONSTRAINT_NAMES), -math.inf)
-        return np.array([c.minimum for c in self.constraints])
+        layout = constraint_layout(self.problem, self.t.size)
+        out = np.full(len(CONSTRAINT_NAMES), math.inf)
+        filled = layout.sizes > 0
+        out[filled] = np.minimum.reduceat(self.constraint_values, layout.starts[filled])
+        return out
 
     def is_feasible(self) -> bool:
         """Every Ψi >= -CONSTRAINT_TOL[i] on the samples and the IGM succeeded (Err = 0)."""
         return self.ok and bool(np.all(self.constraints_min >= -CONSTRAINT_TOL))
+
+
+@dataclass(frozen=True, eq=False)
+class ConstraintLayout:
+    """Where each constraint value of a problem's steps at ``n_samples`` comes from, row by
+    row of :attr:`GaitEvaluation.constraint_values` (the blocks of CONSTRAINT_SPECS end to end).
+
+    ``source`` indexes the concatenation (path constraints (8, N) row-major, the 5 impact
+    constraints, then the torque and speed limit margins); ``clearance`` the rows of Ψ12 (less
+    ``min_clearance_m``); ``sizes``/``starts`` each block's rows; ``block_scale`` each block's
+    typical size [its unit], ``scale`` the same per row."""
+
+    source: np.ndarray
+    clearance: np.ndarray
+    sizes: np.ndarray
+    starts: np.ndarray
+    block_scale: np.ndarray
+    scale: np.ndarray
+    limited: bool
+
+    @property
+    def blocks(self) -> list[slice]:
+        """The rows of each block."""
+        return [slice(a, a + k) for a, k in zip(self.starts.tolist(), self.sizes.tolist())]
+
+
+@lru_cache(maxsize=64)
+def constraint_layout(problem: GaitProblem, n_samples: int) -> ConstraintLayout:
+    """The :class:`ConstraintLayout` of ``problem``'s steps at ``n_samples`` (cached)."""
+    n, mid = n_samples, mid_step_index(n_samples)
+    biped = problem.biped
+    torque_limit, speed_limit = biped.params.limits()
+    n_torque, n_speed = (int(np.isfinite(x).sum()) * n for x in (torque_limit, speed_limit))
+    impact, torque = N_PATH * n, N_PATH * n + N_IMPACT  # where they start in the sources
+    speed = torque + n_torque
+
+    def row(i: int, cols: slice = slice(None)) -> np.ndarray:
+        return i * n + np.arange(n)[cols]
+
+    def at(*i: int) -> np.ndarray:
+        return np.array(i)
+
+    inner = slice(1, -1)
+    blocks = [row(0), row(1), row(2), row(3), row(4), row(5, inner), row(6, inner),
+              at(impact), at(impact + 1), row(7), at(impact + 2), at(5 * n + mid, 6 * n + mid),
+              torque + np.arange(n_torque), speed + np.arange(n_speed),
+              at(impact + 3, impact + 4)]
+    sizes = np.array([len(b) for b in blocks])
+    assert tuple(sizes) == problem.constraint_sizes(n)
+    named = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
+             "mass": biped.total_mass_kg,
+             "mass_foot": biped.total_mass_kg * biped.params.foot.length_m}
+    block_scale = np.array([float(named.get(s.scale, s.scale))  # type: ignore[arg-type]
+                            for s in CONSTRAINT_SPECS])
+    starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
+    clearance = starts[CONSTRAINT_NAMES.index("mid_step_clearance_m")] + np.arange(2)
+    return ConstraintLayout(
+        source=np.concatenate(blocks).astype(np.intp), clearance=clearance, sizes=sizes,
+        starts=starts, block_scale=block_scale, scale=np.repeat(block_scale, sizes),
+        limited=bool(n_torque + n_speed))
 
 
 def _limit_margin(limit: np.ndarray, values_of: Callable[[], np.ndarray],

@@ -17,7 +17,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..gait.evaluation import GaitEvaluation, differentiate
+from ..gait.constraints import CONSTRAINT_TOL
+from ..gait.evaluation import GaitEvaluation, constraint_layout, differentiate
 from ..gait.problem import GaitProblem
 
 __all__ = ["MARGIN", "POOL_SIZE", "BackendRun", "Objective", "OptimizerBackend", "ScaledPoint",
@@ -32,13 +33,12 @@ MARGIN = 3.0
 
 
 def scaled_constraints(ev: GaitEvaluation, margins: np.ndarray | None = None) -> np.ndarray:
-    """Every constraint value as ``(value − lower − margin × tolerance) / scale`` (≥ 0 wanted,
-    O(1)), blocks in order; ``margins`` per block [tolerances], default :data:`MARGIN`; the
-    evaluation must be ok."""
-    if margins is None:
-        margins = np.full(len(ev.constraints), MARGIN)
-    return np.concatenate([(c.values - c.lower - m * c.tolerance) / c.scale
-                           for c, m in zip(ev.constraints, margins)])
+    """Every constraint value as ``(value − margin × tolerance) / scale`` (≥ 0 wanted, O(1); the
+    blocks' lower bounds are 0), blocks in order; ``margins`` per block [tolerances], default
+    :data:`MARGIN`; the evaluation must be ok."""
+    layout = constraint_layout(ev.problem, ev.t.size)
+    aim = (MARGIN if margins is None else margins) * CONSTRAINT_TOL
+    return (ev.constraint_values - np.repeat(aim, layout.sizes)) / layout.scale
 
 
 _EMPTY = np.zeros(0)  #: the derivatives of a point that has only its values
@@ -166,8 +166,9 @@ class Objective:
         """The scaled problem (:meth:`scaled`) at a valid step with exact derivatives ``ev``."""
         assert ev.criterion_grad is not None
         f, c = self._scaled_values(ev)
-        jac = np.concatenate([b.jac * (self.scale / b.scale)  # type: ignore[operator]
-                              for b in ev.constraints])
+        assert ev.constraint_jac is not None
+        layout = constraint_layout(ev.problem, ev.t.size)
+        jac = ev.constraint_jac * (self.scale / layout.scale[:, None])
         point = ScaledPoint(f, self._to_z(ev.criterion_grad), c, jac)
         if ev.held is None:
             return point

@@ -139,7 +139,8 @@ class ReducedModel(ABC):
         pin.updateFramePlacements(model, data)
         out = np.empty((len(ids), 3, 9))
         for k, fid in enumerate(ids):
-            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[[0, 2, 4], :]
+            # rows vx, vz, ωy: a strided view (a fancy index costs more than the Jacobian)
+            J = pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED)[0:5:2]
             out[k] = J if G is None else J @ G
         if not poses:
             return out

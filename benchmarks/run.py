@@ -9,9 +9,11 @@
    interleaved batches (:func:`_best_time`).
 2. optimize: the default method (exact SLSQP, joint-coordinate splines, exact dry friction),
    the default before issue 10 (finite-difference SLSQP, the paper's coordinates and sampled
-   |θ̇|), exact SLSQP in the paper's coordinates and IPOPT, at 0.5 m/s; the default and the old
-   one three times each, interleaved, for their median wall time; seeds 0-4 at 0.2, 0.5 and
-   1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the same case.
+   |θ̇|), exact SLSQP in the paper's coordinates, IPOPT, and the default with its search starts
+   side by side on every core (``rollingknee optimize``'s default), at 0.5 m/s; the default
+   (both ways) and the old one three times each, interleaved, for their median wall time; seeds
+   0-4 at 0.2, 0.5 and 1.0 m/s for the reproducibility; Nelder-Mead to its tolerance on the
+   same case.
 2b. profiled knees (issue 12): one criterion evaluation of a flat tibia and of two ellipses
    (through the general path) against the circles', interleaved; their default optimize.
 2c. trajectory families (issue 13): one default optimization per larger family at 0.5 m/s, and
@@ -260,6 +262,7 @@ class Method:
     family: str
     rule: str
     starts: int = DEFAULT_STARTS
+    workers: int = 1  #: search starts side by side (the CLI's default: the cores)
 
     def problem(self, biped: Biped, speed: float) -> GaitProblem:
         return GaitProblem(biped, speed, dry_friction_rule=self.rule,
@@ -267,7 +270,7 @@ class Method:
 
     def run(self, biped: Biped, speed: float = 0.5, seed: int = 0):
         return optimize_gait(self.problem(biped, speed), optimizer=self.optimizer, seed=seed,
-                             starts=self.starts)
+                             starts=self.starts, workers=self.workers)
 
 
 #: The methods compared on the same case.  The first is the package's default; the second is the
@@ -277,6 +280,8 @@ METHODS = (
     Method("before", "slsqp-fd", "spline", "sampled", starts=3),
     Method("exact SLSQP, task coordinates", "slsqp", "spline", "total-variation"),
     Method("IPOPT", "ipopt", DEFAULT_TRAJECTORY, "total-variation"),
+    Method(f"default, {os.cpu_count()} workers (the CLI's)", DEFAULT_OPTIMIZER,
+           DEFAULT_TRAJECTORY, "total-variation", workers=os.cpu_count() or 1),
 )
 
 
@@ -285,7 +290,7 @@ def bench_optimize(biped: Biped, quick: bool, repeat: int = 3) -> dict:
     with the old default so that both see the same machine."""
     out = {m.label: [m.run(biped)] for m in METHODS}
     for _ in range(repeat - 1):
-        for m in METHODS[:2]:
+        for m in (*METHODS[:2], METHODS[-1]):
             out[m.label].append(m.run(biped))
     if not quick:
         out["nelder-mead"] = [optimize_gait(GaitProblem(biped, 0.5), optimizer="nelder-mead",
@@ -358,8 +363,7 @@ def _result_cell(r, kkt_fmt: str = ".2g") -> str:
 
 def _optimize_lines(opt: dict) -> list[str]:
     lines = []
-    default, before = opt[METHODS[0].label], opt[METHODS[1].label]
-    t_new = statistics.median(r.wall_time_s for r in default)
+    before = opt[METHODS[1].label]
     t_old = statistics.median(r.wall_time_s for r in before)
     for m in METHODS:
         runs = opt[m.label]
@@ -367,12 +371,15 @@ def _optimize_lines(opt: dict) -> list[str]:
         t = statistics.median(x.wall_time_s for x in runs)
         lines.append(
             f"| optimize 0.5 m/s, {m.label}: `{m.optimizer}`, `{m.family}`, `{m.rule}`, "
-            f"{m.starts} starts | **{t:.1f} s** (median of {len(runs)}), {_result_cell(r)} | "
+            f"{m.starts} starts | **{t:.2f} s** (median of {len(runs)}), {_result_cell(r)} | "
             "<= 1 s, optimal |")
-    lines.append(
-        f"| default vs before, same run | {t_old:.1f} s / {t_new:.1f} s = **{t_old / t_new:.1f}x"
-        f" faster**, C {before[0].evaluation.criterion:.3f} -> "
-        f"{default[0].evaluation.criterion:.3f} J/m | >= 6x, C no higher |")
+    for m in (METHODS[0], METHODS[-1]):
+        runs = opt[m.label]
+        t_new = statistics.median(r.wall_time_s for r in runs)
+        lines.append(
+            f"| {m.label} vs before, same run | {t_old:.2f} s / {t_new:.2f} s = "
+            f"**{t_old / t_new:.1f}x faster**, C {before[0].evaluation.criterion:.3f} -> "
+            f"{runs[0].evaluation.criterion:.3f} J/m | >= 6x, C no higher |")
     if "nelder-mead" in opt:
         nm = opt["nelder-mead"][0]
         lines.append(

@@ -47,6 +47,7 @@ def test_urdf_any_radii(tmp_path, capsys):
     (["study", "radii", "--trajectory", "joint-spline:k=x", "--out", "s"], "--trajectory"),
     (["study", "radii-map", "--radii", "", "--out", "s"], "--radii"),
     (["study", "families", "--speeds", "", "--out", "s"], "--speeds"),
+    (["optimize", "--speed", "0.5", "--workers", "0", "--out", "x.json"], "workers"),
 ])
 def test_bad_input_one_line_exit_2(argv, field, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)

@@ -77,6 +77,7 @@ def test_ctrl_c_returns_best_so_far(rolling, ctrl_c_after):
 
 @pytest.mark.parametrize("kwargs, field", [
     ({"optimizer": "bfgs"}, "optimizer"), ({"starts": 0}, "starts"), ({"seed": -1}, "seed"),
+    ({"workers": 0}, "workers"),
 ])
 def test_bad_options_are_refused(rolling, kwargs, field):
     with pytest.raises(ParameterError, match=field):
@@ -298,6 +299,25 @@ def test_scaled_constraints_are_each_block_over_its_scale(robot, request):
     np.testing.assert_allclose(scaled_constraints(ev), np.concatenate(
         [(b.values - MARGIN * b.tolerance) / b.scale for b in ev.constraints]), rtol=1e-13)
     assert point.c.size == obj.inequality_count
+
+
+def test_search_side_by_side_is_the_same_optimization(rolling):
+    """Starts in forked workers: the same optimum, to the bit, the same evaluations and ends."""
+    problem = GaitProblem(rolling, 0.5, n_samples=41)
+    one, two = (optimize_gait(problem, starts=3, max_iterations=60, workers=w) for w in (1, 2))
+    np.testing.assert_array_equal(two.evaluation.params, one.evaluation.params)
+    assert two.evaluation.criterion == one.evaluation.criterion
+    assert (two.evaluations, two.iterations, two.start_criteria, two.kkt_residual) == (
+        one.evaluations, one.iterations, one.start_criteria, one.kkt_residual)
+    assert (one.workers, two.workers) == (1, 2)
+
+
+def test_ctrl_c_side_by_side_returns_this_process_best(rolling, ctrl_c_after):
+    problem = GaitProblem(rolling, 0.5, n_samples=41)
+    ctrl_c_after(30)
+    res = optimize_gait(problem, starts=2, workers=2)
+    assert res.interrupted and not res.is_optimal() and res.evaluation.ok
+    assert 0 < res.evaluations < 30
 
 
 def test_exact_derivatives_only_where_slsqp_steps(rolling):

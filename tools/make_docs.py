@@ -8,9 +8,10 @@ the cases the other studies share, on every worker); then the other studies and 
 table, each on one worker, ``--jobs`` of them at a time (default: the cores), the longest first;
 then the studies' figures are copied to ``docs/studies``.  A study's worker pool idles while its
 last cases finish; steps side by side keep the cores busy instead.  Results do not depend on
-this: each case is deterministic and computed once (the steps after ``study all`` share no case
-but its own, and two of ``profiles``' that ``transmission`` runs after it).  With
-``--scheduler`` every study runs its cases on the Dask cluster.
+this: each case is deterministic, and the steps after ``study all`` share only its cases, which
+they reuse, and two hinge cases of ``profiles`` and ``transmission`` (should both compute one
+at once, they write the same numbers, atomically).  With ``--scheduler`` every study runs its
+cases on the Dask cluster.
 
 Resumable as each study is (finished cases are reused).  A failed step stops no step already
 running; the steps that need it are skipped; the exit status is 1 and the failures are named,
@@ -62,8 +63,7 @@ STEPS: tuple[Step, ...] = (
     Step("robots", (PY, "tools/robots_table.py", "--out", "out/robots", "--reuse",
                     "out/studies"), after=("all",), workers="one"),
     Step("profiles", (*STUDY, "profiles"), after=("all",), workers="one"),
-    # after profiles: two of its hinge cases are the transmission study's too
-    Step("transmission", (*STUDY, "transmission"), after=("all", "profiles"), workers="one"),
+    Step("transmission", (*STUDY, "transmission"), after=("all",), workers="one"),
 )
 
 

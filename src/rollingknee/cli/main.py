@@ -7,6 +7,7 @@ exits with 130 after saving what can be saved.  Heavy imports happen inside the 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -175,6 +176,7 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
         seed=args.seed,
         starts=args.starts,
         progress=not args.quiet,
+        workers=_search_workers(args),
     )
     path = save_gait(result, args.out)
     from ..gait.file import load_gait
@@ -187,6 +189,17 @@ def _cmd_optimize(args: argparse.Namespace) -> int:
     return 0 if result.feasible else 1
 
 
+def _add_workers_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="search starts side by side, in forked processes (default: the cores; "
+                        "the same result whatever N)")
+
+
+def _search_workers(args: argparse.Namespace) -> int:
+    """``--workers``, default the cores: the search starts side by side."""
+    return args.workers if args.workers is not None else (os.cpu_count() or 1)
+
+
 def _cmd_demo(args: argparse.Namespace) -> int:
     """The main job: optimize HYDROïD's default gait, print it, write its figures and animation."""
     from ..gait import GaitProblem
@@ -197,7 +210,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     biped = _biped(args)
     problem = GaitProblem(biped, speed_mps=args.speed)
-    result = optimize_gait(problem, progress=not args.quiet)
+    result = optimize_gait(problem, progress=not args.quiet, workers=_search_workers(args))
     gait_path = save_gait(result, out / "gait.json")
     gait = load_gait(gait_path)
     print(gait_summary(gait))
@@ -357,6 +370,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", required=True, metavar="GAIT.json")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_workers_option(p)
     p.set_defaults(func=_cmd_optimize)
 
     p = sub.add_parser(
@@ -366,6 +380,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=0.5, help="walking speed [m/s] (0.5)")
     p.add_argument("--out", default="out/demo", metavar="DIR", help="output folder (out/demo)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _add_workers_option(p)
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("show", help="print a gait file's summary")

@@ -170,6 +170,8 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "start_criteria": list(result.start_criteria),
             "starts_agreeing_0.1%": result.starts_agreeing,
             "search_samples": result.search_samples,
+            # search starts side by side (wall_time_s is this many processes' wall time)
+            "workers": result.workers,
         },
         "units": {
             "t": "s",

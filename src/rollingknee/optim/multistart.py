@@ -45,7 +45,8 @@ from ..gait.constraints import CONSTRAINT_TOL
 from ..gait.evaluation import GaitEvaluation
 from ..gait.problem import GaitProblem
 from . import DEFAULT_OPTIMIZER, get_backend
-from .backend import MARGIN, Objective
+from .backend import MARGIN, BackendRun, Objective
+from .forked import run_side_by_side, usable_workers
 from .kkt import KKT_TOL
 from .landing import FACES, FacesObjective, ZeroImpulseObjective, descent_rays, landing_vanishes
 from .result import OptimizationResult
@@ -76,6 +77,7 @@ def optimize_gait(
     max_evaluations: int = 40000,
     initial: np.ndarray | None = None,
     progress: bool | object = False,
+    workers: int = 1,
 ) -> OptimizationResult:
     """Find the least-energy cyclic gait of ``problem``.
 
@@ -86,8 +88,11 @@ def optimize_gait(
     points: its characteristic variants then Sobol points (``seed``) for the exact-derivative
     backends, whose best end point is then polished; random perturbations (``seed``) for the
     others (see the module docstring).
+    ``workers``: how many search starts run side by side (forked copies of this process,
+    :mod:`rollingknee.optim.forked`; the same result, to the bit, as one at a time), for the
+    exact-derivative backends; the others run their starts in turn.
     ``progress=True`` shows a tqdm bar.  Ctrl-C stops the search and returns the best gait so far,
-    marked ``interrupted``.
+    marked ``interrupted`` (side by side: the best of this process's own starts).
     """
     if optimizer is None:
         optimizer = DEFAULT_OPTIMIZER
@@ -96,17 +101,19 @@ def optimize_gait(
         raise ParameterError("starts", starts, "an integer >= 1")
     if not isinstance(seed, int) or seed < 0:
         raise ParameterError("seed", seed, "an integer >= 0")
+    if not isinstance(workers, int) or workers < 1:
+        raise ParameterError("workers", workers, "an integer >= 1")
     p_init = (
         problem.initial_parameters() if initial is None else np.asarray(initial, dtype=float)
     )
     run = _search_and_polish if backend.exact_derivatives else _perturbed_starts
     with single_thread():  # the same answer, and speed, however busy the machine is
         return run(problem, backend, optimizer, p_init, seed, starts, max_iterations,
-                   max_evaluations, progress)
+                   max_evaluations, progress, workers)
 
 
 def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_iterations,
-                      max_evaluations, progress) -> OptimizationResult:
+                      max_evaluations, progress, workers) -> OptimizationResult:
     """The historical strategy: full-grid runs from the initial step and random perturbations
     of it; the least-criterion point seen that is feasible on the fine grid."""
     scale = problem.parameter_scales()
@@ -152,7 +159,7 @@ def _perturbed_starts(problem, backend, optimizer, p_init, seed, starts, max_ite
 
 
 def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_iterations,
-                       max_evaluations, progress) -> OptimizationResult:
+                       max_evaluations, progress, workers) -> OptimizationResult:
     """Coarse runs from the starts, then their end points polished on the full grid in order of
     promise until one is a verified optimum (see the module docstring)."""
     scale = problem.parameter_scales()
@@ -168,10 +175,26 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
     polished: list[_Polished] = []
     total_iter, interrupted = 0, False
     try:
-        for z0 in _sobol_starts(coarse, p_init, scale, zbounds, starts, seed):
-            obj = Objective(coarse, p_init, scale, progress=bar.update_from if bar else None)
-            objectives.append(obj)
+        z_starts = _sobol_starts(coarse, p_init, scale, zbounds, starts, seed)
+
+        def search(z0: np.ndarray, here: bool) -> tuple[BackendRun, int, Objective | None]:
+            obj = Objective(coarse, p_init, scale,
+                            progress=bar.update_from if bar and here else None)
+            if here:  # kept as it runs: after Ctrl-C, its best point so far is the result
+                objectives.append(obj)
             end = backend.run(obj, z0, zbounds, max_iterations, max_evaluations, search=True)
+            return end, obj.n_eval, obj if here else None  # a child's objective stays there
+
+        runs = [functools.partial(search, z0) for z0 in z_starts]
+        for end, n_eval, obj in run_side_by_side(runs, workers):
+            if obj is None:  # a forked worker's start: its end point evaluated here, as the
+                # run's own cache holds it (the exact pass's values, not plain evaluate's)
+                obj = Objective(coarse, p_init, scale)
+                obj(end.x, deferred=True)
+                obj.n_eval = n_eval  # its evaluations (the end point's among them)
+                objectives.append(obj)
+                if bar:
+                    bar.bar.update(n_eval)
             total_iter += end.iterations
             ends.append((obj(end.x), end.x))
         polish = functools.partial(_polish, problem, backend, p_init, scale, zbounds,
@@ -213,7 +236,7 @@ def _search_and_polish(problem, backend, optimizer, p_init, seed, starts, max_it
         converged=stationary and not interrupted, interrupted=interrupted, message=message,
         fine_check_min=fine, kkt_residual=kkt,
         start_criteria=tuple(e.criterion if e.is_feasible() else None for e, _ in ends),
-        search_samples=coarse.n_samples,
+        search_samples=coarse.n_samples, workers=usable_workers(workers, len(ends)),
     )
 
 

@@ -36,6 +36,8 @@ class OptimizationResult:
     #: samples per step of the search phase whose end points ``start_criteria`` are (None: the
     #: starts ran on the problem's own grid and the result is the best of them)
     search_samples: int | None = None
+    #: search starts run side by side (forked processes; the same result as one at a time)
+    workers: int = 1
 
     @property
     def starts_agreeing(self) -> int:

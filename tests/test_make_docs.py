@@ -69,7 +69,11 @@ def test_the_studies_get_one_worker_or_the_cluster(make_docs):
     assert make_docs.command(steps["all"], 2, None)[-2:] == ["--workers", "2"]
     assert make_docs.command(steps["regime"], 2, "tcp://h:1")[-2:] == ["--scheduler",
                                                                        "tcp://h:1"]
-    assert "--workers" not in make_docs.command(steps["demo"], 2, None)
+    assert make_docs.command(steps["robots"], 2, "tcp://h:1")[-2:] == ["--scheduler",
+                                                                       "tcp://h:1"]
+    # the demo's search runs on one worker beside study all's, cluster or not
+    assert make_docs.command(steps["demo"], 2, "tcp://h:1")[-2:] == ["--workers", "1"]
+    assert "--workers" not in make_docs.command(steps["model-figure"], 2, None)
     for s in make_docs.STEPS:  # every prerequisite is a step listed before it
         names = [t.name for t in make_docs.STEPS]
         assert all(names.index(a) < names.index(s.name) for a in s.after)

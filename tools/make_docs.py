@@ -39,31 +39,43 @@ FIGURE_STUDIES = ("speed", "radii", "knee", "profiles", "transmission", "familie
                   "radii-map")
 
 
+#: ``Step.workers`` for a step that runs alone: as many workers as jobs.
+ALL = 0
+
+
 @dataclass(frozen=True)
 class Step:
-    """A command (``argv``, run in the repository), after the steps ``after``; ``workers``:
-    whether it takes ``--workers`` (one per step, or all the jobs for a step that runs alone)."""
+    """A command (``argv``, run in the repository), after the steps ``after``; ``workers``: its
+    ``--workers`` (None: it takes none; :data:`ALL`: the jobs); ``cluster``: a study, whose
+    cases go to ``--scheduler`` when there is one."""
 
     name: str
     argv: tuple[str, ...]
     after: tuple[str, ...] = ()
-    workers: str = ""  # "", "one" or "all"
+    workers: int | None = None
+    cluster: bool = False
+
+
+def _study(name: str, workers: int = 1) -> Step:
+    after = () if name == "all" else ("all",)
+    return Step(name, (*STUDY, name), after=after, workers=workers, cluster=True)
 
 
 #: In order of priority (the longest first, by the latest runs' CPU times).
 STEPS: tuple[Step, ...] = (
-    Step("all", (*STUDY, "all"), workers="all"),
+    _study("all", workers=ALL),
     Step("model-figure", (PY, "tools/make_model_figure.py")),
-    Step("demo", (PY, "-m", "rollingknee", "demo", "--quiet", "--out", "out/demo")),
+    # one worker: its search starts would fork beside study all's workers
+    Step("demo", (PY, "-m", "rollingknee", "demo", "--quiet", "--out", "out/demo"), workers=1),
     Step("strip", (PY, "tools/make_strip.py", "--gait", "out/demo/gait.json", "--out", "docs"),
          after=("demo",)),
-    Step("families", (*STUDY, "families"), after=("all",), workers="one"),
-    Step("regime", (*STUDY, "regime"), after=("all",), workers="one"),
-    Step("radii-map", (*STUDY, "radii-map"), after=("all",), workers="one"),
+    _study("families"),
+    _study("regime"),
+    _study("radii-map"),
     Step("robots", (PY, "tools/robots_table.py", "--out", "out/robots", "--reuse",
-                    "out/studies"), after=("all",), workers="one"),
-    Step("profiles", (*STUDY, "profiles"), after=("all",), workers="one"),
-    Step("transmission", (*STUDY, "transmission"), after=("all",), workers="one"),
+                    "out/studies"), after=("all",), workers=1, cluster=True),
+    _study("profiles"),
+    _study("transmission"),
 )
 
 
@@ -78,10 +90,10 @@ class _Run:
 def command(step: Step, jobs: int, scheduler: str | None) -> list[str]:
     """The step's command line with its workers or the cluster."""
     argv = list(step.argv)
-    if scheduler and step.workers:
+    if scheduler and step.cluster:
         argv += ["--scheduler", scheduler]
-    elif step.workers:
-        argv += ["--workers", str(1 if step.workers == "one" else jobs)]
+    elif step.workers is not None:
+        argv += ["--workers", str(jobs if step.workers == ALL else step.workers)]
     return argv
 
 

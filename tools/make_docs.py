@@ -6,12 +6,13 @@ Steps (:data:`STEPS`), each a command whose output goes to ``DIR/<step>.log`` (d
 ``out/logs``): the model figure, the demo gait and its strip; ``study all`` (speed, radii, knee:
 the cases the other studies share, on every worker); then the other studies and the robots
 table, each on one worker, ``--jobs`` of them at a time (default: the cores), the longest first;
-then the studies' figures are copied to ``docs/studies``.  A study's worker pool idles while its
-last cases finish; steps side by side keep the cores busy instead.  Results do not depend on
-this: each case is deterministic, and the steps after ``study all`` share only its cases, which
-they reuse, and two hinge cases of ``profiles`` and ``transmission`` (should both compute one
-at once, they write the same numbers, atomically).  With ``--scheduler`` every study runs its
-cases on the Dask cluster.
+then the studies' figures are copied to ``docs/studies``.  Side by side, no core idles while a
+study finishes its last cases (measured, the whole saves nothing beyond the machine's variance:
+the studies' CPU time is what it is; see the README).  Results do not depend on this: each
+case is deterministic, and the steps after ``study all`` share only its cases, which they
+reuse, and two hinge cases of ``profiles`` and ``transmission`` (should both compute one at
+once, they write the same numbers, atomically).  With ``--scheduler`` every study runs its cases
+on the Dask cluster.
 
 Resumable as each study is (finished cases are reused).  A failed step stops no step already
 running; the steps that need it are skipped; the exit status is 1 and the failures are named,

@@ -281,10 +281,12 @@ def constraint_layout(problem: GaitProblem, n_samples: int) -> ConstraintLayout:
                             for s in CONSTRAINT_SPECS])
     starts = np.concatenate([[0], np.cumsum(sizes)[:-1]])
     clearance = starts[CONSTRAINT_NAMES.index("mid_step_clearance_m")] + np.arange(2)
-    return ConstraintLayout(
-        source=np.concatenate(blocks).astype(np.intp), clearance=clearance, sizes=sizes,
-        starts=starts, block_scale=block_scale, scale=np.repeat(block_scale, sizes),
-        limited=bool(n_torque + n_speed))
+    arrays = {"source": np.concatenate(blocks).astype(np.intp), "clearance": clearance,
+              "sizes": sizes, "starts": starts, "block_scale": block_scale,
+              "scale": np.repeat(block_scale, sizes)}
+    for a in arrays.values():  # shared by every evaluation of the problem: read-only
+        a.flags.writeable = False
+    return ConstraintLayout(**arrays, limited=bool(n_torque + n_speed))
 
 
 def _limit_margin(limit: np.ndarray, values_of: Callable[[], np.ndarray],

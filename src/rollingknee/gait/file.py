@@ -170,7 +170,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "start_criteria": list(result.start_criteria),
             "starts_agreeing_0.1%": result.starts_agreeing,
             "search_samples": result.search_samples,
-            # search starts side by side (wall_time_s is this many processes' wall time)
+            # processes that ran the search starts side by side (wall_time_s: with them)
             "workers": result.workers,
         },
         "units": {

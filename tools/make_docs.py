@@ -84,7 +84,6 @@ STEPS: tuple[Step, ...] = (
 class _Run:
     step: Step
     proc: subprocess.Popen
-    log: Path
     start: float
 
 
@@ -124,7 +123,7 @@ def run_steps(steps: tuple[Step, ...], jobs: int, scheduler: str | None, logs: P
             with open(log, "wb") as f:
                 proc = subprocess.Popen(command(step, jobs, scheduler), cwd=cwd, stdout=f,
                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-            running[proc.pid] = _Run(step, proc, log, time.perf_counter())
+            running[proc.pid] = _Run(step, proc, time.perf_counter())
             say(f"{step.name}: started (log {log})")
         if not running:
             continue

@@ -33,7 +33,7 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import ImpactResult
 from ..dynamics.support import SupportDynamics, motor_torque, single_support
 from ..errors import ParameterError, UnreachableError
-from ..robot.biped import GRAVITY
+from ..robot.biped import GRAVITY, Biped
 from .constraints import CONSTRAINT_NAMES, CONSTRAINT_SPECS, CONSTRAINT_TOL, Constraint
 from .trajectory import StepMotion
 
@@ -186,9 +186,7 @@ class GaitEvaluation:
         layout = constraint_layout(self.problem, self.t.size)
         parts = [self.path_constraints.reshape(-1), self.impact_constraints]
         if layout.limited:
-            torque_limit, speed_limit = self.problem.biped.params.limits()
-            parts += [_limit_margin(torque_limit, lambda: self.motor_torque, None, None)[0],
-                      _limit_margin(speed_limit, lambda: self.theta_dot, None, None)[0]]
+            parts += [values for values, _ in self._limit_blocks(None)]
         values = np.concatenate(parts)[layout.source]
         values[layout.clearance] -= self.problem.min_clearance_m
         return values
@@ -203,12 +201,16 @@ class GaitEvaluation:
         n_jac = self.path_jac.shape[-1]
         parts = [self.path_jac.reshape(-1, n_jac), self.impact_jac]
         if layout.limited:
-            torque_limit, speed_limit = self.problem.biped.params.limits()
-            parts += [_limit_margin(torque_limit, lambda: self.motor_torque,
-                                    self.motor_torque_jac, n_jac)[1],
-                      _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac,
-                                    n_jac)[1]]
+            parts += [jac for _, jac in self._limit_blocks(n_jac)]
         return np.concatenate(parts)[layout.source]
+
+    def _limit_blocks(self, n_jac: int | None) -> list[tuple[np.ndarray, Any]]:
+        """Ψ13 and Ψ14's values and, with ``n_jac`` parameters, Jacobians
+        (:func:`_limit_margin`)."""
+        torque_limit, speed_limit = self.problem.biped.params.limits()
+        return [_limit_margin(torque_limit, lambda: self.motor_torque, self.motor_torque_jac,
+                              n_jac),
+                _limit_margin(speed_limit, lambda: self.theta_dot, self.theta_dot_jac, n_jac)]
 
     @cached_property
     def constraints_min(self) -> np.ndarray:
@@ -251,13 +253,18 @@ class ConstraintLayout:
         return [slice(a, a + k) for a, k in zip(self.starts.tolist(), self.sizes.tolist())]
 
 
-@lru_cache(maxsize=64)
 def constraint_layout(problem: GaitProblem, n_samples: int) -> ConstraintLayout:
-    """The :class:`ConstraintLayout` of ``problem``'s steps at ``n_samples`` (cached)."""
+    """The :class:`ConstraintLayout` of ``problem``'s steps at ``n_samples`` (cached per robot
+    and sample count: it depends on nothing else)."""
+    return _layout(problem.biped, n_samples)
+
+
+@lru_cache(maxsize=64)
+def _layout(biped: Biped, n_samples: int) -> ConstraintLayout:
     n, mid = n_samples, mid_step_index(n_samples)
-    biped = problem.biped
     torque_limit, speed_limit = biped.params.limits()
-    n_torque, n_speed = (int(np.isfinite(x).sum()) * n for x in (torque_limit, speed_limit))
+    limited_joints = [int(np.isfinite(x).sum()) for x in (torque_limit, speed_limit)]
+    n_torque, n_speed = (k * n for k in limited_joints)
     impact, torque = N_PATH * n, N_PATH * n + N_IMPACT  # where they start in the sources
     speed = torque + n_torque
 
@@ -273,7 +280,7 @@ def constraint_layout(problem: GaitProblem, n_samples: int) -> ConstraintLayout:
               torque + np.arange(n_torque), speed + np.arange(n_speed),
               at(impact + 3, impact + 4)]
     sizes = np.array([len(b) for b in blocks])
-    assert tuple(sizes) == problem.constraint_sizes(n)
+    assert tuple(sizes) == constraint_sizes(n, *limited_joints)
     named = {"weight": biped.total_mass_kg * GRAVITY, "foot": biped.params.foot.length_m,
              "mass": biped.total_mass_kg,
              "mass_foot": biped.total_mass_kg * biped.params.foot.length_m}
@@ -284,7 +291,7 @@ def constraint_layout(problem: GaitProblem, n_samples: int) -> ConstraintLayout:
     arrays = {"source": np.concatenate(blocks).astype(np.intp), "clearance": clearance,
               "sizes": sizes, "starts": starts, "block_scale": block_scale,
               "scale": np.repeat(block_scale, sizes)}
-    for a in arrays.values():  # shared by every evaluation of the problem: read-only
+    for a in arrays.values():  # shared by every evaluation of the robot: read-only
         a.flags.writeable = False
     return ConstraintLayout(**arrays, limited=bool(n_torque + n_speed))
 

@@ -15,13 +15,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pinocchio as pin  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pinocchio as pin
 
-from rollingknee import Biped, load_robot  # noqa: E402
-from rollingknee.io import atomic_write_bytes  # noqa: E402
-from rollingknee.dynamics.kinematics import pinocchio_state, theta_from_task  # noqa: E402
+from rollingknee import Biped, load_robot
+from rollingknee.dynamics.kinematics import pinocchio_state, theta_from_task
+from rollingknee.io import atomic_write_bytes
 
 
 def _xz(data, biped, frame):
@@ -63,10 +63,10 @@ def draw(out: Path) -> Path:
                 zoom.plot(*p, "ko", ms=4)
             zoom.annotate("", C2 + params.r2_m * np.array([0.7071, 0.7071]), C2,
                           arrowprops={"arrowstyle": "->"})
-            zoom.text(*(C2 + [0.012, 0.032]), "r2", fontsize=11)
+            zoom.text(*(C2 + np.array([0.012, 0.032])), "r2", fontsize=11)
             zoom.annotate("", C1 + params.r1_m * np.array([0.7071, -0.7071]), C1,
                           arrowprops={"arrowstyle": "->"})
-            zoom.text(*(C1 + [0.03, -0.03]), "r1", fontsize=11)
+            zoom.text(*(C1 + np.array([0.03, -0.03])), "r1", fontsize=11)
             ax.text(*(0.5 * (H + C2) + [0.03, 0]), "l2' = l2 - r2", fontsize=9)
             ax.text(*(0.5 * (C1 + A) + [0.03, 0]), "l1' = l1 - r1", fontsize=9)
             zoom.set_xlim(K[0] - 0.16, K[0] + 0.16)

@@ -27,8 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rollingknee.io import atomic_write_bytes
 from rollingknee.gait.file import GaitFile, load_gait
+from rollingknee.io import atomic_write_bytes
 
 CHROMIUM = Path("/usr/bin/chromium")
 MAIN_FIGURES = ("stick_diagram", "joint_angles", "torques", "zmp")

@@ -16,6 +16,11 @@ from __future__ import annotations
 from importlib import import_module
 from typing import TYPE_CHECKING, Any
 
+from .cpu_kernels import pin_cpu_kernels
+
+# before numpy loads, or it is too late: the same kernels, the same numbers on every x86-64 host
+pin_cpu_kernels()
+
 __version__ = "0.1.0"
 
 #: public name -> the module that defines it

@@ -643,6 +643,19 @@ def _unit_basis(breaks: np.ndarray, C: np.ndarray, d_breaks: np.ndarray, dC: np.
     return B, dB
 
 
+@lru_cache(maxsize=32)
+def _fixed_unit_basis(family: UnitPieces, n: int):
+    """(pieces, (B, dB)) of :func:`_unit_basis` at ``n`` samples for a family whose pieces do
+    not depend on its parameters (no shape parameter: the Bézier steps), computed once
+    (read-only arrays)."""
+    pieces = family.unit_pieces(np.zeros(0))  # without a shape parameter they take none
+    breaks, C, d_breaks, dC = pieces
+    basis = _unit_basis(breaks, C, d_breaks, dC, unit_grid(n))
+    for a in (*pieces, *basis):
+        a.flags.writeable = False
+    return pieces, basis
+
+
 def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) -> _Samples:
     """As :func:`_samples` for a :class:`~rollingknee.gait.polynomial.UnitPieces` family:
     θ⁽ᵐ⁾(t) = B_m(u) Y / Tᵐ, so X = (B_m dY + ∂B_m/∂shape Y e_shape) / Tᵐ − m x / d e_d."""
@@ -652,8 +665,11 @@ def _unit_samples(problem: GaitProblem, p: np.ndarray, knots: _Knots, n: int) ->
     T = d / problem.speed_mps
     u = unit_grid(n)
     Y, _ = family.unit_knot_data(p, knots.values, None, T)
-    breaks, C, d_breaks, dC = family.unit_pieces(p)
-    B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
+    if family.SHAPE_INDEX is None:  # the pieces, hence the samples' basis, are the family's own
+        (breaks, C, d_breaks, dC), (B, dB) = _fixed_unit_basis(family, n)
+    else:
+        breaks, C, d_breaks, dC = family.unit_pieces(p)
+        B, dB = _unit_basis(breaks, C, d_breaks, dC, u)
     x = np.empty((n, 18))
     for m in range(3):
         x[:, 6 * m : 6 * m + 6] = B[m] @ Y / T**m

@@ -29,6 +29,10 @@
 
 from __future__ import annotations
 
+# isort: off
+import rollingknee  # noqa: F401  (before numpy: it pins the CPU kernels, rollingknee.cpu_kernels)
+
+# isort: on
 import argparse
 import gc
 import os

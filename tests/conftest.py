@@ -5,6 +5,10 @@ The reference computations they rely on live in ``tests/reference.py``.
 
 from __future__ import annotations
 
+# isort: off
+import rollingknee  # noqa: F401  (before numpy: it pins the CPU kernels, rollingknee.cpu_kernels)
+
+# isort: on
 from types import SimpleNamespace
 
 import numpy as np

@@ -8,6 +8,10 @@ kinematics), so the figure also shows that the URDF is the paper's geometry (eq.
 
 from __future__ import annotations
 
+# isort: off
+import rollingknee  # noqa: F401  (before numpy: it pins the CPU kernels, rollingknee.cpu_kernels)
+
+# isort: on
 import argparse
 import io
 from pathlib import Path

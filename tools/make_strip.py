@@ -15,6 +15,10 @@ with matplotlib instead (no browser needed).
 
 from __future__ import annotations
 
+# isort: off
+import rollingknee  # noqa: F401  (before numpy: it pins the CPU kernels, rollingknee.cpu_kernels)
+
+# isort: on
 import argparse
 import contextlib
 import io

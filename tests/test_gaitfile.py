@@ -41,6 +41,20 @@ def test_required_fields(doc):
     assert set(doc["constraints_min"]) == set(doc["constraint_names"])
 
 
+def test_the_file_records_what_its_last_bits_depend_on(doc):
+    """Versions and BLAS kernels of the process that wrote it (README: the same numbers on
+    another machine), as threadpoolctl and the modules report them in this test process."""
+    import scipy
+    from threadpoolctl import threadpool_info
+
+    got = doc["optimizer"]["platform"]
+    assert got["numpy"] == np.__version__ and got["scipy"] == scipy.__version__
+    assert got["pinocchio"] == pin.__version__
+    assert got["blas_kernels"] == sorted({str(i.get("architecture")) for i in threadpool_info()
+                                          if i.get("user_api") == "blas"})
+    assert set(got) >= {"python", "OPENBLAS_CORETYPE", "NPY_DISABLE_CPU_FEATURES"}
+
+
 def test_criterion_recomputed_from_samples(doc):
     t, tau, w = _arr(doc, "t"), _arr(doc, "torque"), _arr(doc, "theta_dot")
     fr = doc["friction"]

@@ -264,6 +264,7 @@ def test_simulation_file_is_self_describing_and_true(tracked, tmp_path):
     f = load_simulation(path)
     doc = f.doc
     assert doc["schema"] == "rollingknee.sim/1" and doc["outcome"]["walked"]
+    assert doc["platform"]["numpy"] == np.__version__ and doc["platform"]["blas_kernels"]
     assert doc["columns"]["torque"] == JOINT_NAMES
     biped = Biped.from_urdf_xml(doc["urdf_xml"], robot_from_dict(doc["robot"]),
                                 knee=file_knee(doc))

@@ -18,9 +18,11 @@ off.  Other CPUs (without AVX2, ARM) keep their own kernels: there the last bits
 from __future__ import annotations
 
 import os
+import platform
 import sys
+from functools import lru_cache
 
-__all__ = ["PINNED_KERNELS", "pin_cpu_kernels"]
+__all__ = ["PINNED_KERNELS", "kernels_in_use", "pin_cpu_kernels"]
 
 #: What is set (unless already set) on an x86-64-v3 CPU.
 PINNED_KERNELS = {
@@ -54,3 +56,22 @@ def pin_cpu_kernels(environ=os.environ, cpuinfo: str = "/proc/cpuinfo",
     for name, value in PINNED_KERNELS.items():
         environ.setdefault(name, value)
     return True
+
+
+@lru_cache(maxsize=1)
+def kernels_in_use() -> dict[str, object]:
+    """What decides a result's last bits in this process, for the files that record it: the
+    versions of Python, numpy, SciPy and Pinocchio, the kernels the BLAS libraries loaded (their
+    architectures, by threadpoolctl) and the two variables of :data:`PINNED_KERNELS` as this
+    process has them (None: unset; they count only if set before numpy loaded)."""
+    import numpy as np
+    import pinocchio as pin
+    import scipy
+    import scipy.linalg  # SciPy's own BLAS, loaded as the optimizer loads it
+    from threadpoolctl import threadpool_info
+
+    blas = sorted({str(i.get("architecture")) for i in threadpool_info()
+                   if i.get("user_api") == "blas"})
+    return {"python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "pinocchio": pin.__version__, "blas_kernels": blas,
+            **{name: os.environ.get(name) for name in PINNED_KERNELS}}

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .. import __version__
+from ..cpu_kernels import kernels_in_use
 from ..errors import GaitFileError, ParameterError, UrdfError
 from ..io import atomic_write_json, read_json
 from ..knee import KneeProfile, knee_from_dict, parse_knee
@@ -172,6 +173,8 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "search_samples": result.search_samples,
             # processes that ran the search starts side by side (wall_time_s: with them)
             "workers": result.workers,
+            # what the last bits depend on (README, The same numbers on another machine)
+            "platform": kernels_in_use(),
         },
         "units": {
             "t": "s",

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .. import __version__
+from ..cpu_kernels import kernels_in_use
 from ..errors import GaitFileError
 from ..io import atomic_write_json, read_json
 from ..robot.biped import GRAVITY
@@ -67,6 +68,8 @@ def simulation_to_dict(sim: Simulation) -> dict[str, Any]:
     return {
         "schema": SIM_SCHEMA,
         "created_by": f"rollingknee {__version__}",
+        # what the last bits depend on (README, The same numbers on another machine)
+        "platform": kernels_in_use(),
         "gait": {k: g.get(k) for k in (
             "schema", "speed", "step_length", "step_duration", "stance_side", "dry_friction",
             "dry_friction_rule", "trajectory", "param_names", "params", "criterion",

@@ -22,7 +22,12 @@ from rollingknee.gait import (
 )
 from rollingknee.gait.bezier import bernstein_to_power, elevate
 from rollingknee.gait.multi_spline import clamped_cubic_pieces
-from rollingknee.gait.polynomial import evaluate_pieces, pieces_total_variation, variation_ends
+from rollingknee.gait.polynomial import (
+    cubic_pieces_total_variation,
+    evaluate_pieces,
+    pieces_total_variation,
+    variation_ends,
+)
 
 GRID = np.linspace(0.0, 1.0, 161)
 FD_STEP = 1e-6  # in units of the parameter scales
@@ -303,3 +308,30 @@ def test_a_larger_familys_gait_walks_in_the_forward_simulation(rolling, spec, tm
     sim = simulate(gait, steps=2)
     assert sim.walked and sim.completed_steps == 2, sim.detail
     assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)
+
+
+def test_the_scalar_cubic_variation_is_the_vectorized_one_to_the_bit():
+    """cubic_pieces_total_variation (Python floats, the two-piece family's value path) against
+    pieces_total_variation on random cubics with zeros, negative zeros, a linear rate (c3 = 0),
+    a constant one, a double root and roots at the ends, bit for bit."""
+    rng = np.random.default_rng(7)
+    special = np.array([
+        [1.0, 1.0, 1.0, 1.0 / 3.0],  # θ' = (1 + τ)²: a double root at τ = -1, outside
+        [0.0, 1.0, -1.0, 1.0 / 3.0],  # θ' = (1 - τ)²: a double root inside, no sign change
+        [0.5, 2.0, -3.0, 0.0],  # linear rate, root at τ = 1/3
+        [0.5, 0.0, 0.0, 0.0],  # constant
+        [0.0, 0.0, 0.5, -1.0 / 3.0],  # θ' = τ - τ²: roots at the piece's ends 0 and 1
+    ])
+    for trial in range(3000):
+        K, J = int(rng.integers(1, 4)), int(rng.integers(1, 7))
+        coef = rng.standard_normal((K, 4, J)) * 10.0 ** rng.integers(-3, 4)
+        mask = rng.random(coef.shape)
+        coef[mask < 0.08] = 0.0
+        coef[(mask >= 0.08) & (mask < 0.1)] = -0.0
+        if trial % 10 == 0:
+            coef[0, :, 0] = special[trial // 10 % len(special)]
+        h = rng.random(K) * 2.0 + 1e-3
+        if trial % 10 == 0:
+            h[0] = 1.0
+        want = pieces_total_variation(h, coef)
+        assert cubic_pieces_total_variation(h, coef).tobytes() == want.tobytes()

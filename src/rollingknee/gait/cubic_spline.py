@@ -30,7 +30,7 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import plastic_impact, swap_legs
 from ..errors import UnreachableError
 from ..robot.biped import Biped
-from .polynomial import hermite_cubic, pieces_total_variation
+from .polynomial import cubic_pieces_total_variation, hermite_cubic
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
 
 if TYPE_CHECKING:
@@ -99,7 +99,7 @@ def _pieces(knots, values, slope_start, slope_end):
     """The two cubics c0 + c1 τ + c2 τ² + c3 τ³ (τ = t − ta on [ta, ta + h]) of the clamped C2
     spline through (0, t_m, T), both pieces at once: (ta (2,), h (2, 1), coefficients (c0, c1,
     c2, c3) (4, 2 pieces, joints))."""
-    t0, tm, tf = (float(k) for k in knots)
+    t0, tm, tf = float(knots[0]), float(knots[1]), float(knots[2])
     h1, h2 = tm - t0, tf - tm
     values = np.asarray(values, dtype=float)
     ya, yb = values[0:2], values[1:3]
@@ -160,9 +160,10 @@ def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
 
 def _pieces_total_variation(pieces) -> np.ndarray:
     """:func:`spline_total_variation` of :func:`_pieces`' spline: the two pieces through
-    :func:`~rollingknee.gait.polynomial.pieces_total_variation`."""
+    :func:`~rollingknee.gait.polynomial.cubic_pieces_total_variation` (the numbers of
+    ``pieces_total_variation``)."""
     _ta, h, coef = pieces
-    return pieces_total_variation(h[:, 0], coef.transpose(1, 0, 2))
+    return cubic_pieces_total_variation(h[:, 0], coef.transpose(1, 0, 2))
 
 
 @dataclass(frozen=True, eq=False)
@@ -255,7 +256,7 @@ class TwoPieceSpline(TrajectoryFamily):
         T = self.step_length_m(p) / problem.speed_mps
         t = T * unit_grid
         t_junction = float(p[self.JUNCTION_INDEX]) * T
-        values = np.vstack([theta_0, theta_m, theta_f])
+        values = np.array((theta_0, theta_m, theta_f))  # (3, 6): the knots' angles
         # the spline's pieces once, for the samples and the total variation
         pieces = _pieces((0.0, t_junction, T), values, omega_0, omega_f)
         th, dth, ddth = _sample_pieces(pieces, t_junction, t)

@@ -17,13 +17,14 @@ recognised and dropped.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["UnitPieces", "evaluate_pieces", "hermite_cubic", "piece_index",
-           "pieces_total_variation", "variation_ends"]
+__all__ = ["UnitPieces", "cubic_pieces_total_variation", "evaluate_pieces", "hermite_cubic",
+           "piece_index", "pieces_total_variation", "variation_ends"]
 
 #: A unit-time coefficient below this fraction of the largest one is rounding (dropped before
 #: the companion matrix, whose eigenvalues it would otherwise throw to ~1/ε).
@@ -140,6 +141,42 @@ def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
     for piece in per_piece[1:]:
         total = total + piece
     return total
+
+
+def cubic_pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """:func:`pieces_total_variation` of cubic pieces (K, 4, joints), the same numbers to the
+    bit, in Python floats: the same IEEE operations in the same order (:func:`_cubic_rate_roots`'
+    roots, Horner, the sums interval by interval then piece by piece), without numpy's cost per
+    call, which dominates for the two-piece family's 12 quadratics (~4x faster there; a test
+    compares the two bit for bit)."""
+    total: list[float] = []
+    for h, (c0s, c1s, c2s, c3s) in zip(np.asarray(lengths, dtype=float).tolist(),
+                                       np.asarray(coef, dtype=float).tolist()):
+        per_piece = [_cubic_variation(h, *c) for c in zip(c0s, c1s, c2s, c3s)]
+        total = per_piece if not total else [t + p for t, p in zip(total, per_piece)]
+    return np.array(total, dtype=float)
+
+
+def _cubic_variation(h: float, c0: float, c1: float, c2: float, c3: float) -> float:
+    """Σ |θ(τ_{r+1}) − θ(τ_r)| over τ = 0, the rate's roots inside (0, h) (else h), h."""
+    a, b = 3.0 * c3, 2.0 * c2
+    disc = b * b - 4.0 * a * c1
+    r1 = r2 = h
+    if disc > 0.0:
+        sq = math.sqrt(disc)
+        x1, x2 = ((-b - sq) / (2.0 * a), (-b + sq) / (2.0 * a)) if a != 0.0 else (-c1 / b, h)
+        r1 = x1 if 0.0 < x1 < h else h
+        r2 = x2 if 0.0 < x2 < h else h
+    lo, hi = (r1, r2) if r1 <= r2 else (r2, r1)
+    out, previous = 0.0, 0.0
+    for r, tau in enumerate((0.0, lo, hi, h)):
+        theta = ((((0.0 * tau + c3) * tau + c2) * tau + c1) * tau) + c0
+        if r == 1:
+            out = abs(theta - previous)
+        elif r:
+            out = out + abs(theta - previous)
+        previous = theta
+    return out
 
 
 class UnitPieces(ABC):

@@ -22,12 +22,7 @@ from rollingknee.gait import (
 )
 from rollingknee.gait.bezier import bernstein_to_power, elevate
 from rollingknee.gait.multi_spline import clamped_cubic_pieces
-from rollingknee.gait.polynomial import (
-    cubic_pieces_total_variation,
-    evaluate_pieces,
-    pieces_total_variation,
-    variation_ends,
-)
+from rollingknee.gait.polynomial import evaluate_pieces, pieces_total_variation, variation_ends
 
 GRID = np.linspace(0.0, 1.0, 161)
 FD_STEP = 1e-6  # in units of the parameter scales
@@ -310,10 +305,27 @@ def test_a_larger_familys_gait_walks_in_the_forward_simulation(rolling, spec, tm
     assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)
 
 
-def test_the_scalar_cubic_variation_is_the_vectorized_one_to_the_bit():
-    """cubic_pieces_total_variation (Python floats, the two-piece family's value path) against
-    pieces_total_variation on random cubics with zeros, negative zeros, a linear rate (c3 = 0),
-    a constant one, a double root and roots at the ends, bit for bit."""
+def _variation_by_arrays(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """Σ |Δθ| between variation_ends' interval ends (the derivative pass's roots), by numpy
+    arrays: Horner on all (piece, joint, end) at once, then the sums in the documented order."""
+    tau = variation_ends(lengths, coef)
+    theta = np.zeros_like(tau)
+    for k in range(coef.shape[1] - 1, -1, -1):
+        theta = theta * tau + coef[:, k][:, :, None]
+    steps = np.abs(np.diff(theta, axis=2))
+    per_piece = steps[:, :, 0]
+    for r in range(1, steps.shape[2]):
+        per_piece = per_piece + steps[:, :, r]
+    total = per_piece[0]
+    for piece in per_piece[1:]:
+        total = total + piece
+    return total
+
+
+def test_the_cubic_variation_in_floats_is_the_arrays_one_to_the_bit():
+    """pieces_total_variation of cubic pieces (Python floats) against the same sums by arrays
+    over variation_ends' roots, on random cubics with zeros, negative zeros, a linear rate
+    (c3 = 0), a constant one, a double root and roots at the ends, bit for bit."""
     rng = np.random.default_rng(7)
     special = np.array([
         [1.0, 1.0, 1.0, 1.0 / 3.0],  # θ' = (1 + τ)²: a double root at τ = -1, outside
@@ -333,5 +345,5 @@ def test_the_scalar_cubic_variation_is_the_vectorized_one_to_the_bit():
         h = rng.random(K) * 2.0 + 1e-3
         if trial % 10 == 0:
             h[0] = 1.0
-        want = pieces_total_variation(h, coef)
-        assert cubic_pieces_total_variation(h, coef).tobytes() == want.tobytes()
+        want = _variation_by_arrays(h, coef)
+        assert pieces_total_variation(h, coef).tobytes() == want.tobytes()

@@ -30,7 +30,7 @@ from ..dynamics import kinematics as kin
 from ..dynamics.impact import plastic_impact, swap_legs
 from ..errors import UnreachableError
 from ..robot.biped import Biped
-from .polynomial import cubic_pieces_total_variation, hermite_cubic
+from .polynomial import hermite_cubic, pieces_total_variation
 from .trajectory import ParamSpec, StepMotion, TrajectoryFamily, WalkScale
 
 if TYPE_CHECKING:
@@ -160,10 +160,9 @@ def spline_total_variation(knots, values, slope_start, slope_end) -> np.ndarray:
 
 def _pieces_total_variation(pieces) -> np.ndarray:
     """:func:`spline_total_variation` of :func:`_pieces`' spline: the two pieces through
-    :func:`~rollingknee.gait.polynomial.cubic_pieces_total_variation` (the numbers of
-    ``pieces_total_variation``)."""
+    :func:`~rollingknee.gait.polynomial.pieces_total_variation`."""
     _ta, h, coef = pieces
-    return cubic_pieces_total_variation(h[:, 0], coef.transpose(1, 0, 2))
+    return pieces_total_variation(h[:, 0], coef.transpose(1, 0, 2))
 
 
 @dataclass(frozen=True, eq=False)

@@ -23,8 +23,8 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["UnitPieces", "cubic_pieces_total_variation", "evaluate_pieces", "hermite_cubic",
-           "piece_index", "pieces_total_variation", "variation_ends"]
+__all__ = ["UnitPieces", "evaluate_pieces", "hermite_cubic", "piece_index",
+           "pieces_total_variation", "variation_ends"]
 
 #: A unit-time coefficient below this fraction of the largest one is rounding (dropped before
 #: the companion matrix, whose eigenvalues it would otherwise throw to ~1/ε).
@@ -127,8 +127,12 @@ def variation_ends(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
 
 def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
     """∫|θ̇ᵢ| dt (joints,) [rad] over the pieces ``coef`` (K, P, joints) of lengths ``lengths``
-    (K,) [s], exact.  Summed interval by interval, then piece by piece, in order (the two-piece
-    family's value path relies on these bits)."""
+    (K,) [s], exact.  Summed interval by interval, then piece by piece, in order.  Cubic pieces
+    (the splines) in Python floats, the same operations on each (piece, joint) as the arrays'
+    path would do: numpy's cost per call dominates at their few pieces (2 pieces: 25 instead of
+    84 µs; 8 pieces: the same; a test compares the two to the bit)."""
+    if coef.shape[1] == 4:
+        return _cubic_pieces_total_variation(lengths, coef)
     tau = variation_ends(lengths, coef)
     theta = np.zeros_like(tau)
     for k in range(coef.shape[1] - 1, -1, -1):
@@ -143,12 +147,10 @@ def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
     return total
 
 
-def cubic_pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """:func:`pieces_total_variation` of cubic pieces (K, 4, joints), the same numbers to the
-    bit, in Python floats: the same IEEE operations in the same order (:func:`_cubic_rate_roots`'
-    roots, Horner, the sums interval by interval then piece by piece), without numpy's cost per
-    call, which dominates for the two-piece family's 12 quadratics (~4x faster there; a test
-    compares the two bit for bit)."""
+def _cubic_pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """:func:`pieces_total_variation` of cubic pieces (K, 4, joints) in Python floats: per
+    (piece, joint) :func:`_cubic_rate_roots`' roots, Horner at :func:`variation_ends`' interval
+    ends, the sums interval by interval, then piece by piece."""
     total: list[float] = []
     for h, (c0s, c1s, c2s, c3s) in zip(np.asarray(lengths, dtype=float).tolist(),
                                        np.asarray(coef, dtype=float).tolist()):

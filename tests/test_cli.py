@@ -114,6 +114,19 @@ def test_module_entry_point():
     assert r.returncode == 0 and "rollingknee" in r.stdout
 
 
+def test_the_command_line_starts_without_scipys_solvers():
+    """Building every command's parser imports no SciPy interpolation, ODE or optimization
+    module (0.7 s of every command's start): the commands that need them import them."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from rollingknee.cli.main import build_parser; build_parser(); "
+            "print(sorted(m for m in ('scipy.interpolate', 'scipy.integrate', 'scipy.optimize', "
+            "'scipy.stats') if m in sys.modules))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
+
+
 def test_reduced_robot_through_every_command(tmp_path, capsys):
     """reduce -> info, urdf, optimize, show, plot with --robot (issue: any biped)."""
     robot = tmp_path / "talos.toml"

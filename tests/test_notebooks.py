@@ -46,10 +46,12 @@ def run_notebook(kernel_env, tmp_path, monkeypatch):
     monkeypatch.delenv("MPLBACKEND", raising=False)  # ipykernel then picks its inline backend
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 
-    def run(name: str, **env: str):
+    def run(name, **env: str):
+        """Execute the notebook ``name`` (or a notebook object) with ``env`` set."""
         for k, v in env.items():
             monkeypatch.setenv(k, v)
-        nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+        nb = name if not isinstance(name, str) else nbformat.read(NOTEBOOKS / f"{name}.ipynb",
+                                                                  as_version=4)
         client = nbclient.NotebookClient(nb, kernel_name=KERNEL, timeout=60,
                                          resources={"metadata": {"path": str(tmp_path)}})
         client.execute()
@@ -77,6 +79,26 @@ def test_committed_without_outputs(name):
     code = [c for c in nb.cells if c.cell_type == "code"]
     assert code, name
     assert all(not c.outputs and c.execution_count is None for c in code), name
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_first_cell_pins_the_cpu_kernels(name, run_notebook, monkeypatch):
+    """Each notebook's first code cell imports rollingknee before anything imports numpy, so
+    that a fresh Jupyter kernel gets the kernels the command line gets (README, the same
+    numbers on another machine): run alone in a kernel started without the two variables."""
+    from rollingknee.cpu_kernels import PINNED_KERNELS, pin_cpu_kernels
+
+    for var in (*PINNED_KERNELS, "ROLLINGKNEE_NATIVE_KERNELS"):
+        monkeypatch.delenv(var, raising=False)
+    nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
+    first = next(c for c in nb.cells if c.cell_type == "code")
+    probe = nbformat.v4.new_code_cell(
+        "import os\nprint({k: os.environ.get(k) for k in " + repr(tuple(PINNED_KERNELS)) + "})")
+    nb.cells = [first, probe]
+    expected: dict[str, str] = {}
+    pin_cpu_kernels(expected, modules={})  # what this CPU gets in a fresh process
+    text, _ = _outputs(run_notebook(nb))
+    assert repr({k: expected.get(k) for k in PINNED_KERNELS}) in text
 
 
 def test_01_model(run_notebook):

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import dataclasses
+import time
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
@@ -343,3 +345,32 @@ def test_an_optimum_that_locks_the_stance_knee_is_verified():
     held = gait_to_dict(result)["optimizer"]["kkt_held_joints"]
     assert {h["joint"] for h in held} == {problem.biped.actuated_names(problem.stance)[1]}
     assert result.evaluation.criterion == pytest.approx(case["criterion_J_per_m"], rel=1e-3)
+
+
+class _SlowImportBackend(_StuckBackend):
+    """As :class:`_StuckBackend`, with a solver whose modules take an hour to import (on the
+    clock of :func:`slow_imports`)."""
+
+    name = "slow-import"
+    imports: ClassVar[int] = 0
+    clock_offset_s: ClassVar[float] = 0.0
+
+    def import_modules(self):
+        type(self).imports += 1
+        type(self).clock_offset_s += 3600.0
+
+
+def test_the_wall_time_leaves_out_the_solver_imports(stuck_backend, monkeypatch):
+    """``wall_time_s`` is the optimization's own: the backend's one-time imports happen once,
+    before the clock starts (a fresh process spends 1-2 s importing SciPy's optimizers)."""
+    import rollingknee.optim.multistart as multistart
+
+    monkeypatch.setitem(BACKENDS, "slow-import", _SlowImportBackend)
+    monkeypatch.setattr(_SlowImportBackend, "imports", 0)
+    monkeypatch.setattr(_SlowImportBackend, "clock_offset_s", 0.0)
+    clock = SimpleNamespace(
+        perf_counter=lambda: time.perf_counter() + _SlowImportBackend.clock_offset_s)
+    monkeypatch.setattr(multistart, "time", clock)
+    res = optimize_gait(stuck_backend, optimizer="slow-import", starts=1)
+    assert _SlowImportBackend.imports == 1
+    assert 0.0 < res.wall_time_s < 3600.0

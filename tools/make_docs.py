@@ -62,7 +62,10 @@ def _study(name: str, workers: int = 1) -> Step:
     return Step(name, (*STUDY, name), after=after, workers=workers, cluster=True)
 
 
-#: In order of priority (the longest first, by the latest runs' CPU times).
+#: In order of priority: the two longest first, then so that two jobs end together (by the
+#: latest runs' CPU seconds, families 675, regime 529, radii-map 400, robots 332, profiles 239,
+#: transmission 69: the two jobs take families, radii-map, transmission and regime, robots,
+#: profiles, 1 144 and 1 100 s; longest first, 1 076 and 1 168 s).
 STEPS: tuple[Step, ...] = (
     _study("all", workers=ALL),
     Step("model-figure", (PY, "tools/make_model_figure.py")),
@@ -72,9 +75,9 @@ STEPS: tuple[Step, ...] = (
          after=("demo",)),
     _study("families"),
     _study("regime"),
-    _study("radii-map"),
     Step("robots", (PY, "tools/robots_table.py", "--out", "out/robots", "--reuse",
                     "out/studies"), after=("all",), workers=1, cluster=True),
+    _study("radii-map"),
     _study("profiles"),
     _study("transmission"),
 )

@@ -262,3 +262,8 @@ class OptimizerBackend(ABC):
             max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         """Minimize from ``z0`` within ``zbounds`` (n, 2) [scaled units]; ``search``: a run of
         the search phase, whose end point is polished afterwards (a loose tolerance will do)."""
+
+    def import_modules(self) -> None:  # noqa: B027  (a hook: by default nothing to import)
+        """Import the solver's modules (once per process: SciPy's optimizers take 0.5 s, casadi
+        more), so that an optimization's ``wall_time_s`` is its own work; :meth:`run` imports
+        them too, this only moves the cost before the clock."""

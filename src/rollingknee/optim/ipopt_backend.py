@@ -63,6 +63,9 @@ class Ipopt(OptimizerBackend):
     tol: ClassVar[float] = 1e-8
     search_tol: ClassVar[float] = 1e-5
 
+    def import_modules(self) -> None:
+        import casadi  # noqa: F401  (once, before the clock)
+
     def run(self, objective: Objective, z0: np.ndarray, zbounds: np.ndarray,
             max_iterations: int, max_evaluations: int, search: bool = False) -> BackendRun:
         from .ipopt_nlp import ipopt_minimize_joint

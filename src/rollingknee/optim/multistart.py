@@ -107,6 +107,11 @@ def optimize_gait(
         problem.initial_parameters() if initial is None else np.asarray(initial, dtype=float)
     )
     run = _search_and_polish if backend.exact_derivatives else _perturbed_starts
+    # the one-time imports (SciPy's optimizers and its QMC module for the Sobol starts: 1-2 s in
+    # a fresh process) before the clock: ``wall_time_s`` is the optimization's own work
+    backend.import_modules()
+    if backend.exact_derivatives:
+        import scipy.stats.qmc  # noqa: F401
     with single_thread():  # the same answer, and speed, however busy the machine is
         return run(problem, backend, optimizer, p_init, seed, starts, max_iterations,
                    max_evaluations, progress, workers)

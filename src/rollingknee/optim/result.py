@@ -20,6 +20,7 @@ class OptimizationResult:
     optimizer: str
     evaluations: int
     iterations: int
+    #: wall time of the optimization [s], its solver's one-time module imports excluded
     wall_time_s: float
     seed: int
     starts: int

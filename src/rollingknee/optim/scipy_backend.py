@@ -31,7 +31,14 @@ def slsqp_constraints(ev: GaitEvaluation) -> np.ndarray:
     return scaled_constraints(ev)
 
 
-class SlsqpFiniteDifference(OptimizerBackend):
+class _SciPyBackend(OptimizerBackend):
+    """A method of ``scipy.optimize.minimize``."""
+
+    def import_modules(self) -> None:
+        import scipy.optimize  # noqa: F401  (0.5 s, once: before the clock)
+
+
+class SlsqpFiniteDifference(_SciPyBackend):
     """SLSQP on finite-difference gradients (SciPy's 2-point, step 1e-6 in scaled units)."""
 
     name: ClassVar[str] = "slsqp-fd"
@@ -82,7 +89,7 @@ class SlsqpFiniteDifference(OptimizerBackend):
         return BackendRun(np.asarray(res.x), converged, nit, str(res.message))
 
 
-class Slsqp(OptimizerBackend):
+class Slsqp(_SciPyBackend):
     """SLSQP with the exact gradient and constraint Jacobian (:mod:`rollingknee.gait`)."""
 
     name: ClassVar[str] = "slsqp"
@@ -124,7 +131,7 @@ class Slsqp(OptimizerBackend):
                           objective.kkt_residual(x, zbounds))
 
 
-class NelderMead(OptimizerBackend):
+class NelderMead(_SciPyBackend):
     """Nelder–Mead (adaptive) on the penalized criterion C_E: the paper's method."""
 
     name: ClassVar[str] = "nelder-mead"

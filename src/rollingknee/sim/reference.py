@@ -16,16 +16,23 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from ..dynamics import kinematics as kin
 from ..dynamics.support import single_support
 from ..errors import GaitFileError
 from ..gait import GaitProblem, trajectory_family
 from ..gait.file import GaitFile, as_gait
+from ..lazy import lazy_attr
 from ..robot.biped import Biped
+
+if TYPE_CHECKING:  # the real name for the type checker; at run time, on first use (SciPy's
+    # interpolation costs 0.5 s to import, which every CLI command would pay)
+    from scipy.interpolate import CubicSpline
+else:
+    CubicSpline = lazy_attr("scipy.interpolate", "CubicSpline")
 
 __all__ = ["REFERENCE_GRID", "GaitReference", "QuinticHermite"]
 

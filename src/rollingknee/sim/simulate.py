@@ -27,22 +27,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
 
 from ..blas import single_thread
 from ..dynamics.impact import ImpactResult, plastic_impact
 from ..errors import ParameterError
 from ..gait.file import GaitFile, as_gait
+from ..lazy import lazy_attr
 from ..robot.layout import other_side
 from .contact import ContactModel
 from .controller import Controller, RobotState
 from .friction import SIGN_SMOOTHING_RADPS, JointFriction
 from .plant import Plant, Push, scaled_mass_biped
 from .reference import GaitReference
+
+if TYPE_CHECKING:  # the real names for the type checker; at run time, on first use
+    from scipy.integrate import solve_ivp
+    from scipy.optimize import brentq
+else:
+    solve_ivp = lazy_attr("scipy.integrate", "solve_ivp")
+    brentq = lazy_attr("scipy.optimize", "brentq")
 
 __all__ = ["CONTROLLERS", "STOP_REASONS", "SimOptions", "Simulation", "StepRecord",
            "make_controller", "simulate"]

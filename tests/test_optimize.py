@@ -349,7 +349,7 @@ def test_an_optimum_that_locks_the_stance_knee_is_verified():
 
 class _SlowImportBackend(_StuckBackend):
     """As :class:`_StuckBackend`, with a solver whose modules take an hour to import (on the
-    clock of :func:`slow_imports`)."""
+    clock the test gives the optimizer)."""
 
     name = "slow-import"
     imports: ClassVar[int] = 0

@@ -18,6 +18,7 @@ from rollingknee.gait import (
     GaitProblem,
     JointSplineStep,
     KPieceSpline,
+    polynomial,
     trajectory_family,
 )
 from rollingknee.gait.bezier import bernstein_to_power, elevate
@@ -305,23 +306,6 @@ def test_a_larger_familys_gait_walks_in_the_forward_simulation(rolling, spec, tm
     assert sim.energy()["criterion"] == pytest.approx(gait.doc["criterion"], rel=5e-3)
 
 
-def _variation_by_arrays(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """Σ |Δθ| between variation_ends' interval ends (the derivative pass's roots), by numpy
-    arrays: Horner on all (piece, joint, end) at once, then the sums in the documented order."""
-    tau = variation_ends(lengths, coef)
-    theta = np.zeros_like(tau)
-    for k in range(coef.shape[1] - 1, -1, -1):
-        theta = theta * tau + coef[:, k][:, :, None]
-    steps = np.abs(np.diff(theta, axis=2))
-    per_piece = steps[:, :, 0]
-    for r in range(1, steps.shape[2]):
-        per_piece = per_piece + steps[:, :, r]
-    total = per_piece[0]
-    for piece in per_piece[1:]:
-        total = total + piece
-    return total
-
-
 def test_the_cubic_variation_in_floats_is_the_arrays_one_to_the_bit():
     """pieces_total_variation of cubic pieces (Python floats) against the same sums by arrays
     over variation_ends' roots, on random cubics with zeros, negative zeros, a linear rate
@@ -345,5 +329,5 @@ def test_the_cubic_variation_in_floats_is_the_arrays_one_to_the_bit():
         h = rng.random(K) * 2.0 + 1e-3
         if trial % 10 == 0:
             h[0] = 1.0
-        want = _variation_by_arrays(h, coef)
+        want = polynomial._arrays_total_variation(h, coef)  # the path of other degrees
         assert pieces_total_variation(h, coef).tobytes() == want.tobytes()

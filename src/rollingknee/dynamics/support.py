@@ -18,7 +18,6 @@ the definition and is tested against the whole-body Newton-Euler balance.)
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -52,16 +51,6 @@ class SupportDynamics:
 _HIP, _C2, _C1, _ANKLE, _SOLE = range(5)
 
 
-@lru_cache(maxsize=64)
-def _link_lengths(biped: Biped) -> np.ndarray:
-    """(4, 1) [m]: the femur, the rod C2-C1 (r1 + r2), the tibia and the ankle height, the
-    links of :func:`_stance_points` (read-only)."""
-    lengths = np.array([[biped.femur_m], [biped.r_sum_m], [biped.tibia_m],
-                        [biped.params.foot.ankle_height_m]])
-    lengths.flags.writeable = False
-    return lengths
-
-
 def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> tuple[np.ndarray, Any]:
     """World (x, z) (5, 2, N) of the stance hip, C2, C1, ankle and sole, walking down from the
     hip, and (a profiled knee; else None) dE1/dφ (N, 2) in the world, femur fixed [m/rad].
@@ -71,7 +60,7 @@ def _stance_points(biped: Biped, q: np.ndarray, stance: str) -> tuple[np.ndarray
     angle = np.empty((4, q.shape[0]))  # of the links: femur, rod γ1, tibia, foot
     angle[0], angle[2], angle[3] = X[:, 2], X[:, 1], X[:, 0]
     angle[1] = rho * X[:, 1] + (1 - rho) * X[:, 2]
-    lengths = _link_lengths(biped)
+    lengths = biped.link_lengths_m[:, None]
     pts = np.empty((5, 2, q.shape[0]))  # the hip, then each link L u(a), u(a) = (sin a, -cos a)
     pts[_HIP] = q[:, 0:2].T
     pts[1:, 0] = np.sin(angle) * lengths

@@ -333,7 +333,7 @@ def _foot_chains(biped: Biped, stance: str) -> tuple[kin.Chain, kin.Chain, kin.C
     X = T q (:func:`kinematics.paper_matrix`)."""
     T = kin.paper_matrix(biped, stance)
     rho, f = biped.knee_ratio, biped.params.foot
-    lengths = [biped.femur_m, biped.r_sum_m, biped.tibia_m, f.ankle_height_m]
+    lengths = biped.link_lengths_m.tolist()
     swing = [T[3], rho * T[4] + (1 - rho) * T[3], T[4], T[5]]  # femur, rod γ2, tibia, foot
     stance_leg = [T[2], rho * T[1] + (1 - rho) * T[2], T[1], T[0]]
 
@@ -769,8 +769,7 @@ def _lever_rows(biped: Biped) -> tuple[np.ndarray, np.ndarray]:
     (4, 6) in θ and their lengths (4,) [m], as ``single_support`` walks them."""
     A, rho = _angles_matrix(biped), biped.knee_ratio
     rows = np.stack([A[2], rho * A[1] + (1 - rho) * A[2], A[1], A[0]])
-    L = np.array([biped.femur_m, biped.r_sum_m, biped.tibia_m, biped.params.foot.ankle_height_m])
-    return rows, L
+    return rows, biped.link_lengths_m
 
 
 @lru_cache(maxsize=4)

@@ -133,6 +133,12 @@ def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
     84 µs; 8 pieces: the same; a test compares the two to the bit)."""
     if coef.shape[1] == 4:
         return _cubic_pieces_total_variation(lengths, coef)
+    return _arrays_total_variation(lengths, coef)
+
+
+def _arrays_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """:func:`pieces_total_variation` by numpy arrays, for pieces of any degree: Horner at every
+    (piece, joint, interval end) of :func:`variation_ends` at once, then the sums in order."""
     tau = variation_ends(lengths, coef)
     theta = np.zeros_like(tau)
     for k in range(coef.shape[1] - 1, -1, -1):

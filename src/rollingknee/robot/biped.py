@@ -209,6 +209,15 @@ class Biped:
         return self.leg.tibia_m
 
     @cached_property
+    def link_lengths_m(self) -> np.ndarray:
+        """(4,) [m], read-only: a leg's links walked down from the hip, femur (H-C2), rod
+        (C2-C1), tibia (C1-ankle) and ankle height (ankle-sole)."""
+        lengths = np.array([self.femur_m, self.r_sum_m, self.tibia_m,
+                            self.params.foot.ankle_height_m])
+        lengths.flags.writeable = False
+        return lengths
+
+    @cached_property
     def total_mass_kg(self) -> float:
         """Mass summed over the Pinocchio model's bodies [kg] (cached: every evaluation's
         constraint scales ask for it)."""

@@ -57,3 +57,24 @@ def test_kinks_and_constraints_together():
                         subgradients=kinks) == pytest.approx(0.0, abs=1e-12)
     assert kkt_residual(np.array([3.0, 0.0]), *none,
                         subgradients=kinks) == pytest.approx(1.0)
+
+
+def test_a_constraint_a_hair_off_its_bound_is_active():
+    """min x² s.t. x − 1 ≥ 0 at x = 1 + 1e-5: the optimizer holds the bound 1e-5 off it.  The
+    multiplier λ = 2(1 + 1e-5) certifies the point to complementarity λ·c = 2e-5 (a cut-off at
+    1e-6 alone would call it non-stationary by the whole gradient, 2); 2e-3 off the bound, beyond
+    every tolerance, the residual is the gradient."""
+    def at(x):
+        return kkt_residual(np.array([2 * x]), np.array([x - 1.0]), np.array([[1.0]]))
+
+    assert at(1 + 1e-5) == pytest.approx(2e-5, rel=1e-3)
+    assert at(1 + 2e-3) == pytest.approx(2 * (1 + 2e-3))
+    assert kkt_residual(np.array([2.0]), np.array([1e-5]), np.array([[1.0]]),
+                        active_tols=(1e-6,)) == pytest.approx(2.0)
+
+
+def test_complementarity_keeps_a_wide_active_set_honest():
+    """min 100 x s.t. x ≥ 0 at x = 5e-4: counted active (τ = 1e-3) the multiplier is 100 and the
+    point is within λ·c = 0.05 of stationary, not 0 (the optimum is x = 0) and not 100."""
+    got = kkt_residual(np.array([100.0]), np.array([5e-4]), np.array([[1.0]]))
+    assert got == pytest.approx(0.05)

@@ -16,6 +16,7 @@ import pytest
 
 from rollingknee.gait import GaitProblem
 from rollingknee.optim import optimize_gait
+from rollingknee.optim.kkt import KKT_TOL
 from rollingknee.optim.landing import (
     FACES,
     VANISHING_IMPULSE,
@@ -90,8 +91,9 @@ def test_no_nearby_feasible_point_is_lower(human_problem, human_optima):
 
 
 def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_optima):
-    """On the apex the faces' KKT residual is large and the steepest descending ray is that of
-    two faces; the optimum found on them is lower than the apex: the descent is real."""
+    """On the apex the faces' KKT residual is far above the tolerance (no multipliers certify
+    it) and the steepest descending ray is that of two faces; the optimum found on them is lower
+    than the apex: the descent is real."""
     from rollingknee.optim import get_backend
 
     p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)
@@ -99,7 +101,7 @@ def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_opti
     run = get_backend("slsqp").run(apex, z, zb, 300, 40000)
     ev = apex(run.x)
     assert np.abs(ev.impact.impulse).max() < 1e-9
-    assert apex.kkt_residual(run.x, zb) > 1.0
+    assert apex.kkt_residual(run.x, zb) > 10 * KKT_TOL
     rays = descent_rays(apex, run.x, zb)
     assert rays and all(len(pair) == 2 for pair in rays)
     assert ev.criterion > human_optima["slsqp"].evaluation.criterion

@@ -9,8 +9,8 @@ non-negative least-squares problem (SciPy's ``nnls``) in the 2-norm; the residua
 certificate over the τ, in the ∞-norm, in the units of the scaled problem the optimizer saw.
 Why several τ: a constraint an optimizer holds a hair off its bound (c = 1e-5, its multiplier
 large) is active for every purpose, and a single cut-off would call that point non-stationary
-by the whole multiplier (measured: residuals of 2e1–2e2 at points whose certificate with
-τ = 1e-5 is 1e-3); the complementarity term is what keeps a larger τ honest.
+by the whole multiplier (measured: 23 at an optimum of the families study whose certificate
+with τ = 1e-5 is 9e-4); the complementarity term is what keeps a larger τ honest.
 
 Where f has kinks, f(z + δ) = f(z) + ∇f_s·δ + Σ_k |b_kᵀ δ| + o(δ) (the dry friction of a joint
 held still: :class:`~rollingknee.gait.derivatives.HeldPieces`), f has no gradient but the

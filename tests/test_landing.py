@@ -91,9 +91,10 @@ def test_no_nearby_feasible_point_is_lower(human_problem, human_optima):
 
 
 def test_apex_is_not_optimal_and_the_descent_leaves_it(human_problem, human_optima):
-    """On the apex the faces' KKT residual is far above the tolerance (no multipliers certify
-    it) and the steepest descending ray is that of two faces; the optimum found on them is lower
-    than the apex: the descent is real."""
+    """On the apex the faces' KKT residual is an order of magnitude above the tolerance and the
+    steepest descending ray is that of two faces; the optimum found on them is lower than the
+    apex: the descent is real (what proves the apex no optimum: a residual is the best
+    certificate found, an upper bound)."""
     from rollingknee.optim import get_backend
 
     p0, s, z, zb = _z(human_problem, human_optima["slsqp"].evaluation.params)

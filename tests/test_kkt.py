@@ -78,3 +78,24 @@ def test_complementarity_keeps_a_wide_active_set_honest():
     point is within λ·c = 0.05 of stationary, not 0 (the optimum is x = 0) and not 100."""
     got = kkt_residual(np.array([100.0]), np.array([5e-4]), np.array([[1.0]]))
     assert got == pytest.approx(0.05)
+
+
+def test_an_optimum_with_its_active_constraints_a_hair_off_stays_certified(optimized):
+    """The optimized gait's active constraints (c ≤ 1e-6, scaled) moved 5e-6 off their bounds,
+    as SLSQP often leaves them: the 1e-6 cut-off alone then finds no multipliers for them and
+    reports the criterion's whole gradient, the certificate stays within the tolerance (what
+    moving them costs is complementarity, λ · 5e-6)."""
+    from rollingknee.optim.backend import Objective
+    from rollingknee.optim.kkt import KKT_TOL
+
+    problem, p = optimized.evaluation.problem, optimized.evaluation.params
+    scale = problem.parameter_scales()
+    point = Objective(problem, p, scale).scaled(np.zeros(p.size))
+    zb = (problem.parameter_bounds() - p[:, None]) / scale[:, None]
+    z = np.zeros(p.size)
+    active = point.c <= 1e-6
+    assert active.any()
+    c = np.where(active, 5e-6, point.c)
+    assert box_kkt_residual(point.grad, point.c, point.jac, z, zb) <= KKT_TOL
+    assert box_kkt_residual(point.grad, c, point.jac, z, zb) <= KKT_TOL
+    assert box_kkt_residual(point.grad, c, point.jac, z, zb, active_tols=(1e-6,)) > 10 * KKT_TOL

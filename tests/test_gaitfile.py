@@ -41,6 +41,24 @@ def test_required_fields(doc):
     assert set(doc["constraints_min"]) == set(doc["constraint_names"])
 
 
+def test_optimal_follows_from_the_files_own_evidence(doc):
+    """An exact-derivative result's "optimal", from the file alone: feasible on the samples and
+    on the fine grid (each minimum within its tolerance), not interrupted, and its KKT
+    residual within the tolerance the file states (with the active-set tolerances it was
+    measured over)."""
+    from rollingknee.optim.kkt import ACTIVE_TOLS, KKT_TOL
+
+    opt = doc["optimizer"]
+    assert opt["derivatives"] == "exact"
+    assert opt["kkt_tolerance"] == KKT_TOL and opt["kkt_active_tolerances"] == list(ACTIVE_TOLS)
+    tol = doc["constraint_tolerances"]
+    within = all(doc[block][n] is None or doc[block][n] >= -tol[n]
+                 for block in ("constraints_min", "constraints_min_fine_grid") for n in tol)
+    stationary = opt["kkt_residual"] is not None and opt["kkt_residual"] <= opt["kkt_tolerance"]
+    assert doc["optimal"] == (within and not doc["interrupted"] and stationary)
+    assert doc["optimal"]  # the fixture is a verified optimum: the test above has a case
+
+
 def test_the_file_records_what_its_last_bits_depend_on(doc):
     """Versions and BLAS kernels of the process that wrote it (README: the same numbers on
     another machine), as threadpoolctl and the modules report them in this test process."""

@@ -102,6 +102,8 @@ def _held_joints(ev: GaitEvaluation) -> list[dict[str, Any]]:
 
 def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
     """The JSON document of an optimization result."""
+    from ..optim.kkt import ACTIVE_TOLS, KKT_TOL  # the optimizer's (imported only to write)
+
     ev: GaitEvaluation = result.evaluation
     pr = ev.problem
     biped = pr.biped
@@ -164,7 +166,13 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             "starts": result.starts,
             "converged": result.converged,
             "message": result.message,
+            # first-order optimality in the optimizer's scaled units (criterion / max(v, 0.2
+            # m/s) per typical size of each parameter): the best max(stationarity,
+            # complementarity) certificate over the active-set tolerances; an exact-derivative
+            # result is optimal when feasible, not interrupted and this is at most the tolerance
             "kkt_residual": result.kkt_residual,
+            "kkt_tolerance": KKT_TOL,
+            "kkt_active_tolerances": list(ACTIVE_TOLS),
             # the joints held still (θ̇ ≡ 0 on a spline piece): there the dry friction has a
             # kink, and kkt_residual is Clarke's, with that friction's subdifferential
             "kkt_held_joints": _held_joints(ev),

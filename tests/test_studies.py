@@ -164,6 +164,26 @@ def test_a_file_of_another_constraint_set_is_not_reused(speed_study, tmp_path):
     assert row_from_file(old, case, FAST) is None
 
 
+@pytest.mark.parametrize("edit", ["missing", "other"])
+def test_a_file_whose_evidence_was_measured_otherwise_is_not_reused(speed_study, tmp_path,
+                                                                      edit):
+    """A gait file from before the KKT certificate (no active-set tolerances recorded) or with
+    other ones: its "optimal" is not this code's, so it is recomputed, not reused."""
+    from rollingknee.studies.cache import row_from_file
+
+    out, _ = speed_study
+    case = Case(0.4)
+    doc = json.loads((out / "gaits" / f"{case.key}.json").read_text())
+    assert row_from_file(out / "gaits" / f"{case.key}.json", case, FAST) is not None
+    if edit == "missing":
+        del doc["optimizer"]["kkt_active_tolerances"]
+    else:
+        doc["optimizer"]["kkt_active_tolerances"] = [1e-6]
+    old = tmp_path / f"{case.key}.json"
+    old.write_text(json.dumps(doc))
+    assert row_from_file(old, case, FAST) is None
+
+
 def test_killed_study_resumes_without_loss(tmp_path):
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "rollingknee", "study", "speed", "--speeds", "0.3,0.5,0.7",

@@ -1,9 +1,11 @@
 """Reuse of finished cases: a case's gait file is its result, trusted only if it matches.
 
 A file is reused when it is valid, not interrupted, of this package version, of the same
-constraint set, and of the same case and settings (optimizer, seed, starts, samples, dry-friction
-rule, trajectory family; for a pass-2 file, the same warm starts); anything else — absent,
-corrupt, foreign, other settings — is recomputed and replaced atomically, never trusted.
+constraint set, with its optimality evidence measured as this code measures it (the KKT
+tolerance and active-set tolerances it records), and of the same case and settings
+(optimizer, seed, starts, samples, dry-friction rule, trajectory family; for a pass-2 file,
+the same warm starts); anything else — absent, corrupt, foreign, other settings — is
+recomputed and replaced atomically, never trusted.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ from ..errors import GaitFileError
 from ..gait.constraints import CONSTRAINT_NAMES
 from ..gait.evaluation import trapezoid
 from ..gait.file import GaitFile, file_knee, load_gait
+from ..optim.kkt import ACTIVE_TOLS, KKT_TOL
 from .cases import Case, StudySettings
 from .table import StudyRow
 
@@ -116,6 +119,10 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or (warm_starts is not None and opt.get("warm_starts") != warm_starts)
         # another constraint set is another problem (a file from before Ψ15, say)
         or d.get("constraint_names") != list(CONSTRAINT_NAMES)
+        # evidence measured otherwise (a file from before the KKT certificate): its
+        # "optimal" is not this code's
+        or opt.get("kkt_active_tolerances") != list(ACTIVE_TOLS)
+        or opt.get("kkt_tolerance") != KKT_TOL
         or not _same_losses(d, case, settings)  # last: the dearest checks
         or not _same_robot(d, case, settings)
     )

@@ -56,7 +56,7 @@ def test_optimal_follows_from_the_files_own_evidence(doc):
                  for block in ("constraints_min", "constraints_min_fine_grid") for n in tol)
     stationary = opt["kkt_residual"] is not None and opt["kkt_residual"] <= opt["kkt_tolerance"]
     assert doc["optimal"] == (within and not doc["interrupted"] and stationary)
-    assert doc["optimal"]  # the fixture is a verified optimum: the test above has a case
+    assert doc["optimal"]  # the fixture is a verified optimum (so the equality is not vacuous)
 
 
 def test_the_file_records_what_its_last_bits_depend_on(doc):

@@ -102,7 +102,7 @@ def _held_joints(ev: GaitEvaluation) -> list[dict[str, Any]]:
 
 def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
     """The JSON document of an optimization result."""
-    from ..optim.kkt import ACTIVE_TOLS, KKT_TOL  # the optimizer's (imported only to write)
+    from ..optim.kkt import ACTIVE_TOLS, KKT_TOL  # optim's definitions, read when writing
 
     ev: GaitEvaluation = result.evaluation
     pr = ev.problem

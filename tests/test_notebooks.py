@@ -46,7 +46,7 @@ def run_notebook(kernel_env, tmp_path, monkeypatch):
     monkeypatch.delenv("MPLBACKEND", raising=False)  # ipykernel then picks its inline backend
     monkeypatch.setenv("PYDEVD_DISABLE_FILE_VALIDATION", "1")
 
-    def run(name, **env: str):
+    def run(name: str | nbformat.NotebookNode, **env: str):
         """Execute the notebook ``name`` (or a notebook object) with ``env`` set."""
         for k, v in env.items():
             monkeypatch.setenv(k, v)

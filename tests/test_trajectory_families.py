@@ -329,5 +329,5 @@ def test_the_cubic_variation_in_floats_is_the_arrays_one_to_the_bit():
         h = rng.random(K) * 2.0 + 1e-3
         if trial % 10 == 0:
             h[0] = 1.0
-        want = polynomial._arrays_total_variation(h, coef)  # the path of other degrees
+        want = polynomial.total_variation_by_arrays(h, coef)  # the path of other degrees
         assert pieces_total_variation(h, coef).tobytes() == want.tobytes()

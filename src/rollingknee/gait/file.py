@@ -102,7 +102,7 @@ def _held_joints(ev: GaitEvaluation) -> list[dict[str, Any]]:
 
 def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
     """The JSON document of an optimization result."""
-    from ..optim.kkt import ACTIVE_TOLS, KKT_TOL  # optim's definitions, read when writing
+    from ..optim.kkt import kkt_settings  # optim's definitions, read when writing
 
     ev: GaitEvaluation = result.evaluation
     pr = ev.problem
@@ -171,8 +171,7 @@ def gait_to_dict(result: OptimizationResult) -> dict[str, Any]:
             # complementarity) certificate over the active-set tolerances; an exact-derivative
             # result is optimal when feasible, not interrupted and this is at most the tolerance
             "kkt_residual": result.kkt_residual,
-            "kkt_tolerance": KKT_TOL,
-            "kkt_active_tolerances": list(ACTIVE_TOLS),
+            **kkt_settings(),  # kkt_tolerance, kkt_active_tolerances
             # the joints held still (θ̇ ≡ 0 on a spline piece): there the dry friction has a
             # kink, and kkt_residual is Clarke's, with that friction's subdifferential
             "kkt_held_joints": _held_joints(ev),

@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 
 __all__ = ["UnitPieces", "evaluate_pieces", "hermite_cubic", "piece_index",
-           "pieces_total_variation", "variation_ends"]
+           "pieces_total_variation", "total_variation_by_arrays", "variation_ends"]
 
 #: A unit-time coefficient below this fraction of the largest one is rounding (dropped before
 #: the companion matrix, whose eigenvalues it would otherwise throw to ~1/ε).
@@ -133,12 +133,14 @@ def pieces_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
     84 µs; 8 pieces: the same; a test compares the two to the bit)."""
     if coef.shape[1] == 4:
         return _cubic_pieces_total_variation(lengths, coef)
-    return _arrays_total_variation(lengths, coef)
+    return total_variation_by_arrays(lengths, coef)
 
 
-def _arrays_total_variation(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
-    """:func:`pieces_total_variation` by numpy arrays, for pieces of any degree: Horner at every
-    (piece, joint, interval end) of :func:`variation_ends` at once, then the sums in order."""
+def total_variation_by_arrays(lengths: np.ndarray, coef: np.ndarray) -> np.ndarray:
+    """:func:`pieces_total_variation` by numpy arrays, for pieces of any degree (its path for all
+    but cubics; for cubics the same operations as its float path, the same bits): Horner at
+    every (piece, joint, interval end) of :func:`variation_ends` at once, then the sums in
+    order."""
     tau = variation_ends(lengths, coef)
     theta = np.zeros_like(tau)
     for k in range(coef.shape[1] - 1, -1, -1):

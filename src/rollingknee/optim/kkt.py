@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ACTIVE_TOLS", "KKT_TOL", "box_kkt_residual", "kkt_residual"]
+__all__ = ["ACTIVE_TOLS", "KKT_TOL", "box_kkt_residual", "kkt_residual", "kkt_settings"]
 
 #: A gradient backend's result counts as converged only if its KKT residual (in the scaled
 #: units the backend sees: criterion / max(v, 0.2) per unit of each parameter's typical size)
@@ -32,6 +32,13 @@ __all__ = ["ACTIVE_TOLS", "KKT_TOL", "box_kkt_residual", "kkt_residual"]
 KKT_TOL = 1e-2
 #: The active-set tolerances the residual tries [scaled constraint units, O(1) per block].
 ACTIVE_TOLS = (1e-6, 1e-5, 1e-4, 1e-3)
+
+
+def kkt_settings() -> dict[str, float | list[float]]:
+    """How a result's first-order optimality is measured and judged, as a gait file records it
+    beside the residual (and as the studies' reuse compares it): the tolerance and the
+    active-set tolerances."""
+    return {"kkt_tolerance": KKT_TOL, "kkt_active_tolerances": list(ACTIVE_TOLS)}
 
 
 def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
@@ -47,13 +54,13 @@ def kkt_residual(grad: np.ndarray, values: np.ndarray, jac: np.ndarray,
     values = np.asarray(values, dtype=float)
     jac = np.asarray(jac, dtype=float)
     B = np.zeros((grad.size, 0)) if subgradients is None else np.asarray(subgradients).T
-    best, tried = np.inf, set()
-    for tol in active_tols:
+    best, counted = np.inf, -1
+    for tol in sorted(active_tols):  # nested sets: the same count is the same set
         active = values <= tol
-        key = active.tobytes()
-        if key in tried:  # the same set as a smaller τ: the same certificate
+        count = int(np.count_nonzero(active))
+        if count == counted:  # then the same certificate
             continue
-        tried.add(key)
+        counted = count
         A = jac[active].T  # (n, k)
         lam, stationarity = _multipliers(grad, A, B)
         slack = np.maximum(values[active], 0.0)

@@ -21,7 +21,7 @@ from ..errors import GaitFileError
 from ..gait.constraints import CONSTRAINT_NAMES
 from ..gait.evaluation import trapezoid
 from ..gait.file import GaitFile, file_knee, load_gait
-from ..optim.kkt import ACTIVE_TOLS, KKT_TOL
+from ..optim.kkt import kkt_settings
 from .cases import Case, StudySettings
 from .table import StudyRow
 
@@ -121,8 +121,7 @@ def _matches(g: GaitFile, case: Case, settings: StudySettings,
         or d.get("constraint_names") != list(CONSTRAINT_NAMES)
         # evidence measured otherwise (a file from before the KKT certificate): its
         # "optimal" is not this code's
-        or opt.get("kkt_active_tolerances") != list(ACTIVE_TOLS)
-        or opt.get("kkt_tolerance") != KKT_TOL
+        or any(opt.get(k) != v for k, v in kkt_settings().items())
         or not _same_losses(d, case, settings)  # last: the dearest checks
         or not _same_robot(d, case, settings)
     )
